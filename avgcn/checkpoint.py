@@ -1,0 +1,88 @@
+"""Checkpoints: a state dict with the metadata that makes it reproducible, written atomically.
+
+Files are read with ``torch.load(weights_only=True)``: no pickled code is ever executed.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import pickle
+import subprocess
+import zipfile
+from pathlib import Path
+
+import torch
+
+import avgcn
+
+FORMAT = "avgcn-checkpoint"
+FORMAT_VERSION = 1
+PACKAGE_CHECKPOINTS = Path(__file__).parent / "checkpoints"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint cannot be used; the message is one line naming the file."""
+
+
+def git_commit() -> str:
+    """The repository's HEAD commit, or 'unknown' outside a git checkout."""
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
+                             text=True, timeout=5)
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def sha256_file(path: str | Path) -> str:
+    """Hex sha256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def atomic_save(obj: dict, path: str | Path) -> None:
+    """torch.save to a temporary file beside ``path``, then rename (never a half-written file)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        torch.save(obj, tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def save_checkpoint(path: str | Path, kind: str, config: dict, state_dict: dict, meta: dict, **extra) -> None:
+    """Write a checkpoint of ``kind`` ('attention' | 'predictor') with its metadata."""
+    meta = {"package_version": avgcn.__version__, "git_commit": git_commit(), **meta}
+    atomic_save({"format": FORMAT, "format_version": FORMAT_VERSION, "kind": kind, "config": config,
+                 "state_dict": state_dict, "meta": meta, **extra}, path)
+
+
+def load_checkpoint(path: str | Path, kind: str | None = None) -> dict:
+    """Read and validate a checkpoint; ``kind`` checks what it holds."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: checkpoint not found")
+    try:
+        ck = torch.load(path, map_location="cpu", weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError, zipfile.BadZipFile, OSError, ValueError) as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else e.__class__.__name__
+        raise CheckpointError(f"{path}: not a readable avgcn checkpoint ({first[:120]})") from None
+    if not isinstance(ck, dict) or ck.get("format") != FORMAT:
+        raise CheckpointError(f"{path}: not an avgcn checkpoint")
+    version = ck.get("format_version")
+    if not isinstance(version, int) or version > FORMAT_VERSION:
+        raise CheckpointError(f"{path}: checkpoint format {version} is newer than this avgcn reads ({FORMAT_VERSION}); upgrade avgcn")
+    if kind is not None and ck.get("kind") != kind:
+        raise CheckpointError(f"{path}: holds a {ck.get('kind')} checkpoint, expected {kind}")
+    return ck
+
+
+def default_checkpoint(scene: str, variant: str) -> Path:
+    """The committed checkpoint of the fold whose test scene is ``scene``."""
+    name = "attention" if variant == "attention" else variant
+    return PACKAGE_CHECKPOINTS / f"{scene}-{name}.pt"

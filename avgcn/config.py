@@ -1,0 +1,16 @@
+"""Protocol constants: each fact of the evaluation protocol is defined here and only here."""
+from __future__ import annotations
+
+OBS_LEN = 8  # observed steps (3.2 s)
+PRED_LEN = 12  # predicted steps (4.8 s)
+SEQ_LEN = OBS_LEN + PRED_LEN
+DT = 0.4  # seconds per step (2.5 fps; see README for the ETH resampling caveat)
+MIN_PEDS = 2  # a window is kept only with at least this many fully present pedestrians
+DECIMALS = 4  # coordinates are rounded like the Social-GAN loader
+NUM_SAMPLES = 20  # best-of-K
+FIELD_ANGLE_DEG = 120.0  # visual field of a pedestrian (paper II.C.2)
+STATIONARY_SPEED = 0.1  # m/s below which a pedestrian has no defined heading
+
+SCENES = ("eth", "hotel", "univ", "zara1", "zara2")
+SPLITS = ("train", "val", "test")
+VARIANTS = ("gcn", "agcn", "vgcn", "avgcn")

@@ -1,0 +1,392 @@
+"""ETH/UCY in the Social-GAN split format: reading, windowing, caching, folds and batches.
+
+A *window* is 20 consecutive unique frames of one file (8 observed + 12 future); it keeps the
+pedestrians present in all 20 frames and is kept only with at least ``MIN_PEDS`` of them.
+"""
+from __future__ import annotations
+
+import hashlib
+import io
+import os
+import statistics
+import tempfile
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+
+from avgcn.config import DECIMALS, MIN_PEDS, OBS_LEN, PRED_LEN, SCENES, SEQ_LEN, SPLITS
+
+CACHE_VERSION = 1
+DATA_ENV = "AVGCN_DATA"
+CACHE_ENV = "AVGCN_CACHE"
+
+
+class DataError(ValueError):
+    """Bad input data; the message is one line naming the file (and line) at fault."""
+
+
+# ----------------------------------------------------------------------------- locations
+
+
+def user_cache_dir() -> Path:
+    """Per-user cache folder (XDG_CACHE_HOME or ~/.cache)/avgcn."""
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "avgcn"
+
+
+def resolve_data_dir(option: str | Path | None = None) -> Path:
+    """The data folder: the --data option, else $AVGCN_DATA, else the per-user cache."""
+    if option:
+        return Path(option).expanduser()
+    if os.environ.get(DATA_ENV):
+        return Path(os.environ[DATA_ENV]).expanduser()
+    return user_cache_dir() / "datasets"
+
+
+def windows_cache_dir() -> Path:
+    """Where processed window arrays are cached ($AVGCN_CACHE or the per-user cache)."""
+    env = os.environ.get(CACHE_ENV)
+    return Path(env).expanduser() if env else user_cache_dir() / "windows"
+
+
+def check_scene(scene: str) -> str:
+    """Return ``scene`` if it is a known scene name, else raise a one-line error listing them."""
+    if scene not in SCENES:
+        raise DataError(f"unknown scene {scene!r}; valid scenes: {', '.join(SCENES)}")
+    return scene
+
+
+def split_dir(data_dir: Path, scene: str, split: str) -> Path:
+    """``data_dir/scene/split``, checked to exist and to hold .txt files."""
+    check_scene(scene)
+    if split not in SPLITS:
+        raise DataError(f"unknown split {split!r}; valid splits: {', '.join(SPLITS)}")
+    d = Path(data_dir) / scene / split
+    if not d.is_dir():
+        hint = "" if Path(data_dir).is_dir() else f" (data folder {data_dir} does not exist)"
+        raise DataError(
+            f"missing split folder {d}{hint}; point --data (or ${DATA_ENV}) at an ETH/UCY copy "
+            "in the Social-GAN layout, or run `avgcn data download`"
+        )
+    files = sorted(d.glob("*.txt"))
+    if not files:
+        raise DataError(f"split folder {d} holds no .txt files")
+    return d
+
+
+# ----------------------------------------------------------------------------- parsing
+
+
+def read_trajectories(path: str | Path) -> np.ndarray:
+    """Read one ``frame_id ped_id x y`` file into a float64 array (rows, 4), validated."""
+    path = Path(path)
+    raw = path.read_bytes()
+    return parse_trajectories(raw, str(path))
+
+
+def parse_trajectories(raw: bytes, name: str) -> np.ndarray:
+    """Parse and validate the bytes of one trajectory file; errors name ``name`` and the line."""
+    text = raw.decode("utf-8", errors="replace")
+    lines = text.splitlines()
+    if not any(line.strip() for line in lines):
+        raise DataError(f"{name}: empty file")
+    try:
+        # na_filter=False keeps every cell as written ("nan" stays a string, a missing one is "")
+        df = pd.read_csv(io.StringIO(text), sep=r"\s+", header=None, dtype=str,
+                         skip_blank_lines=True, na_filter=False, engine="c")
+    except pd.errors.ParserError:
+        df = None
+    if df is None or df.shape[1] != 4 or (df == "").to_numpy().any():
+        for lineno, line in enumerate(lines, 1):
+            n = len(line.split())
+            if n not in (0, 4):
+                raise DataError(f"{name}:{lineno}: expected 4 columns (frame_id ped_id x y), got {n}")
+        raise DataError(f"{name}: expected 4 columns (frame_id ped_id x y)")
+    values = df.apply(pd.to_numeric, errors="coerce").to_numpy(dtype=np.float64)
+    # map dataframe rows back to file line numbers (blank lines are skipped by the parser)
+    line_of_row = np.array([i + 1 for i, line in enumerate(lines) if line.strip()])
+    bad = np.isnan(values).any(axis=1)
+    if bad.any():
+        r = int(np.argmax(bad))
+        col = int(np.argmax(np.isnan(values[r])))
+        cell = df.iat[r, col]
+        kind = "NaN" if cell.strip().lower() in ("nan", "+nan", "-nan") else "non-numeric"
+        raise DataError(f"{name}:{line_of_row[r]}: {kind} value {cell!r} in column {col + 1}")
+    inf = np.isinf(values).any(axis=1)
+    if inf.any():
+        r = int(np.argmax(inf))
+        raise DataError(f"{name}:{line_of_row[r]}: infinite value")
+    keys = pd.DataFrame({"f": values[:, 0], "p": values[:, 1]})
+    dup = keys.duplicated().to_numpy()
+    if dup.any():
+        r = int(np.argmax(dup))
+        raise DataError(
+            f"{name}:{line_of_row[r]}: duplicate row for frame {values[r, 0]:g}, pedestrian {values[r, 1]:g}"
+        )
+    return values
+
+
+# ----------------------------------------------------------------------------- windows
+
+
+@dataclass
+class Windows:
+    """All windows of one split, pedestrians concatenated window after window.
+
+    ``obs`` / ``fut`` are absolute positions in metres; window ``w`` owns the pedestrian rows
+    ``start[w]:start[w + 1]``.
+    """
+
+    obs: np.ndarray  # (P, OBS_LEN, 2) float32
+    fut: np.ndarray  # (P, PRED_LEN, 2) float32
+    ped_ids: np.ndarray  # (P,) float64, ids as written in the file
+    frames: np.ndarray  # (W, SEQ_LEN) float64 frame ids of each window
+    start: np.ndarray  # (W + 1,) int64 offsets into the pedestrian axis
+    source: np.ndarray  # (W,) int64 index into ``files``
+    files: list[str] = field(default_factory=list)  # file names (scene/split/name.txt)
+    data_sha256: str = ""  # digest over the files' digests (identifies the data)
+
+    @property
+    def num_windows(self) -> int:
+        return len(self.start) - 1
+
+    @property
+    def num_peds(self) -> int:
+        return len(self.obs)
+
+    @property
+    def sizes(self) -> np.ndarray:
+        """(W,) pedestrians per window."""
+        return np.diff(self.start)
+
+    def window_slice(self, w: int) -> slice:
+        """Rows of window ``w`` on the pedestrian axis."""
+        return slice(int(self.start[w]), int(self.start[w + 1]))
+
+    def subset(self, idx: np.ndarray | list[int]) -> Windows:
+        """A new Windows holding only the windows ``idx`` (in that order)."""
+        idx = np.asarray(idx, dtype=np.int64)
+        rows = np.concatenate([np.arange(self.start[w], self.start[w + 1]) for w in idx]) if len(idx) else np.zeros(0, np.int64)
+        start = np.concatenate([[0], np.cumsum(self.sizes[idx])]).astype(np.int64)
+        return Windows(self.obs[rows], self.fut[rows], self.ped_ids[rows], self.frames[idx], start,
+                       self.source[idx], list(self.files), self.data_sha256)
+
+    @staticmethod
+    def concat(parts: list[Windows]) -> Windows:
+        """Concatenate splits (file indices are renumbered)."""
+        files: list[str] = []
+        source, start, offset = [], [np.zeros(1, np.int64)], 0
+        for p in parts:
+            source.append(p.source + len(files))
+            files.extend(p.files)
+            start.append(p.start[1:] + offset)
+            offset += p.num_peds
+        digest = hashlib.sha256("".join(p.data_sha256 for p in parts).encode()).hexdigest()
+        return Windows(
+            np.concatenate([p.obs for p in parts]), np.concatenate([p.fut for p in parts]),
+            np.concatenate([p.ped_ids for p in parts]), np.concatenate([p.frames for p in parts]),
+            np.concatenate(start), np.concatenate(source), files, digest,
+        )
+
+
+def build_windows(traj: np.ndarray, obs_len: int = OBS_LEN, pred_len: int = PRED_LEN,
+                  min_peds: int = MIN_PEDS) -> dict[str, np.ndarray]:
+    """Vectorised Social-GAN windowing of one file's rows (frame, ped, x, y)."""
+    seq_len = obs_len + pred_len
+    frames, f_idx = np.unique(traj[:, 0], return_inverse=True)
+    peds, p_idx = np.unique(traj[:, 1], return_inverse=True)
+    n_frames, n_peds = len(frames), len(peds)
+    empty = dict(obs=np.zeros((0, obs_len, 2), np.float32), fut=np.zeros((0, pred_len, 2), np.float32),
+                 ped_ids=np.zeros(0), frames=np.zeros((0, seq_len)), sizes=np.zeros(0, np.int64))
+    if n_frames < seq_len:
+        return empty
+    pos = np.full((n_frames, n_peds, 2), np.nan)
+    pos[f_idx, p_idx] = np.round(traj[:, 2:4], DECIMALS)
+    present = np.zeros((n_frames + 1, n_peds), np.int32)
+    present[1:][f_idx, p_idx] = 1
+    cum = np.cumsum(present, axis=0)
+    n_win = n_frames - seq_len + 1
+    full = (cum[seq_len:] - cum[:n_win]) == seq_len  # (n_win, n_peds)
+    keep = full.sum(axis=1) >= min_peds
+    full &= keep[:, None]
+    w_of, p_of = np.nonzero(full)  # row-major: windows in order, peds sorted by id inside
+    if len(w_of) == 0:
+        return empty
+    t = w_of[:, None] + np.arange(seq_len)[None, :]
+    seq = pos[t, p_of[:, None]]  # (K, seq_len, 2)
+    win_starts = np.nonzero(keep)[0]
+    return dict(
+        obs=seq[:, :obs_len].astype(np.float32), fut=seq[:, obs_len:].astype(np.float32),
+        ped_ids=peds[p_of], frames=frames[win_starts[:, None] + np.arange(seq_len)[None, :]],
+        sizes=full[win_starts].sum(axis=1).astype(np.int64),
+    )
+
+
+def _file_windows(path: Path, cache: bool) -> tuple[dict[str, np.ndarray], str]:
+    """Windows of one file, from the on-disk cache when its content and settings match."""
+    raw = path.read_bytes()
+    digest = hashlib.sha256(raw).hexdigest()
+    key = f"v{CACHE_VERSION}-{digest}-{OBS_LEN}-{PRED_LEN}-{MIN_PEDS}-{DECIMALS}"
+    cfile = windows_cache_dir() / f"{key}.npz"
+    if cache and cfile.exists():
+        try:
+            with np.load(cfile) as z:
+                return {k: z[k] for k in z.files}, digest
+        except (OSError, ValueError, KeyError):
+            pass  # unreadable cache entry: rebuild it
+    arrays = build_windows(parse_trajectories(raw, str(path)))
+    if cache:
+        cfile.parent.mkdir(parents=True, exist_ok=True)
+        tmp = cfile.with_suffix(f".tmp{os.getpid()}.npz")
+        np.savez(tmp, **arrays)
+        os.replace(tmp, cfile)
+    return arrays, digest
+
+
+def load_split(data_dir: str | Path, scene: str, split: str, cache: bool = True) -> Windows:
+    """All windows of ``scene/split`` (files in name order)."""
+    d = split_dir(Path(data_dir), scene, split)
+    parts, files, digests = [], [], []
+    for i, path in enumerate(sorted(d.glob("*.txt"))):
+        arrays, digest = _file_windows(path, cache)
+        parts.append((i, arrays))
+        files.append(f"{scene}/{split}/{path.name}")
+        digests.append(digest)
+    obs = np.concatenate([a["obs"] for _, a in parts])
+    start = np.concatenate([[0], np.cumsum(np.concatenate([a["sizes"] for _, a in parts]))]).astype(np.int64)
+    source = np.concatenate([np.full(len(a["sizes"]), i, np.int64) for i, a in parts])
+    return Windows(
+        obs=obs, fut=np.concatenate([a["fut"] for _, a in parts]),
+        ped_ids=np.concatenate([a["ped_ids"] for _, a in parts]),
+        frames=np.concatenate([a["frames"] for _, a in parts]).reshape(-1, SEQ_LEN),
+        start=start, source=source, files=files,
+        data_sha256=hashlib.sha256("".join(digests).encode()).hexdigest(),
+    )
+
+
+def clear_cache() -> int:
+    """Delete the processed-window cache; returns the number of files removed."""
+    n = 0
+    for f in windows_cache_dir().glob("*.npz"):
+        f.unlink()
+        n += 1
+    return n
+
+
+@contextmanager
+def cache_at(path: str | Path):
+    """Point the window cache at ``path`` for the duration of the block."""
+    previous = os.environ.get(CACHE_ENV)
+    os.environ[CACHE_ENV] = str(path)
+    try:
+        yield Path(path)
+    finally:
+        if previous is None:
+            os.environ.pop(CACHE_ENV, None)
+        else:
+            os.environ[CACHE_ENV] = previous
+
+
+def bench_cache(data_dir: str | Path, repeat: int = 5) -> dict[str, dict[str, float]]:
+    """Median cold and warm load time (s) of univ test and of all 15 splits, with their ratio.
+
+    Cold: an empty cache folder (a fresh temporary one each run, so the user's cache is left
+    alone); warm: the same loads again right after. Within one cold run of all splits, files
+    repeated across folds are parsed once.
+    """
+    targets = {"univ test": [("univ", "test")],
+               "all splits": [(scene, split) for scene in SCENES for split in SPLITS]}
+
+    def load_all(splits: list[tuple[str, str]]) -> float:
+        t = time.perf_counter()
+        for scene, split in splits:
+            load_split(data_dir, scene, split)
+        return time.perf_counter() - t
+
+    out = {}
+    for name, splits in targets.items():
+        cold, warm = [], []
+        for _ in range(repeat):
+            with tempfile.TemporaryDirectory(prefix="avgcn-bench-") as tmp, cache_at(tmp):
+                cold.append(load_all(splits))
+                warm.append(load_all(splits))
+        c, w = statistics.median(cold), statistics.median(warm)
+        out[name] = {"cold_s": c, "warm_s": w, "ratio": c / w if w > 0 else float("inf")}
+    return out
+
+
+# ----------------------------------------------------------------------------- batches
+
+
+def relative(obs: torch.Tensor) -> torch.Tensor:
+    """Displacements x_t - x_{t-1} of observed tracks (..., T, 2); the first one is 0."""
+    return torch.cat([torch.zeros_like(obs[..., :1, :]), obs[..., 1:, :] - obs[..., :-1, :]], dim=-2)
+
+
+@dataclass
+class Batch:
+    """Windows padded to the same pedestrian count: the model's input.
+
+    Padded slots have ``mask`` False and zero positions; every model ignores them.
+    """
+
+    obs: torch.Tensor  # (B, N, OBS_LEN, 2) absolute observed positions
+    fut: torch.Tensor  # (B, N, PRED_LEN, 2) absolute ground-truth futures
+    mask: torch.Tensor  # (B, N) bool, real pedestrians
+    windows: np.ndarray  # (B,) window indices in the source Windows
+
+    @property
+    def obs_rel(self) -> torch.Tensor:
+        """(B, N, OBS_LEN, 2) observed displacements, first one 0."""
+        return relative(self.obs) * self.mask[..., None, None]
+
+    @property
+    def fut_rel(self) -> torch.Tensor:
+        """(B, N, PRED_LEN, 2) future displacements (targets only, never features)."""
+        full = torch.cat([self.obs[..., -1:, :], self.fut], dim=-2)
+        return (full[..., 1:, :] - full[..., :-1, :]) * self.mask[..., None, None]
+
+    def to_flat(self, x: torch.Tensor) -> torch.Tensor:
+        """Drop padded slots: (B, N, ...) -> (P, ...) in window order."""
+        return x[self.mask]
+
+
+def make_batch(win: Windows, idx: np.ndarray | list[int]) -> Batch:
+    """Pad windows ``idx`` of ``win`` into one Batch."""
+    idx = np.asarray(idx, dtype=np.int64)
+    sizes = win.sizes[idx]
+    b, n = len(idx), int(sizes.max()) if len(idx) else 0
+    mask = np.arange(n)[None, :] < sizes[:, None]
+    rows = np.concatenate([np.arange(win.start[w], win.start[w + 1]) for w in idx])
+    obs = np.zeros((b, n, OBS_LEN, 2), np.float32)
+    fut = np.zeros((b, n, PRED_LEN, 2), np.float32)
+    obs[mask] = win.obs[rows]
+    fut[mask] = win.fut[rows]
+    return Batch(torch.from_numpy(obs), torch.from_numpy(fut), torch.from_numpy(mask), idx)
+
+
+def iter_batches(win: Windows, batch_size: int = 64, shuffle: bool = False,
+                 generator: np.random.Generator | None = None, by_size: bool = False):
+    """Yield Batches of ``batch_size`` windows.
+
+    ``by_size`` groups windows of similar size (less padding). ``shuffle`` draws a random order
+    from ``generator``; with ``by_size`` too, windows are sorted by size inside random groups of
+    16 batches and the batches are then shuffled (bucketing).
+    """
+    order = np.arange(win.num_windows)
+    if shuffle:
+        order = (generator or np.random.default_rng()).permutation(win.num_windows)
+    if by_size:
+        group = len(order) if not shuffle else 16 * batch_size
+        order = np.concatenate([g[np.argsort(win.sizes[g], kind="stable")]
+                                for g in np.split(order, range(group, len(order), group))])
+    starts = np.arange(0, len(order), batch_size)
+    if shuffle and by_size:
+        starts = (generator or np.random.default_rng()).permutation(starts)
+    for s in starts:
+        yield make_batch(win, order[s:s + batch_size])

@@ -1,0 +1,154 @@
+"""Gaze: the ground-truth attention a_gt(sigma) of the attention loss, and where gaze comes from.
+
+a_gt_j(sigma) is the density at pedestrian j's position of a Gaussian mixture with variance
+sigma^2 placed on the gaze points, normalised over the window's pedestrians (paper Eq. 12, with
+the sign of the exponent as a density needs).
+
+Gaze sources (named in the CLI, checkpoint metadata, evaluation output and README):
+
+- ``none``: beta = 0, motion loss only (the paper's "without attention loss").
+- ``proxy``: **not human gaze.** Gaze points computed from the observed trajectories: the focal
+  pedestrian's own position plus the positions of up to ``PROXY_TOP_K`` neighbours whose closest
+  approach under constant velocity over the prediction horizon is below ``PROXY_RADIUS`` (the
+  collision-risk cue used in crowd navigation). Observed frames only.
+- ``file:PATH``: recorded gaze in the documented CSV format below.
+
+Gaze file format (CSV with a header line)::
+
+    recording,frame_id,ped_id,x,y
+    crowds_zara01,1230,17,4.51,6.02
+
+One row per gaze point, in world metres. ``recording`` is the data file's name without
+``.txt`` and without a ``_train``/``_val`` suffix; ``frame_id`` is the window's last observed
+frame (t_obs; the paper takes the gaze of the 0.2 s around it); ``ped_id`` is the pedestrian
+whose gaze it is. Focal pedestrians without gaze rows do not enter the attention loss.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+
+from avgcn.config import DT, PRED_LEN
+from avgcn.data import Batch, DataError, Windows
+from avgcn.models.attention import NEG
+
+PROXY_RADIUS = 1.0  # m: closest approach under which a neighbour is a collision risk
+PROXY_TOP_K = 3
+GAZE_COLUMNS = ("recording", "frame_id", "ped_id", "x", "y")
+
+
+@dataclass
+class GazePoints:
+    """Gaze points per focal pedestrian of a batch."""
+
+    points: torch.Tensor  # (B, N, G, 2) world metres
+    mask: torch.Tensor  # (B, N, G) bool, real gaze points
+
+    @property
+    def has_gaze(self) -> torch.Tensor:
+        """(B, N) focal pedestrians with at least one gaze point."""
+        return self.mask.any(-1)
+
+
+def gt_log_attention(pos: torch.Tensor, mask: torch.Tensor, gaze: GazePoints, log_sigma2: torch.Tensor) -> torch.Tensor:
+    """log a_gt(sigma): (B, N_i, N_j) from positions (B, N, 2), gaze and log sigma^2 (B, N_i)."""
+    d2 = ((pos[:, None, :, None, :] - gaze.points[:, :, None, :, :]) ** 2).sum(-1)  # (B, Ni, Nj, G)
+    logk = -d2 / (2 * log_sigma2.exp()[..., None, None])
+    logk = logk.masked_fill(~gaze.mask[:, :, None, :], NEG)
+    logd = torch.logsumexp(logk, dim=-1)  # (B, Ni, Nj) log mixture density (up to a constant)
+    logd = logd.masked_fill(~mask[:, None, :], NEG)
+    return logd - torch.logsumexp(logd, dim=-1, keepdim=True)
+
+
+def kl_attention(a: torch.Tensor, log_gt: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """KL(a_i || a_gt) per focal pedestrian, (B, N_i); padded entries contribute nothing."""
+    valid = mask[:, None, :] & (a > 0)
+    terms = a * (a.clamp_min(1e-12).log() - log_gt.clamp_min(-1e4))
+    return (terms * valid).sum(-1)
+
+
+def proxy_gaze(obs: torch.Tensor, mask: torch.Tensor) -> GazePoints:
+    """Proxy gaze from observed trajectories (see module doc); gaze candidates are the N positions."""
+    pos = obs[..., -1, :]  # (B, N, 2)
+    vel = (obs[..., -1, :] - obs[..., -2, :]) / DT
+    r0 = pos[:, None, :, :] - pos[:, :, None, :]  # (B, Ni, Nj, 2)
+    dv = vel[:, None, :, :] - vel[:, :, None, :]
+    t = torch.arange(PRED_LEN + 1, dtype=obs.dtype) * DT  # (T,)
+    traj = r0[..., None, :] + dv[..., None, :] * t[:, None]  # (B, Ni, Nj, T, 2)
+    dmin = torch.linalg.vector_norm(traj, dim=-1).amin(-1)  # (B, Ni, Nj)
+    n = obs.shape[1]
+    eye = torch.eye(n, dtype=torch.bool)[None]
+    risky = (dmin < PROXY_RADIUS) & mask[:, None, :] & mask[:, :, None] & ~eye
+    score = torch.where(risky, -dmin, torch.full_like(dmin, NEG))
+    k = min(PROXY_TOP_K, n)
+    top = score.topk(k, dim=-1).indices  # (B, Ni, k)
+    chosen = torch.zeros_like(risky).scatter(-1, top, True) & risky
+    gmask = chosen | (eye & mask[:, :, None])  # own position always gazed at
+    points = pos[:, None, :, :].expand(-1, n, -1, -1)
+    return GazePoints(points, gmask)
+
+
+def recording_name(file: str) -> str:
+    """'zara1/train/crowds_zara01_train.txt' -> 'crowds_zara01'."""
+    stem = Path(file).stem
+    for suffix in ("_train", "_val"):
+        if stem.endswith(suffix):
+            return stem[: -len(suffix)]
+    return stem
+
+
+class GazeFile:
+    """Recorded gaze points in the CSV format of the module doc."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        try:
+            df = pd.read_csv(self.path)
+        except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as e:
+            raise DataError(f"{self.path}: cannot read gaze file ({e.__class__.__name__})") from None
+        if tuple(df.columns) != GAZE_COLUMNS:
+            raise DataError(f"{self.path}:1: gaze header must be {','.join(GAZE_COLUMNS)}, got {','.join(map(str, df.columns))}")
+        num = df[["frame_id", "ped_id", "x", "y"]].apply(pd.to_numeric, errors="coerce")
+        bad = num.isna().any(axis=1) | ~np.isfinite(num.to_numpy()).all(axis=1)
+        if bad.any():
+            raise DataError(f"{self.path}:{int(np.argmax(bad.to_numpy())) + 2}: non-numeric or non-finite gaze value")
+        self.table: dict[tuple[str, float, float], np.ndarray] = {}
+        for key, grp in pd.concat([df[["recording"]].astype(str), num], axis=1).groupby(["recording", "frame_id", "ped_id"]):
+            self.table[(str(key[0]), float(key[1]), float(key[2]))] = grp[["x", "y"]].to_numpy(np.float32)
+
+    def __call__(self, batch: Batch, windows: Windows) -> GazePoints:
+        """Gaze points of each focal pedestrian of ``batch`` (taken from ``windows``)."""
+        from avgcn.config import OBS_LEN
+
+        b, n = batch.mask.shape
+        found: list[list[np.ndarray]] = [[np.zeros((0, 2), np.float32)] * n for _ in range(b)]
+        for bi, w in enumerate(batch.windows):
+            rec = recording_name(windows.files[windows.source[w]])
+            frame = float(windows.frames[w, OBS_LEN - 1])
+            for k, ped in enumerate(windows.ped_ids[windows.window_slice(w)]):
+                found[bi][k] = self.table.get((rec, frame, float(ped)), found[bi][k])
+        g = max(1, max(len(p) for row in found for p in row))
+        points = torch.zeros(b, n, g, 2)
+        gmask = torch.zeros(b, n, g, dtype=torch.bool)
+        for bi in range(b):
+            for k in range(n):
+                m = len(found[bi][k])
+                if m:
+                    points[bi, k, :m] = torch.from_numpy(found[bi][k])
+                    gmask[bi, k, :m] = True
+        return GazePoints(points, gmask)
+
+
+def gaze_source(name: str):
+    """'none' | 'proxy' | 'file:PATH' -> callable (batch, windows) -> GazePoints, or None for 'none'."""
+    if name == "none":
+        return None
+    if name == "proxy":
+        return lambda batch, windows: proxy_gaze(batch.obs, batch.mask)
+    if name.startswith("file:"):
+        return GazeFile(name[5:])
+    raise DataError(f"unknown gaze source {name!r}; valid: none, proxy, file:PATH")

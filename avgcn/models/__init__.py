@@ -1,0 +1,1 @@
+"""Models: constant velocity, the AVGCN components, and the Social-GAN generator."""

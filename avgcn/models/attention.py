@@ -1,0 +1,86 @@
+"""Attention network (paper II.C.1): whom does pedestrian i attend to?
+
+For every focal pedestrian i, the window's pedestrians form a star graph centred on i. Node j
+carries s_att_i[j] = [x_j - x_i, y_j - y_i, vx_j, vy_j] at t_obs. MLP_att embeds it, the two-layer
+GCN_att gives two outputs per node (q_ij, a_ij); a_i = softmax_j(a_ij) is the attention and
+log sigma^2 = mean_j q_ij sets the width of the gaze Gaussians. A single FC on the first GCN
+layer's embeddings pooled with a_i predicts i's next motion [dx, dy, vx, vy].
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from avgcn.config import DT
+
+NEG = -1e9  # a finite "minus infinity" for masking (keeps gradients finite)
+
+
+@dataclass
+class AttentionConfig:
+    """Sizes of the attention network (paper: MLP_att 128, 64; GCN_att 64, 2; FC 4)."""
+
+    mlp_att: tuple[int, int] = (128, 64)
+    gcn_att: int = 64
+
+
+def attention_input(obs: torch.Tensor) -> torch.Tensor:
+    """(B, N, T, 2) observed positions -> s_att (B, N_i, N_j, 4) at t_obs."""
+    pos = obs[..., -1, :]  # (B, N, 2)
+    vel = (obs[..., -1, :] - obs[..., -2, :]) / DT  # (B, N, 2) m/s
+    rel = pos[:, None, :, :] - pos[:, :, None, :]  # (B, N_i, N_j, 2): x_j - x_i
+    return torch.cat([rel, vel[:, None, :, :].expand_as(rel)], dim=-1)
+
+
+def star_propagate(h: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """One step of the row-normalised star adjacency (with self loops) centred on each focal i.
+
+    h: (B, N_i, N_j, D) node features of i's star graph. The centre i averages all nodes; a leaf
+    j averages itself and the centre. Padded nodes (mask False) are ignored.
+    """
+    m = mask[:, None, :, None].to(h.dtype)  # (B, 1, N_j, 1)
+    centre_mean = (h * m).sum(2, keepdim=True) / m.sum(2, keepdim=True).clamp_min(1.0)  # (B, N_i, 1, D)
+    n = h.shape[1]
+    idx = torch.arange(n, device=h.device)
+    h_centre = h[:, idx, idx][:, :, None, :]  # (B, N_i, 1, D): node i in its own star
+    out = (h + h_centre) / 2
+    out[:, idx, idx] = centre_mean[:, :, 0]
+    return out
+
+
+class AttentionNet(nn.Module):
+    """MLP_att -> GCN_att (star graph) -> (attention a_i, log sigma^2, next-motion estimate)."""
+
+    def __init__(self, cfg: AttentionConfig | None = None) -> None:
+        super().__init__()
+        self.cfg = cfg = cfg or AttentionConfig()
+        h1, h2 = cfg.mlp_att
+        self.mlp_att = nn.Sequential(nn.Linear(4, h1), nn.ReLU(), nn.Linear(h1, h2), nn.ReLU())
+        self.gcn_att1 = nn.Linear(h2, cfg.gcn_att)
+        self.gcn_att2 = nn.Linear(cfg.gcn_att, 2)  # (q, a) per node
+        self.fc = nn.Linear(cfg.gcn_att, 4)  # next motion [dx, dy, vx, vy]
+
+    def forward(self, obs: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """obs (B, N, T, 2), mask (B, N) -> a (B, N_i, N_j), log_sigma2 (B, N_i), motion (B, N_i, 4)."""
+        s = attention_input(obs)  # (B, N, N, 4)
+        b = self.mlp_att(s)  # (B, N, N, 64)
+        u = torch.relu(self.gcn_att1(star_propagate(b, mask)))  # (B, N, N, 64)
+        out = self.gcn_att2(star_propagate(u, mask))  # (B, N, N, 2)
+        q, logits = out[..., 0], out[..., 1]
+        valid = mask[:, None, :]  # (B, 1, N_j)
+        a = torch.softmax(logits.masked_fill(~valid, NEG), dim=-1) * valid
+        a = a * mask[:, :, None]  # padded focal rows -> 0
+        log_sigma2 = (q * valid).sum(-1) / valid.sum(-1).clamp_min(1)
+        motion = self.fc((u * a[..., None]).sum(2))  # (B, N, 4)
+        return a, log_sigma2, motion
+
+
+def next_motion_target(obs: torch.Tensor, fut: torch.Tensor) -> torch.Tensor:
+    """Training target s_att_i^{t_obs+1}[i] = [dx, dy, vx, vy] of the first future step (B, N, 4).
+
+    A label only: the network's input never sees ``fut``.
+    """
+    d = fut[..., 0, :] - obs[..., -1, :]
+    return torch.cat([d, d / DT], dim=-1)

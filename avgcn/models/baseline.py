@@ -1,0 +1,13 @@
+"""Constant-velocity baseline: the last observed displacement, extrapolated."""
+from __future__ import annotations
+
+import torch
+
+from avgcn.config import PRED_LEN
+
+
+def constant_velocity(obs: torch.Tensor, pred_len: int = PRED_LEN) -> torch.Tensor:
+    """(..., T_obs, 2) observed positions -> (..., pred_len, 2) predicted positions."""
+    v = obs[..., -1:, :] - obs[..., -2:-1, :]  # (..., 1, 2)
+    steps = torch.arange(1, pred_len + 1, dtype=obs.dtype, device=obs.device)[:, None]
+    return obs[..., -1:, :] + steps * v

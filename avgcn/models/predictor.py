@@ -1,0 +1,143 @@
+"""GCN variational trajectory predictor (paper II.B) and its four variants.
+
+e_i = LSTM_en(MLP_mot(x_rel_i^{1:t_obs}))            motion feature (32)
+p_i = sum_j a_ij MLP_cont(x_j - x_i)                 social context (16)
+[v_1..v_N] = GCN_si([e_i, p_i]; A_si = [a_1..a_N])  two layers (128, 8)
+mu_z, log Sigma_z = MLP_mean(v_i), MLP_var(v_i);  z ~ N(mu_z, Sigma_z)   (8)
+x_rel^t = MLP_dec(LSTM_de(concat(z, MLP_enc(x_rel^{t-1}))))  with feedback, 12 steps
+
+The attention rows a_i come from the variant: ``gcn`` plain adjacency, ``agcn`` the learned
+attention, ``vgcn`` the visual field only, ``avgcn`` the attention then the visual field.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import nn
+
+from avgcn.config import FIELD_ANGLE_DEG, PRED_LEN, VARIANTS
+from avgcn.data import Batch
+from avgcn.models.attention import AttentionNet
+from avgcn.models.visual_field import apply_visual_field, uniform_rows, visual_field_mask
+
+
+@dataclass
+class PredictorConfig:
+    """Sizes (paper: MLP_mot 16, LSTM_en 32, MLP_cont 16, GCN 128/8, z 8, LSTM_de 32)."""
+
+    variant: str = "avgcn"
+    field_angle: float = FIELD_ANGLE_DEG
+    mlp_mot: int = 16
+    lstm_en: int = 32
+    mlp_cont: int = 16
+    gcn_si: tuple[int, int] = (128, 8)
+    z_dim: int = 8
+    mlp_enc: int = 16
+    lstm_de: int = 32
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class Encoded:
+    """The predictor's encoding of one Batch."""
+
+    mu_z: torch.Tensor  # (B, N, z)
+    logvar_z: torch.Tensor  # (B, N, z)
+    adjacency: torch.Tensor  # (B, N, N) rows a_i used for pooling and GCN_si
+    attention: torch.Tensor | None  # (B, N, N) attention before the visual field, if learned
+    visual_field: torch.Tensor | None  # (B, N, N) visual-field mask, if used
+
+
+def gcn_layer(adj: torch.Tensor, h: torch.Tensor, lin: nn.Linear) -> torch.Tensor:
+    """A_si H W: (B, N, N) x (B, N, D) -> (B, N, D')."""
+    return lin(adj @ h)
+
+
+class GCNPredictor(nn.Module):
+    """The AVGCN trajectory predictor; ``attention_net`` is a frozen, pretrained AttentionNet."""
+
+    def __init__(self, cfg: PredictorConfig | None = None, attention_net: AttentionNet | None = None) -> None:
+        super().__init__()
+        self.cfg = cfg = cfg or PredictorConfig()
+        if cfg.variant not in VARIANTS:
+            raise ValueError(f"unknown variant {cfg.variant!r}; valid: {', '.join(VARIANTS)}")
+        self.mlp_mot = nn.Linear(2, cfg.mlp_mot)
+        self.lstm_en = nn.LSTM(cfg.mlp_mot, cfg.lstm_en, batch_first=True)
+        self.mlp_cont = nn.Linear(2, cfg.mlp_cont)
+        g1, g2 = cfg.gcn_si
+        self.gcn_si1 = nn.Linear(cfg.lstm_en + cfg.mlp_cont, g1)
+        self.gcn_si2 = nn.Linear(g1, g2)
+        self.mlp_mean = nn.Linear(g2, cfg.z_dim)
+        self.mlp_var = nn.Linear(g2, cfg.z_dim)  # log variance
+        self.mlp_enc = nn.Linear(2, cfg.mlp_enc)
+        self.lstm_de = nn.LSTMCell(cfg.z_dim + cfg.mlp_enc, cfg.lstm_de)
+        self.mlp_dec = nn.Linear(cfg.lstm_de, 2)
+        self.attention_net = attention_net if cfg.variant in ("agcn", "avgcn") else None
+        if self.attention_net is None and cfg.variant in ("agcn", "avgcn"):
+            raise ValueError(f"variant {cfg.variant} needs a trained attention network")
+        if self.attention_net is not None:
+            self.attention_net.requires_grad_(False)
+
+    def adjacency(self, batch: Batch) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor | None]:
+        """Rows a_i for the variant: (adjacency, attention or None, visual-field mask or None)."""
+        v = self.cfg.variant
+        att = vis = None
+        if v in ("agcn", "avgcn"):
+            with torch.no_grad():
+                att = self.attention_net(batch.obs, batch.mask)[0]  # (B, N, N)
+        if v in ("vgcn", "avgcn"):
+            vis = visual_field_mask(batch.obs, batch.mask, self.cfg.field_angle)
+        base = att if att is not None else uniform_rows(batch.mask)
+        adj = apply_visual_field(base, vis) if vis is not None else base
+        return adj, att, vis
+
+    def encode(self, batch: Batch) -> Encoded:
+        """Observed windows -> distribution of z per pedestrian (uses observed frames only)."""
+        m = batch.mask
+        rel = batch.obs_rel[m]  # (P, T_obs, 2) real pedestrians only
+        _, (h, _) = self.lstm_en(torch.relu(self.mlp_mot(rel)))
+        e = h.new_zeros(*m.shape, h.shape[-1])
+        e[m] = h[-1]  # (B, N, 32)
+        adj, att, vis = self.adjacency(batch)
+        pos = batch.obs[..., -1, :]  # (B, N, 2)
+        p_rel = pos[:, None, :, :] - pos[:, :, None, :]  # (B, N_i, N_j, 2): x_j - x_i
+        p = (torch.relu(self.mlp_cont(p_rel)) * adj[..., None]).sum(2)  # (B, N, 16)
+        c = torch.cat([e, p], dim=-1)  # (B, N, 48)
+        v = gcn_layer(adj, torch.relu(gcn_layer(adj, c, self.gcn_si1)), self.gcn_si2)  # (B, N, 8)
+        return Encoded(self.mlp_mean(v), self.mlp_var(v), adj, att, vis)
+
+    def decode(self, z: torch.Tensor, batch: Batch, pred_len: int = PRED_LEN) -> torch.Tensor:
+        """z (K, B, N, z) -> absolute future positions (K, B, N, pred_len, 2)."""
+        m = batch.mask
+        k, p = z.shape[0], int(m.sum())
+        zf = z[:, m].reshape(k * p, -1)  # (K*P, z) real pedestrians only
+        x_prev = batch.obs_rel[m][:, -1].repeat(k, 1)  # (K*P, 2) last observed displacement
+        h = zf.new_zeros(k * p, self.cfg.lstm_de)
+        c = torch.zeros_like(h)
+        steps = []
+        for _ in range(pred_len):
+            h, c = self.lstm_de(torch.cat([zf, torch.relu(self.mlp_enc(x_prev))], dim=-1), (h, c))
+            x_prev = self.mlp_dec(h)
+            steps.append(x_prev)
+        rel = z.new_zeros(k, *m.shape, pred_len, 2)
+        rel[:, m] = torch.stack(steps, dim=1).reshape(k, p, pred_len, 2)
+        return batch.obs[..., -1:, :] + rel.cumsum(dim=-2)
+
+    def sample_z(self, enc: Encoded, num_samples: int, generator: torch.Generator | None = None) -> torch.Tensor:
+        """z ~ N(mu_z, Sigma_z): (K, B, N, z)."""
+        shape = (num_samples, *enc.mu_z.shape)
+        eps = torch.randn(shape, generator=generator, dtype=enc.mu_z.dtype)
+        return enc.mu_z + eps * (0.5 * enc.logvar_z).exp()
+
+    def forward(self, batch: Batch, num_samples: int = 1, generator: torch.Generator | None = None) -> tuple[torch.Tensor, Encoded]:
+        """Sampled futures (K, B, N, 12, 2) and the encoding."""
+        enc = self.encode(batch)
+        return self.decode(self.sample_z(enc, num_samples, generator), batch), enc
+
+
+def kl_standard_normal(mu: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:
+    """KL(N(mu, diag exp(logvar)) || N(0, I)) summed over the last axis."""
+    return 0.5 * (mu.pow(2) + logvar.exp() - 1 - logvar).sum(-1)

@@ -1,0 +1,328 @@
+"""Training of the attention network and of the GCN predictor, per fold, resumable.
+
+Each training keeps two files: ``OUT`` (the best epoch on the validation split, what eval uses)
+and ``OUT.last`` (the latest epoch with optimiser and RNG state, what ``--resume`` reads).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from avgcn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from avgcn.config import NUM_SAMPLES
+from avgcn.data import Batch, Windows, iter_batches, load_split
+from avgcn.gaze import gaze_source, gt_log_attention, kl_attention
+from avgcn.metrics import Totals, best_of_k_window, single
+from avgcn.models.attention import AttentionConfig, AttentionNet, next_motion_target
+from avgcn.models.predictor import GCNPredictor, PredictorConfig, kl_standard_normal
+from avgcn.progress import Progress
+
+
+@dataclass
+class AttentionTrainConfig:
+    """Paper: Adam 1e-3, 100 epochs, beta 0.5."""
+
+    scene: str
+    gaze: str = "proxy"  # none | proxy | file:PATH
+    beta: float = 0.5
+    epochs: int = 100
+    lr: float = 1e-3
+    batch_size: int = 64
+    seed: int = 0
+    max_batches: int | None = None  # limit per epoch (tests)
+
+
+@dataclass
+class PredictorTrainConfig:
+    """Paper: Adam 1e-4, batch 64 windows, 200 epochs, alpha 0.001 (``--as-written``)."""
+
+    scene: str
+    variant: str = "avgcn"
+    field_angle: float = 120.0
+    epochs: int = 200
+    lr: float = 1e-4
+    batch_size: int = 64
+    alpha: float = 1e-3
+    variety_k: int = 1  # >1: best-of-k (variety) L2 per window, as in Social-GAN
+    rotate: bool = False  # random rotation augmentation of whole windows
+    val_samples: int = NUM_SAMPLES
+    seed: int = 0
+    max_batches: int | None = None
+    attention_checkpoint: str = ""
+    extra: dict = field(default_factory=dict)
+
+
+def rotate_batch(batch: Batch, gen: torch.Generator) -> Batch:
+    """The same batch with each window rotated by a random angle about the origin."""
+    theta = torch.rand(batch.obs.shape[0], generator=gen) * 2 * math.pi
+    c, s = theta.cos(), theta.sin()
+    rot = torch.stack([torch.stack([c, -s], -1), torch.stack([s, c], -1)], -2)  # (B, 2, 2)
+    r = rot[:, None, None]  # (B, 1, 1, 2, 2)
+    return Batch((r @ batch.obs[..., None])[..., 0], (r @ batch.fut[..., None])[..., 0], batch.mask, batch.windows)
+
+
+def _load_splits(data_dir: str | Path, scene: str) -> tuple[Windows, Windows]:
+    return load_split(data_dir, scene, "train"), load_split(data_dir, scene, "val")
+
+
+def _resume_state(out: Path, kind: str, resume: bool):
+    last = out.with_name(out.name + ".last")
+    if not resume:
+        return None
+    if not last.exists():
+        raise CheckpointError(f"{last}: nothing to resume from")
+    return load_checkpoint(last, kind)
+
+
+# ----------------------------------------------------------------------------- attention network
+
+
+def attention_losses(net: AttentionNet, batch: Batch, windows: Windows, gaze, beta: float):
+    """(total loss, motion squared error, KL) of one batch; the motion target is t_obs + 1."""
+    a, log_sigma2, motion = net(batch.obs, batch.mask)
+    target = next_motion_target(batch.obs, batch.fut)
+    m = batch.mask.float()
+    se = ((motion - target) ** 2).sum(-1)
+    motion_loss = (se * m).sum() / m.sum()
+    kl = torch.zeros(())
+    if gaze is not None and beta > 0:
+        g = gaze(batch, windows)
+        has = (g.has_gaze & batch.mask).float()
+        log_gt = gt_log_attention(batch.obs[..., -1, :], batch.mask, g, log_sigma2)
+        kl = (kl_attention(a, log_gt, batch.mask) * has).sum() / has.sum().clamp_min(1)
+    return motion_loss + beta * kl, motion_loss, kl
+
+
+@torch.no_grad()
+def motion_mae(net: AttentionNet, windows: Windows, batch_size: int = 128) -> float:
+    """Table 1 metric: mean absolute error of the one-step motion estimate [dx, dy, vx, vy]."""
+    tot, n = 0.0, 0
+    for batch in iter_batches(windows, batch_size, by_size=True):
+        motion = net(batch.obs, batch.mask)[2]
+        err = (motion - next_motion_target(batch.obs, batch.fut)).abs()
+        tot += float((err * batch.mask[..., None]).sum())
+        n += int(batch.mask.sum()) * 4
+    return tot / max(n, 1)
+
+
+@torch.no_grad()
+def attention_val_loss(net: AttentionNet, windows: Windows, gaze, beta: float) -> float:
+    losses = [float(attention_losses(net, b, windows, gaze, beta)[0]) * b.mask.shape[0]
+              for b in iter_batches(windows, 128, by_size=True)]
+    return sum(losses) / windows.num_windows
+
+
+def train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: str | Path, resume: bool = False,
+                    quiet: bool = False) -> dict:
+    """Train the attention network of fold ``cfg.scene``; returns the best checkpoint's metadata."""
+    out = Path(out)
+    train, val = _load_splits(data_dir, cfg.scene)
+    gaze = gaze_source(cfg.gaze)
+    beta = cfg.beta if gaze is not None else 0.0
+    torch.manual_seed(cfg.seed)
+    net = AttentionNet(AttentionConfig())
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    rng = np.random.default_rng(cfg.seed)
+    start, best = 0, {"val_loss": float("inf")}
+    state = _resume_state(out, "attention", resume)
+    if state is not None:
+        net.load_state_dict(state["state_dict"])
+        opt.load_state_dict(state["optimizer"])
+        rng.bit_generator.state = state["rng"]
+        start, best = state["meta"]["epoch"], state["best"]
+    meta_base = {"gaze_source": cfg.gaze, "beta": beta, "train_config": asdict(cfg),
+                 "data_sha256": train.data_sha256, "val_sha256": val.data_sha256}
+    n_batches = math.ceil(train.num_windows / cfg.batch_size)
+    if cfg.max_batches:
+        n_batches = min(n_batches, cfg.max_batches)
+    with Progress((cfg.epochs - start) * n_batches, f"attention {cfg.scene}", stream=None if not quiet else _Null()) as bar:
+        for epoch in range(start, cfg.epochs):
+            t0 = time.perf_counter()
+            net.train()
+            for i, batch in enumerate(iter_batches(train, cfg.batch_size, shuffle=True, generator=rng, by_size=True)):
+                if i >= n_batches:
+                    break
+                loss, _, _ = attention_losses(net, batch, train, gaze, beta)
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                bar.update(1, epoch=epoch + 1, loss=loss.item())
+            net.eval()
+            val_loss = attention_val_loss(net, val, gaze, beta)
+            meta = {**meta_base, "epoch": epoch + 1, "val_loss": val_loss, "val_motion_mae": motion_mae(net, val),
+                    "seconds_per_epoch": time.perf_counter() - t0}
+            bar.update(0, val_loss=val_loss)
+            if val_loss < best["val_loss"]:
+                best = meta
+                save_checkpoint(out, "attention", asdict(net.cfg), net.state_dict(), meta)
+            save_checkpoint(out.with_name(out.name + ".last"), "attention", asdict(net.cfg), net.state_dict(), meta,
+                            optimizer=opt.state_dict(), rng=rng.bit_generator.state, best=best)
+    return best
+
+
+def load_attention(path: str | Path) -> tuple[AttentionNet, dict]:
+    """An AttentionNet and its metadata from a checkpoint."""
+    ck = load_checkpoint(path, "attention")
+    cfg = ck["config"]
+    net = AttentionNet(AttentionConfig(mlp_att=tuple(cfg["mlp_att"]), gcn_att=cfg["gcn_att"]))
+    net.load_state_dict(ck["state_dict"])
+    net.eval()
+    return net, ck["meta"]
+
+
+# ----------------------------------------------------------------------------- predictor
+
+
+def predictor_loss(model: GCNPredictor, batch: Batch, alpha: float, k: int, gen: torch.Generator):
+    """L2 on displacements (best of ``k`` per window when k > 1) + alpha KL(z || N(0, I))."""
+    pred, enc = model(batch, k, gen)  # (K, B, N, 12, 2)
+    full = torch.cat([batch.obs[..., -1:, :].expand(k, *batch.obs.shape[:2], 1, 2), pred], dim=-2)
+    pred_rel = full[..., 1:, :] - full[..., :-1, :]
+    se = ((pred_rel - batch.fut_rel) ** 2).sum(-1).mean(-1) * batch.mask  # (K, B, N)
+    l2 = se.sum(-1).min(0).values.sum() / batch.mask.sum()  # min over samples per window
+    kl = (kl_standard_normal(enc.mu_z, enc.logvar_z) * batch.mask).sum() / batch.mask.sum()
+    return l2 + alpha * kl, l2, kl
+
+
+@torch.no_grad()
+def validate(model: GCNPredictor, windows: Windows, num_samples: int, seed: int = 0) -> dict:
+    """Best-of-K and mean-prediction ADE/FDE on ``windows``."""
+    gen = torch.Generator().manual_seed(seed)
+    best, mean = Totals(), Totals()
+    for batch in iter_batches(windows, 128, by_size=True):
+        enc = model.encode(batch)
+        samples = model.decode(model.sample_z(enc, num_samples, gen), batch)
+        best.add(*best_of_k_window(samples, batch.fut, batch.mask), batch.mask)
+        mean.add(*single(model.decode(enc.mu_z[None], batch)[0], batch.fut, batch.mask), batch.mask)
+    return {"ade": best.ade, "fde": best.fde, "mean_ade": mean.ade, "mean_fde": mean.fde}
+
+
+def build_predictor(cfg: dict, attention_state: dict | None) -> GCNPredictor:
+    """A GCNPredictor from a config dict (and the attention network's state, if its variant has one)."""
+    pc = PredictorConfig(**{**cfg, "gcn_si": tuple(cfg["gcn_si"])})
+    att = None
+    if pc.variant in ("agcn", "avgcn"):
+        att = AttentionNet()
+        if attention_state is not None:
+            att.load_state_dict(attention_state)
+    return GCNPredictor(pc, att)
+
+
+def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | Path, resume: bool = False,
+                    quiet: bool = False) -> dict:
+    """Train the predictor of fold ``cfg.scene`` and variant ``cfg.variant``; best on validation ADE."""
+    out = Path(out)
+    train, val = _load_splits(data_dir, cfg.scene)
+    torch.manual_seed(cfg.seed)
+    att_meta = None
+    att = None
+    if cfg.variant in ("agcn", "avgcn"):
+        if not cfg.attention_checkpoint:
+            raise CheckpointError(f"variant {cfg.variant} needs --attention CHECKPOINT (train one with `avgcn train attention`)")
+        att, att_meta = load_attention(cfg.attention_checkpoint)
+    model = GCNPredictor(PredictorConfig(variant=cfg.variant, field_angle=cfg.field_angle), att)
+    params = [p for p in model.parameters() if p.requires_grad]
+    opt = torch.optim.Adam(params, lr=cfg.lr)
+    rng = np.random.default_rng(cfg.seed)
+    gen = torch.Generator().manual_seed(cfg.seed)
+    start, best = 0, {"val_ade": float("inf")}
+    state = _resume_state(out, "predictor", resume)
+    if state is not None:
+        model.load_state_dict(state["state_dict"])
+        opt.load_state_dict(state["optimizer"])
+        rng.bit_generator.state = state["rng"]
+        gen.set_state(state["torch_rng"])
+        start, best = state["meta"]["epoch"], state["best"]
+    meta_base = {"variant": cfg.variant, "train_config": asdict(cfg), "data_sha256": train.data_sha256,
+                 "val_sha256": val.data_sha256,
+                 "gaze_source": att_meta["gaze_source"] if att_meta else "n/a (no attention network)",
+                 "attention_meta": att_meta or {}}
+    n_batches = math.ceil(train.num_windows / cfg.batch_size)
+    if cfg.max_batches:
+        n_batches = min(n_batches, cfg.max_batches)
+    with Progress((cfg.epochs - start) * n_batches, f"{cfg.variant} {cfg.scene}", stream=None if not quiet else _Null()) as bar:
+        for epoch in range(start, cfg.epochs):
+            t0 = time.perf_counter()
+            model.train()
+            for i, batch in enumerate(iter_batches(train, cfg.batch_size, shuffle=True, generator=rng, by_size=True)):
+                if i >= n_batches:
+                    break
+                if cfg.rotate:
+                    batch = rotate_batch(batch, gen)
+                loss, l2, _ = predictor_loss(model, batch, cfg.alpha, cfg.variety_k, gen)
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                bar.update(1, epoch=epoch + 1, loss=loss.item())
+            t_train = time.perf_counter() - t0
+            model.eval()
+            v = validate(model, val, cfg.val_samples)
+            meta = {**meta_base, "epoch": epoch + 1, **{f"val_{k}": x for k, x in v.items()},
+                    "seconds_per_epoch": t_train}
+            bar.update(0, val_ade=v["ade"], val_fde=v["fde"])
+            if v["ade"] < best["val_ade"]:
+                best = meta
+                save_checkpoint(out, "predictor", model.cfg.as_dict(), model.state_dict(), meta)
+            save_checkpoint(out.with_name(out.name + ".last"), "predictor", model.cfg.as_dict(), model.state_dict(),
+                            meta, optimizer=opt.state_dict(), rng=rng.bit_generator.state, torch_rng=gen.get_state(),
+                            best=best)
+    return best
+
+
+def load_predictor(path: str | Path) -> tuple[GCNPredictor, dict]:
+    """A GCNPredictor (with its attention network) and its metadata from a checkpoint."""
+    ck = load_checkpoint(path, "predictor")
+    model = build_predictor(ck["config"], None)
+    try:
+        model.load_state_dict(ck["state_dict"])
+    except RuntimeError as e:
+        raise CheckpointError(f"{path}: weights do not fit the model ({str(e).splitlines()[0][:100]})") from None
+    model.eval()
+    return model, ck["meta"]
+
+
+class _Null:
+    def write(self, s: str) -> None:
+        pass
+
+    def flush(self) -> None:
+        pass
+
+
+# ----------------------------------------------------------------------------- recipes
+
+RECIPES: dict[str, dict] = {
+    # the paper's recipe as written: Adam 1e-4, 200 epochs, plain L2 + alpha KL
+    "as-written": {"lr": 1e-4, "epochs": 200, "variety_k": 1, "rotate": False},
+    # the project's default: shorter schedule, best-of-8 variety loss, rotation augmentation
+    "fast": {"lr": 1e-3, "epochs": 30, "variety_k": 8, "rotate": True},
+}
+ATTENTION_RECIPES: dict[str, dict] = {
+    "as-written": {"lr": 1e-3, "epochs": 100},
+    "fast": {"lr": 1e-3, "epochs": 20},
+}
+
+
+def train_fold(scene: str, data_dir: str | Path, out_dir: str | Path, recipe: str = "fast",
+               variants: tuple[str, ...] = ("gcn", "agcn", "vgcn", "avgcn"), gaze: str = "proxy",
+               seed: int = 0, resume: bool = False) -> dict[str, dict]:
+    """Attention network, then every predictor variant, of one fold; returns each best metadata."""
+    out_dir = Path(out_dir)
+    att_path = out_dir / f"{scene}-attention.pt"
+    results = {}
+    if any(v in ("agcn", "avgcn") for v in variants):
+        if not (resume and att_path.exists() and not att_path.with_name(att_path.name + ".last").exists()):
+            acfg = AttentionTrainConfig(scene, gaze=gaze, seed=seed, **ATTENTION_RECIPES[recipe])
+            results["attention"] = train_attention(acfg, data_dir, att_path,
+                                                   resume=resume and att_path.with_name(att_path.name + ".last").exists())
+    for v in variants:
+        out = out_dir / f"{scene}-{v}.pt"
+        pcfg = PredictorTrainConfig(scene, variant=v, seed=seed, attention_checkpoint=str(att_path),
+                                    extra={"recipe": recipe}, **RECIPES[recipe])
+        results[v] = train_predictor(pcfg, data_dir, out, resume=resume and out.with_name(out.name + ".last").exists())
+    return results
