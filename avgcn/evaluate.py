@@ -11,7 +11,7 @@ from typing import Protocol
 
 import torch
 
-from avgcn.config import NUM_SAMPLES
+from avgcn.config import NUM_SAMPLES, VARIANTS
 from avgcn.data import Batch, Windows, iter_batches
 from avgcn.metrics import Totals, best_of_k_pedestrian, best_of_k_window, single
 from avgcn.models.baseline import constant_velocity
@@ -92,6 +92,9 @@ def make_predictor(model: str, scene: str, **options) -> Predictor:
         return ConstantVelocity()
     if model.startswith("sgan"):
         return _make_sgan(model, scene, **options)
+    if model == "avgcn" or model.startswith("avgcn:"):
+        variant = model.partition(":")[2] or options.get("variant") or "avgcn"
+        return AvgcnPredictor.from_checkpoint(scene, variant, options.get("checkpoint"))
     raise ModelError(f"unknown model {model!r}; valid models: cv, sgan, avgcn")
 
 
@@ -107,8 +110,46 @@ def expand_models(models: list[str], **options) -> list[str]:
     """``models`` with ``sgan`` replaced by the checkpoint sets it stands for, so that each name
     gives one predictor: both ``sgan-models`` and ``sgan-p-models`` when the Social-GAN folder
     holds both (unless ``sgan_set`` picks one); unchanged when ``sgan_checkpoint`` names a file."""
+    if options.get("variant") == "all":
+        models = [name for m in models for name in ([f"avgcn:{v}" for v in VARIANTS] if m == "avgcn" else [m])]
     if "sgan" not in models:
         return list(models)
     from avgcn.models.sgan import sgan_model_names
 
     return [name for m in models for name in (sgan_model_names(**options) if m == "sgan" else [m])]
+
+
+class AvgcnPredictor:
+    """A trained GCN predictor (any variant): 20 samples of z, and z = mu_z for the mean."""
+
+    def __init__(self, model, meta: dict, checkpoint: str) -> None:
+        self.model, self.meta = model, {**meta, "checkpoint": checkpoint}
+        self.name = model.cfg.variant
+
+    @classmethod
+    def from_checkpoint(cls, scene: str, variant: str, checkpoint: str | None = None) -> AvgcnPredictor:
+        """The committed checkpoint of the fold (or ``checkpoint``); one-line ModelError if unusable."""
+        from avgcn.checkpoint import CheckpointError, default_checkpoint
+        from avgcn.train import load_predictor
+
+        if variant not in VARIANTS:
+            raise ModelError(f"unknown variant {variant!r}; valid variants: {', '.join(VARIANTS)}, all")
+        path = checkpoint or default_checkpoint(scene, variant)
+        try:
+            model, meta = load_predictor(path)
+        except CheckpointError as e:
+            raise ModelError(str(e)) from None
+        if model.cfg.variant != variant and not checkpoint:
+            raise ModelError(f"{path}: holds variant {model.cfg.variant}, expected {variant}")
+        return cls(model, meta, str(path))
+
+    def predict(self, batch: Batch, num_samples: int, generator: torch.Generator) -> Prediction:
+        enc = self.model.encode(batch)
+        samples = self.model.decode(self.model.sample_z(enc, num_samples, generator), batch)
+        mean = self.model.decode(enc.mu_z[None], batch)[0]
+        extras = {"adjacency": enc.adjacency}
+        if enc.attention is not None:
+            extras["attention"] = enc.attention
+        if enc.visual_field is not None:
+            extras["visual_field"] = enc.visual_field
+        return Prediction(samples, mean, extras)

@@ -14,12 +14,15 @@ class Progress:
         self.tty = getattr(self.stream, "isatty", lambda: False)()
         self.t0 = time.perf_counter()
         self.fields: dict[str, str] = {}
+        self._last, self.log_every = self.t0, 30.0  # not a terminal (a log file): a line every 30 s
 
     def update(self, n: int = 1, **fields: float | str) -> None:
         """Advance by ``n`` and show ``fields`` (e.g. loss, ade)."""
         self.n += n
         self.fields.update({k: f"{v:.4g}" if isinstance(v, float) else str(v) for k, v in fields.items()})
-        if self.tty or self.n == self.total:
+        now = time.perf_counter()
+        if self.tty or self.n == self.total or now - self._last >= self.log_every:
+            self._last = now
             self._draw()
 
     def _draw(self) -> None:

@@ -1,0 +1,342 @@
+"""The Social-GAN generator (Gupta et al., CVPR 2018), to run the released pretrained checkpoints.
+
+Two checkpoint sets of the release are supported, one file per fold (``{scene}_12_model.pt``):
+
+- ``sgan-models`` (SGAN-20V-20): ``pooling_type='none'``, pedestrians are predicted independently;
+- ``sgan-p-models`` (SGAN-20VP-20): ``pooling_type='pool_net'``, one pooling step after the encoder.
+
+Forward pass, per pedestrian: embed each observed displacement (Linear 2->16), run the encoder
+LSTM from zero state and keep its final hidden state h. With ``pool_net``, for every pair (i, j)
+of one window, j = i included, an MLP maps [embed(p_j - p_i), h_j] (p = last observed position)
+to 8 values and the element-wise max over j is appended to h_i. A context MLP maps that to
+``decoder_h - 8`` values; one 8-dim N(0, 1) noise vector per window (shared by its pedestrians)
+completes the decoder's initial hidden state (cell state 0). The decoder LSTM starts from the
+embedded last observed displacement; each step emits a displacement (Linear 32->2) that is
+embedded as the next input. Positions = last observed position + cumulative displacements.
+
+Checkpoints are read with ``torch.load(weights_only=True)``: no pickled code is ever executed.
+"""
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from avgcn.checkpoint import sha256_file
+from avgcn.config import OBS_LEN, PRED_LEN, SCENES
+from avgcn.data import Batch, relative, user_cache_dir
+from avgcn.evaluate import ModelError, Prediction
+
+SGAN_DIR_ENV = "AVGCN_SGAN_DIR"
+SET_OF_POOLING = {"none": "sgan-models", "pool_net": "sgan-p-models"}  # checkpoint set per pooling type
+SGAN_SETS = tuple(SET_OF_POOLING.values())
+DOWNLOAD_HINT = (
+    "get them with the Social-GAN release's scripts/download_models.sh (github.com/agrimgupta92/sgan: "
+    "https://www.dropbox.com/s/h8q5z4axfgzx9eb/models.zip?dl=0, unzips to models/sgan-models and "
+    f"models/sgan-p-models) and point --sgan-dir (or ${SGAN_DIR_ENV}) at that models/ folder"
+)
+# ADE/FDE (m, best-of-20 per window) published with the release (agrimgupta92/sgan MODEL_ZOO.md, pred_len 12)
+MODEL_ZOO = {
+    "sgan-models": {"eth": (0.71, 1.29), "hotel": (0.48, 1.02), "univ": (0.56, 1.18),
+                    "zara1": (0.34, 0.69), "zara2": (0.31, 0.64)},
+    "sgan-p-models": {"eth": (0.77, 1.39), "hotel": (0.43, 0.88), "univ": (0.75, 1.50),
+                      "zara1": (0.34, 0.68), "zara2": (0.36, 0.73)},
+}
+REPRODUCTION_TOLERANCE = (0.03, 0.05)  # ADE, FDE: allowed |mean over seeds - MODEL_ZOO|
+POOL_MLP_DIM = 512  # hidden width of the pre-pool MLP (fixed in the release, not an arg)
+POOL_CHUNK = 1 << 15  # pairs per pre-pool MLP call (bounds memory on crowded windows)
+
+# Settings this implementation covers; a checkpoint with any other value is refused.
+FIXED_ARGS = {
+    "obs_len": OBS_LEN, "pred_len": PRED_LEN, "noise_type": "gaussian", "noise_mix_type": "global",
+    "batch_norm": False, "num_layers": 1, "pool_every_timestep": False, "dropout": 0.0,
+}
+DIM_ARGS = ("embedding_dim", "encoder_h_dim_g", "decoder_h_dim_g", "mlp_dim", "bottleneck_dim")
+
+
+def mlp(d_in: int, d_hidden: int, d_out: int) -> nn.Sequential:
+    """Linear-ReLU-Linear-ReLU (the release applies ReLU after every layer, the last included)."""
+    return nn.Sequential(nn.Linear(d_in, d_hidden), nn.ReLU(), nn.Linear(d_hidden, d_out), nn.ReLU())
+
+
+class Encoder(nn.Module):
+    """Observed displacements -> final hidden state of an LSTM started from zero."""
+
+    def __init__(self, embedding_dim: int, h_dim: int):
+        super().__init__()
+        self.spatial_embedding = nn.Linear(2, embedding_dim)
+        self.encoder = nn.LSTM(embedding_dim, h_dim, batch_first=True)
+
+    def forward(self, obs_rel: torch.Tensor) -> torch.Tensor:
+        """(P, OBS_LEN, 2) -> (P, H)."""
+        _, (h, _) = self.encoder(self.spatial_embedding(obs_rel))  # h: (1, P, H)
+        return h[0]
+
+
+class PoolNet(nn.Module):
+    """Social pooling once after the encoder: max over a window's pedestrians j of MLP([embed(p_j - p_i), h_j])."""
+
+    def __init__(self, embedding_dim: int, h_dim: int, bottleneck_dim: int):
+        super().__init__()
+        self.spatial_embedding = nn.Linear(2, embedding_dim)
+        self.mlp_pre_pool = mlp(embedding_dim + h_dim, POOL_MLP_DIM, bottleneck_dim)
+
+    def forward(self, h: torch.Tensor, last_pos: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """h (B, N, H), last_pos (B, N, 2), mask (B, N) -> (B, N, D); padded slots never pooled (output 0)."""
+        b, n = mask.shape
+        win, i, j = (mask[:, :, None] & mask[:, None, :]).nonzero(as_tuple=True)  # (M,) real pairs, j = i included
+        rel = last_pos[win, j] - last_pos[win, i]  # (M, 2) position of j relative to i
+        x = torch.cat([self.spatial_embedding(rel), h[win, j]], dim=-1)  # (M, E + H)
+        feats = torch.cat([self.mlp_pre_pool(part) for part in x.split(POOL_CHUNK)])  # (M, D)
+        pooled = feats.new_zeros(b * n, feats.shape[-1])
+        slot = (win * n + i)[:, None].expand_as(feats)  # (M, D) output row of each pair
+        pooled.scatter_reduce_(0, slot, feats, "amax", include_self=False)  # max over j
+        return pooled.view(b, n, -1)
+
+
+class Decoder(nn.Module):
+    """LSTM rolled out from a given hidden state; each step's displacement is the next input."""
+
+    def __init__(self, embedding_dim: int, h_dim: int):
+        super().__init__()
+        self.spatial_embedding = nn.Linear(2, embedding_dim)
+        self.decoder = nn.LSTM(embedding_dim, h_dim, batch_first=True)
+        self.hidden2pos = nn.Linear(h_dim, 2)
+
+    def forward(self, last_rel: torch.Tensor, h0: torch.Tensor, steps: int) -> torch.Tensor:
+        """last_rel (R, 2) last observed displacement, h0 (R, H) -> (R, steps, 2) displacements."""
+        state = (h0[None], torch.zeros_like(h0)[None])  # (1, R, H) each
+        x = self.spatial_embedding(last_rel)[:, None]  # (R, 1, E)
+        out = []
+        for _ in range(steps):
+            y, state = self.decoder(x, state)  # y: (R, 1, H)
+            rel = self.hidden2pos(y)  # (R, 1, 2)
+            out.append(rel)
+            x = self.spatial_embedding(rel)
+        return torch.cat(out, dim=1)
+
+
+class SganGenerator(nn.Module):
+    """The Social-GAN generator; parameter names match the release's ``g_state``."""
+
+    def __init__(self, pooling_type: str = "none", embedding_dim: int = 16, encoder_h_dim: int = 32,
+                 decoder_h_dim: int = 32, mlp_dim: int = 64, bottleneck_dim: int = 8, noise_dim: int = 8,
+                 pred_len: int = PRED_LEN):
+        super().__init__()
+        if pooling_type not in SET_OF_POOLING:
+            raise ValueError(f"unknown pooling type {pooling_type!r}")
+        self.pooling_type, self.noise_dim, self.pred_len = pooling_type, noise_dim, pred_len
+        self.encoder = Encoder(embedding_dim, encoder_h_dim)
+        pool = pooling_type == "pool_net"
+        self.pool_net = PoolNet(embedding_dim, encoder_h_dim, bottleneck_dim) if pool else None
+        self.mlp_decoder_context = mlp(encoder_h_dim + bottleneck_dim * pool, mlp_dim, decoder_h_dim - noise_dim)
+        self.decoder = Decoder(embedding_dim, decoder_h_dim)
+
+    @property
+    def num_parameters(self) -> int:
+        return sum(p.numel() for p in self.parameters())
+
+    def forward(self, obs: torch.Tensor, mask: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        """obs (B, N, OBS_LEN, 2) absolute, mask (B, N), noise (K, B, Z) -> (K, B, N, pred_len, 2) absolute.
+
+        The K samples are folded into the decoder's batch; only real pedestrians are computed,
+        padded slots of the output are 0.
+        """
+        k, p = noise.shape[0], int(mask.sum())
+        obs_rel = relative(obs)[mask]  # (P, OBS_LEN, 2), first displacement 0
+        last_pos = obs[:, :, -1]  # (B, N, 2)
+        h = self.encoder(obs_rel)  # (P, He)
+        if self.pool_net is not None:
+            h_pad = h.new_zeros(*mask.shape, h.shape[-1])  # (B, N, He)
+            h_pad[mask] = h
+            h = torch.cat([h, self.pool_net(h_pad, last_pos, mask)[mask]], dim=-1)  # (P, He + D)
+        context = self.mlp_decoder_context(h)  # (P, Hd - Z)
+        win = mask.nonzero()[:, 0]  # (P,) window of each pedestrian
+        h0 = torch.cat([context.expand(k, -1, -1), noise[:, win]], dim=-1)  # (K, P, Hd)
+        rel = self.decoder(obs_rel[:, -1].repeat(k, 1), h0.reshape(k * p, -1), self.pred_len)  # (K*P, T, 2)
+        pred = last_pos[mask][:, None] + rel.view(k, p, self.pred_len, 2).cumsum(dim=2)  # (K, P, T, 2)
+        out = obs.new_zeros(k, *mask.shape, self.pred_len, 2)
+        out[:, mask] = pred
+        return out
+
+
+def draw_noise(num_samples: int, num_windows: int, dim: int, generator: torch.Generator) -> torch.Tensor:
+    """(K, B, dim) N(0, 1): one vector per sample and window, shared by the window's pedestrians."""
+    return torch.randn((num_samples, num_windows, dim), generator=generator)
+
+
+# ----------------------------------------------------------------------------- checkpoints
+
+
+def _bad(path: Path, what: str) -> ModelError:
+    return ModelError(f"{path}: {what}")
+
+
+def _read(path: Path) -> dict:
+    """The checkpoint object, loaded without executing pickled code; any failure is one line."""
+    if not path.is_file():
+        raise _bad(path, f"Social-GAN checkpoint not found; {DOWNLOAD_HINT}")
+    with open(path, "rb") as f:
+        head = f.read(2)
+    if head[:1] != b"\x80" and head != b"PK":  # legacy pickle (protocol opcode) or zip archive
+        raise _bad(path, "not a readable Social-GAN checkpoint: not a torch file (neither a pickle nor a zip archive)")
+    try:
+        ck = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # noqa: BLE001 - torch raises many types for corrupt files
+        text = " ".join(str(e).split())
+        refused = re.search(r"Unsupported global: GLOBAL (\S+)", text)
+        reason = (f"refused to unpickle {refused.group(1)} (only tensors and plain containers are loaded)"
+                  if refused else f"{type(e).__name__}: {text[:160]}" if text else type(e).__name__)
+        raise _bad(path, f"not a readable Social-GAN checkpoint: {reason}") from None
+    if not isinstance(ck, dict) or not {"args", "g_state"} <= set(ck):
+        found = sorted(map(str, ck))[:6] if isinstance(ck, dict) else type(ck).__name__
+        raise _bad(path, f"not a Social-GAN generator checkpoint (expected a dict with 'args' and 'g_state', found {found})")
+    if not isinstance(ck["args"], dict) or not isinstance(ck["g_state"], dict):
+        raise _bad(path, "not a Social-GAN generator checkpoint ('args' and 'g_state' must be dicts)")
+    return ck
+
+
+def _settings(path: Path, args: dict) -> dict:
+    """Generator settings from a checkpoint's ``args``, refusing what this implementation does not cover."""
+    missing = [k for k in (*FIXED_ARGS, *DIM_ARGS, "pooling_type", "noise_dim") if k not in args]
+    if missing:
+        raise _bad(path, f"Social-GAN args lack {', '.join(missing)}")
+    for key, want in FIXED_ARGS.items():
+        got = args[key]
+        same_kind = isinstance(got, (bool, int, float, str)) and isinstance(got, bool) == isinstance(want, bool)
+        if not (same_kind and got == want):
+            hint = f" (use the *_{PRED_LEN}_model.pt files)" if key == "pred_len" else ""
+            raise _bad(path, f"unsupported Social-GAN setting {key}={got!r}, expected {want!r}{hint}")
+    if not isinstance(args["pooling_type"], str) or args["pooling_type"] not in SET_OF_POOLING:
+        raise _bad(path, f"unsupported Social-GAN pooling_type {args['pooling_type']!r}; "
+                         f"supported: {', '.join(SET_OF_POOLING)}")
+    dims = {k: args[k] for k in DIM_ARGS}
+    noise = args["noise_dim"]
+    noise = noise[0] if isinstance(noise, (tuple, list)) and len(noise) == 1 else noise
+    if not all(type(v) is int and v > 0 for v in (*dims.values(), noise)) or noise >= dims["decoder_h_dim_g"]:
+        raise _bad(path, f"unsupported Social-GAN dimensions {dims} with noise_dim={args['noise_dim']!r}")
+    return dict(pooling_type=args["pooling_type"], embedding_dim=dims["embedding_dim"],
+                encoder_h_dim=dims["encoder_h_dim_g"], decoder_h_dim=dims["decoder_h_dim_g"],
+                mlp_dim=dims["mlp_dim"], bottleneck_dim=dims["bottleneck_dim"], noise_dim=noise)
+
+
+def _check_state(path: Path, model: nn.Module, state: dict) -> None:
+    """The checkpoint's g_state must hold exactly the model's keys, with the same shapes."""
+    want = model.state_dict()
+    for key in want.keys() - state.keys():
+        raise _bad(path, f"g_state lacks {key} (pooling type {model.pooling_type})")
+    for key in state.keys() - want.keys():
+        raise _bad(path, f"g_state has unexpected {key} (pooling type {model.pooling_type})")
+    for key, value in state.items():
+        if not isinstance(value, torch.Tensor) or not value.is_floating_point():
+            raise _bad(path, f"g_state[{key!r}] is not a float tensor")
+        if value.shape != want[key].shape:
+            raise _bad(path, f"g_state[{key!r}] has shape {list(value.shape)}, expected {list(want[key].shape)}")
+
+
+def load_generator(path: str | Path) -> tuple[SganGenerator, dict]:
+    """A released Social-GAN generator and its metadata (path, sha256, pooling type, fold, parameters)."""
+    path = Path(path)
+    ck = _read(path)
+    settings = _settings(path, ck["args"])
+    model = SganGenerator(**settings)
+    _check_state(path, model, ck["g_state"])
+    model.load_state_dict(ck["g_state"])
+    model.eval()
+    meta = {"checkpoint": str(path), "sha256": sha256_file(path), "pooling_type": settings["pooling_type"],
+            "checkpoint_set": SET_OF_POOLING[settings["pooling_type"]],
+            "dataset_name": ck["args"].get("dataset_name"), "parameters": model.num_parameters}
+    return model, meta
+
+
+class SganPredictor:
+    """A released Social-GAN generator as a Predictor (samples only; there is no mean prediction)."""
+
+    def __init__(self, generator: SganGenerator, meta: dict):
+        self.generator = generator
+        self.meta = meta
+        self.name = SET_OF_POOLING[generator.pooling_type]
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path) -> SganPredictor:
+        return cls(*load_generator(path))
+
+    @property
+    def num_parameters(self) -> int:
+        return self.generator.num_parameters
+
+    @torch.no_grad()
+    def predict(self, batch: Batch, num_samples: int, generator: torch.Generator) -> Prediction:
+        noise = draw_noise(num_samples, batch.obs.shape[0], self.generator.noise_dim, generator)  # (K, B, Z)
+        return Prediction(samples=self.generator(batch.obs, batch.mask, noise))
+
+
+# ----------------------------------------------------------------------------- locating checkpoints
+
+
+def find_sets(sgan_dir: str | Path | None = None) -> dict[str, Path]:
+    """The checkpoint sets available: {set name: folder}.
+
+    ``sgan_dir`` (else $AVGCN_SGAN_DIR, else the per-user cache's ``sgan``) is either the folder
+    that holds ``sgan-models/`` and/or ``sgan-p-models/`` (also under a ``models/`` subfolder, as
+    the release unzips) or one of those two folders itself.
+    """
+    root = Path(sgan_dir or os.environ.get(SGAN_DIR_ENV) or user_cache_dir() / "sgan").expanduser()
+    if not root.is_dir():
+        raise ModelError(f"Social-GAN checkpoint folder {root} does not exist; {DOWNLOAD_HINT}")
+    if root.name in SGAN_SETS:
+        return {root.name: root}
+    for base in (root, root / "models"):
+        sets = {name: base / name for name in SGAN_SETS if (base / name).is_dir()}
+        if sets:
+            return sets
+    raise ModelError(f"{root} holds neither sgan-models/ nor sgan-p-models/; {DOWNLOAD_HINT}")
+
+
+def sgan_model_names(sgan_dir: str | Path | None = None, sgan_set: str | None = None,
+                     sgan_checkpoint: str | Path | None = None, **_) -> list[str]:
+    """What model ``sgan`` stands for: each available checkpoint set (``sgan_set`` None or 'both'),
+    the one ``sgan_set`` names, or just ``sgan`` when ``sgan_checkpoint`` picks one file."""
+    if sgan_checkpoint:
+        return ["sgan"]
+    if sgan_set not in (None, "both", *SGAN_SETS):
+        raise ModelError(f"unknown Social-GAN set {sgan_set!r}; valid: {', '.join(SGAN_SETS)}, both")
+    sets = find_sets(sgan_dir)
+    if sgan_set in (None, "both"):
+        return list(sets)
+    if sgan_set not in sets:
+        raise ModelError(f"no {sgan_set}/ folder in {next(iter(sets.values())).parent}; {DOWNLOAD_HINT}")
+    return [sgan_set]
+
+
+def sgan_predictor(model: str, scene: str, sgan_dir: str | Path | None = None, sgan_set: str | None = None,
+                   sgan_checkpoint: str | Path | None = None, **_) -> SganPredictor:
+    """The released generator of ``model`` ('sgan', 'sgan-models' or 'sgan-p-models') for ``scene``'s fold."""
+    if scene not in SCENES:
+        raise ModelError(f"unknown scene {scene!r}; valid scenes: {', '.join(SCENES)}")
+    if sgan_checkpoint:
+        path = Path(sgan_checkpoint)
+    else:
+        names = sgan_model_names(sgan_dir, sgan_set) if model == "sgan" else [model]
+        if names[0] not in SGAN_SETS:
+            raise ModelError(f"unknown Social-GAN set {model!r}; valid: sgan, {', '.join(SGAN_SETS)}")
+        if len(names) > 1:
+            raise ModelError(f"model 'sgan' means {' and '.join(names)} here: choose one with sgan_set "
+                             "or expand the model list with avgcn.evaluate.expand_models")
+        sets = find_sets(sgan_dir)
+        if names[0] not in sets:
+            raise ModelError(f"no {names[0]}/ folder among the Social-GAN checkpoints "
+                             f"({', '.join(map(str, sets.values()))}); {DOWNLOAD_HINT}")
+        path = sets[names[0]] / f"{scene}_{PRED_LEN}_model.pt"
+    predictor = SganPredictor.from_checkpoint(path)
+    if model in SGAN_SETS and predictor.name != model:
+        raise ModelError(f"{path}: pooling type {predictor.meta['pooling_type']} is a {predictor.name} "
+                         f"checkpoint, not {model}")
+    trained_for = predictor.meta["dataset_name"]
+    if trained_for is not None and trained_for != scene:
+        raise ModelError(f"{path}: checkpoint of the {trained_for} fold (trained on the other scenes); "
+                         f"evaluating it on {scene} would test on its training data")
+    return predictor

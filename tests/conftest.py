@@ -1,0 +1,31 @@
+"""Shared fixtures: the ETH/UCY copy to test on, and a private window cache per session."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_DATA = ROOT.parent / "shared" / "datasets" / "eth_ucy"
+
+
+@pytest.fixture(scope="session")
+def data_dir() -> Path:
+    """$AVGCN_DATA, else ../shared/datasets/eth_ucy beside the repository; skip if absent."""
+    path = Path(os.environ.get("AVGCN_DATA") or DEFAULT_DATA).expanduser()
+    if not (path / "eth" / "test").is_dir():
+        pytest.skip(f"no ETH/UCY data at {path} (set AVGCN_DATA)")
+    return path
+
+
+@pytest.fixture(scope="session")
+def _session_cache(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("window-cache")
+
+
+@pytest.fixture(autouse=True)
+def _private_cache(_session_cache, monkeypatch) -> Path:
+    """Every test caches windows in a temporary folder, never in the user's cache."""
+    monkeypatch.setenv("AVGCN_CACHE", str(_session_cache))
+    return _session_cache

@@ -1,0 +1,47 @@
+"""avgcn.report: options reach any model unchanged; labels, meta and seed statistics."""
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+import avgcn.report as report
+from avgcn.data import DataError
+from avgcn.evaluate import ConstantVelocity, ModelError, Prediction
+
+
+class Noisy(ConstantVelocity):
+    """Constant velocity plus seeded noise, with a label and meta like a learned model."""
+
+    name, label = "noisy", "noisy (test)"
+
+    def __init__(self, scene: str, **options):
+        self.meta = {"scene": scene, **options}
+
+    def predict(self, batch, num_samples, generator):
+        mean = super().predict(batch, num_samples, generator).mean
+        noise = torch.randn((num_samples, *mean.shape), generator=generator) * 0.1
+        return Prediction(samples=mean[None] + noise, mean=mean)
+
+
+def test_options_meta_and_seeds(data_dir, monkeypatch):
+    monkeypatch.setattr(report, "make_predictor", lambda name, scene, **o: Noisy(scene, **o))
+    options = {"variant": "agcn", **report.parse_options(["beta=0.5", "device=cpu"])}
+    doc = report.run_eval(["noisy"], ["eth"], data_dir, samples=3, seeds=[0, 1], options=options)
+    entry = doc["results"]["noisy (test)"]
+    assert entry["eth"]["meta"] == {"scene": "eth", "variant": "agcn", "beta": 0.5, "device": "cpu"}
+    assert entry["eth"]["ade_std"] > 0 and entry["average"]["ade"] == entry["eth"]["ade"]
+    assert "mean_ade" in entry["eth"] and entry["eth"]["windows"] == 70
+    json.loads(report.to_json(doc))
+    assert "noisy (test)" in report.eval_table(doc)
+
+
+def test_parse_scenes_and_options():
+    assert report.parse_scenes("all") == ["eth", "hotel", "univ", "zara1", "zara2"]
+    assert report.parse_scenes(" zara1,eth,zara1 ") == ["zara1", "eth"]
+    with pytest.raises(DataError, match="valid scenes"):
+        report.parse_scenes("eth,moon")
+    assert report.parse_options(["n-layers=2", "name=x"]) == {"n_layers": 2, "name": "x"}
+    with pytest.raises(ModelError, match="KEY=VALUE"):
+        report.parse_options(["oops"])
