@@ -145,8 +145,8 @@ class AvgcnPredictor:
 
     def predict(self, batch: Batch, num_samples: int, generator: torch.Generator) -> Prediction:
         enc = self.model.encode(batch)
-        samples = self.model.decode(self.model.sample_z(enc, num_samples, generator), batch)
-        mean = self.model.decode(enc.mu_z[None], batch)[0]
+        samples = self.model.decode(self.model.sample_z(enc, num_samples, generator), enc, batch)
+        mean = self.model.decode(enc.mu_z[None], enc, batch)[0]
         extras = {"adjacency": enc.adjacency}
         if enc.attention is not None:
             extras["attention"] = enc.attention

@@ -16,6 +16,7 @@ from avgcn.config import SCENES, SPLITS
 from avgcn.data import DataError, check_scene, load_split
 from avgcn.evaluate import ModelError, evaluate, expand_models, make_predictor
 from avgcn.progress import Progress
+from avgcn.reference import PAPER
 from avgcn.release import IDENTICAL, compare_with_release
 
 PROTOCOL = "best-of-K, min per window (Social-GAN)"
@@ -131,6 +132,9 @@ def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
         avg_runs = [{k: float(np.mean([by_scene[s][i][k] for s in by_scene])) for k in ("ade", "fde")}
                     for i in range(len(seeds))]
         entry["average"] = _mean_std(avg_runs)
+        for scene, (ade, fde) in PAPER.get(label, {}).items():
+            if scene in entry:
+                entry[scene]["paper"] = {"ade": ade, "fde": fde}
         results[label] = entry
     return {"protocol": PROTOCOL, "samples": samples, "seeds": list(seeds), "data": str(data_dir),
             "scenes": list(scenes), "results": results}
@@ -141,15 +145,25 @@ def eval_table(report: dict) -> str:
     results, scenes, seeds = report["results"], report["scenes"], report["seeds"]
     labels = list(results)
     first = results[labels[0]] if labels else {}
-    rows = [[scene, first[scene]["windows"], first[scene]["pedestrians"],
-             *(f"{results[m][scene]['ade']:.3f}/{results[m][scene]['fde']:.3f}" for m in labels)]
+    columns = [(m, key) for m in labels for key in ("ours", "paper")
+               if key == "ours" or any("paper" in results[m][s] for s in scenes)]
+
+    def cell(m: str, key: str, scene: str) -> str:
+        r = results[m][scene] if key == "ours" else results[m][scene].get("paper")
+        return "" if r is None else f"{r['ade']:.3f}/{r['fde']:.3f}"
+
+    rows = [[scene, first[scene]["windows"], first[scene]["pedestrians"], *(cell(m, k, scene) for m, k in columns)]
             for scene in scenes]
-    rows.append(["AVG", "", "",
-                 *(f"{results[m]['average']['ade']:.3f}/{results[m]['average']['fde']:.3f}" for m in labels)])
+    rows.append(["AVG", "", "", *(cell(m, k, "average") for m, k in columns)])
     seed_txt = f"seed {seeds[0]}" if len(seeds) == 1 else f"mean over seeds {seeds[0]}..{seeds[-1]}"
     title = (f"ADE/FDE (m) on the test split, best-of-{report['samples']}, minimum per window "
              f"(Social-GAN protocol), {seed_txt}")
-    return title + "\n" + text_table(["scene", "windows", "peds", *labels], rows)
+    headers = [m if k == "ours" else f"{m} (paper)" for m, k in columns]
+    gaze = {m: e["meta"]["gaze_source"] for m in labels for e in results[m].values()
+            if isinstance(e, dict) and "gaze_source" in e.get("meta", {})}
+    notes = [f"{m}: gaze source {g}" + (" (PROXY gaze computed from trajectories, NOT human gaze)" if g == "proxy" else "")
+             for m, g in gaze.items()]
+    return "\n".join([title, text_table(["scene", "windows", "peds", *headers], rows), *notes])
 
 
 def to_json(report: dict) -> str:

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from avgcn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from avgcn.checkpoint import CheckpointError, first_line, load_checkpoint, save_checkpoint
 from avgcn.config import NUM_SAMPLES
 from avgcn.data import Batch, Windows, iter_batches, load_split
 from avgcn.gaze import gaze_source, gt_log_attention, kl_attention
@@ -50,6 +50,7 @@ class PredictorTrainConfig:
     alpha: float = 1e-3
     variety_k: int = 1  # >1: best-of-k (variety) L2 per window, as in Social-GAN
     rotate: bool = False  # random rotation augmentation of whole windows
+    residual_decoder: bool = False  # decoder predicts the change of displacement (see PredictorConfig)
     val_samples: int = NUM_SAMPLES
     seed: int = 0
     max_batches: int | None = None
@@ -70,13 +71,29 @@ def _load_splits(data_dir: str | Path, scene: str) -> tuple[Windows, Windows]:
     return load_split(data_dir, scene, "train"), load_split(data_dir, scene, "val")
 
 
-def _resume_state(out: Path, kind: str, resume: bool):
-    last = out.with_name(out.name + ".last")
+# settings a resumed training may change: the length of the schedule and where files are
+RESUMABLE_CHANGES = ("epochs", "max_batches", "attention_checkpoint", "extra")
+
+
+def last_path(out: str | Path) -> Path:
+    """``OUT.last``: the latest epoch of the training writing ``OUT``, what ``--resume`` reads."""
+    return Path(out).with_name(Path(out).name + ".last")
+
+
+def _resume_state(out: Path, kind: str, resume: bool, cfg):
+    """The ``.last`` state of ``out`` to continue from, checked to be a training of ``cfg``."""
+    last = last_path(out)
     if not resume:
         return None
     if not last.exists():
         raise CheckpointError(f"{last}: nothing to resume from")
-    return load_checkpoint(last, kind)
+    state = load_checkpoint(last, kind)
+    saved, now = state["meta"].get("train_config", {}), asdict(cfg)
+    changed = [k for k in now if k not in RESUMABLE_CHANGES and saved.get(k) != now[k]]
+    if changed:
+        diff = ", ".join(f"{k} {saved.get(k)!r} -> {now[k]!r}" for k in changed)
+        raise CheckpointError(f"{last}: cannot resume with different settings ({diff})")
+    return state
 
 
 # ----------------------------------------------------------------------------- attention network
@@ -121,15 +138,15 @@ def train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: str | 
                     quiet: bool = False) -> dict:
     """Train the attention network of fold ``cfg.scene``; returns the best checkpoint's metadata."""
     out = Path(out)
-    train, val = _load_splits(data_dir, cfg.scene)
     gaze = gaze_source(cfg.gaze)
+    train, val = _load_splits(data_dir, cfg.scene)
     beta = cfg.beta if gaze is not None else 0.0
     torch.manual_seed(cfg.seed)
     net = AttentionNet(AttentionConfig())
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     rng = np.random.default_rng(cfg.seed)
     start, best = 0, {"val_loss": float("inf")}
-    state = _resume_state(out, "attention", resume)
+    state = _resume_state(out, "attention", resume, cfg)
     if state is not None:
         net.load_state_dict(state["state_dict"])
         opt.load_state_dict(state["optimizer"])
@@ -160,7 +177,7 @@ def train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: str | 
             if val_loss < best["val_loss"]:
                 best = meta
                 save_checkpoint(out, "attention", asdict(net.cfg), net.state_dict(), meta)
-            save_checkpoint(out.with_name(out.name + ".last"), "attention", asdict(net.cfg), net.state_dict(), meta,
+            save_checkpoint(last_path(out), "attention", asdict(net.cfg), net.state_dict(), meta,
                             optimizer=opt.state_dict(), rng=rng.bit_generator.state, best=best)
     return best
 
@@ -169,8 +186,11 @@ def load_attention(path: str | Path) -> tuple[AttentionNet, dict]:
     """An AttentionNet and its metadata from a checkpoint."""
     ck = load_checkpoint(path, "attention")
     cfg = ck["config"]
-    net = AttentionNet(AttentionConfig(mlp_att=tuple(cfg["mlp_att"]), gcn_att=cfg["gcn_att"]))
-    net.load_state_dict(ck["state_dict"])
+    try:
+        net = AttentionNet(AttentionConfig(mlp_att=tuple(cfg["mlp_att"]), gcn_att=cfg["gcn_att"]))
+        net.load_state_dict(ck["state_dict"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as e:
+        raise CheckpointError(f"{path}: weights do not fit the model ({first_line(e)})") from None
     net.eval()
     return net, ck["meta"]
 
@@ -196,9 +216,9 @@ def validate(model: GCNPredictor, windows: Windows, num_samples: int, seed: int 
     best, mean = Totals(), Totals()
     for batch in iter_batches(windows, 128, by_size=True):
         enc = model.encode(batch)
-        samples = model.decode(model.sample_z(enc, num_samples, gen), batch)
+        samples = model.decode(model.sample_z(enc, num_samples, gen), enc, batch)
         best.add(*best_of_k_window(samples, batch.fut, batch.mask), batch.mask)
-        mean.add(*single(model.decode(enc.mu_z[None], batch)[0], batch.fut, batch.mask), batch.mask)
+        mean.add(*single(model.decode(enc.mu_z[None], enc, batch)[0], batch.fut, batch.mask), batch.mask)
     return {"ade": best.ade, "fde": best.fde, "mean_ade": mean.ade, "mean_fde": mean.fde}
 
 
@@ -225,13 +245,14 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
         if not cfg.attention_checkpoint:
             raise CheckpointError(f"variant {cfg.variant} needs --attention CHECKPOINT (train one with `avgcn train attention`)")
         att, att_meta = load_attention(cfg.attention_checkpoint)
-    model = GCNPredictor(PredictorConfig(variant=cfg.variant, field_angle=cfg.field_angle), att)
+    model = GCNPredictor(PredictorConfig(variant=cfg.variant, field_angle=cfg.field_angle,
+                                         residual_decoder=cfg.residual_decoder), att)
     params = [p for p in model.parameters() if p.requires_grad]
     opt = torch.optim.Adam(params, lr=cfg.lr)
     rng = np.random.default_rng(cfg.seed)
     gen = torch.Generator().manual_seed(cfg.seed)
     start, best = 0, {"val_ade": float("inf")}
-    state = _resume_state(out, "predictor", resume)
+    state = _resume_state(out, "predictor", resume, cfg)
     if state is not None:
         model.load_state_dict(state["state_dict"])
         opt.load_state_dict(state["optimizer"])
@@ -268,7 +289,7 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
             if v["ade"] < best["val_ade"]:
                 best = meta
                 save_checkpoint(out, "predictor", model.cfg.as_dict(), model.state_dict(), meta)
-            save_checkpoint(out.with_name(out.name + ".last"), "predictor", model.cfg.as_dict(), model.state_dict(),
+            save_checkpoint(last_path(out), "predictor", model.cfg.as_dict(), model.state_dict(),
                             meta, optimizer=opt.state_dict(), rng=rng.bit_generator.state, torch_rng=gen.get_state(),
                             best=best)
     return best
@@ -277,11 +298,11 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
 def load_predictor(path: str | Path) -> tuple[GCNPredictor, dict]:
     """A GCNPredictor (with its attention network) and its metadata from a checkpoint."""
     ck = load_checkpoint(path, "predictor")
-    model = build_predictor(ck["config"], None)
     try:
+        model = build_predictor(ck["config"], None)
         model.load_state_dict(ck["state_dict"])
-    except RuntimeError as e:
-        raise CheckpointError(f"{path}: weights do not fit the model ({str(e).splitlines()[0][:100]})") from None
+    except (KeyError, TypeError, ValueError, RuntimeError) as e:
+        raise CheckpointError(f"{path}: weights do not fit the model ({first_line(e)})") from None
     model.eval()
     return model, ck["meta"]
 
@@ -298,9 +319,10 @@ class _Null:
 
 RECIPES: dict[str, dict] = {
     # the paper's recipe as written: Adam 1e-4, 200 epochs, plain L2 + alpha KL
-    "as-written": {"lr": 1e-4, "epochs": 200, "variety_k": 1, "rotate": False},
-    # the project's default: shorter schedule, best-of-8 variety loss, rotation augmentation
-    "fast": {"lr": 1e-3, "epochs": 30, "variety_k": 8, "rotate": True},
+    "as-written": {"lr": 1e-4, "epochs": 200, "variety_k": 1, "rotate": False, "residual_decoder": False},
+    # the project's default: shorter schedule, best-of-8 variety loss, rotation augmentation,
+    # residual decoder (learns constant velocity in tens of steps instead of thousands)
+    "fast": {"lr": 1e-3, "epochs": 30, "variety_k": 8, "rotate": True, "residual_decoder": True},
 }
 ATTENTION_RECIPES: dict[str, dict] = {
     "as-written": {"lr": 1e-3, "epochs": 100},
@@ -308,21 +330,36 @@ ATTENTION_RECIPES: dict[str, dict] = {
 }
 
 
+def recipe_settings(recipe: str, table: dict[str, dict], **given) -> dict:
+    """The settings of ``recipe`` in ``table`` (RECIPES or ATTENTION_RECIPES), with each of the
+    ``given`` ones that is not None on top."""
+    if recipe not in table:
+        raise ValueError(f"unknown recipe {recipe!r}; valid recipes: {', '.join(table)}")
+    return {**table[recipe], **{k: v for k, v in given.items() if v is not None}}
+
+
 def train_fold(scene: str, data_dir: str | Path, out_dir: str | Path, recipe: str = "fast",
                variants: tuple[str, ...] = ("gcn", "agcn", "vgcn", "avgcn"), gaze: str = "proxy",
-               seed: int = 0, resume: bool = False) -> dict[str, dict]:
-    """Attention network, then every predictor variant, of one fold; returns each best metadata."""
+               seed: int = 0, resume: bool = False, epochs: int | None = None,
+               max_batches: int | None = None, quiet: bool = False) -> dict[str, dict]:
+    """Attention network, then every predictor variant, of one fold; returns each best metadata.
+
+    ``epochs`` overrides the recipe's epochs of every training; ``max_batches`` limits each epoch.
+    """
     out_dir = Path(out_dir)
     att_path = out_dir / f"{scene}-attention.pt"
     results = {}
+    schedule = {"epochs": epochs, "max_batches": max_batches}
     if any(v in ("agcn", "avgcn") for v in variants):
-        if not (resume and att_path.exists() and not att_path.with_name(att_path.name + ".last").exists()):
-            acfg = AttentionTrainConfig(scene, gaze=gaze, seed=seed, **ATTENTION_RECIPES[recipe])
-            results["attention"] = train_attention(acfg, data_dir, att_path,
-                                                   resume=resume and att_path.with_name(att_path.name + ".last").exists())
+        if not (resume and att_path.exists() and not last_path(att_path).exists()):
+            acfg = AttentionTrainConfig(scene, gaze=gaze, seed=seed,
+                                        **recipe_settings(recipe, ATTENTION_RECIPES, **schedule))
+            results["attention"] = train_attention(acfg, data_dir, att_path, quiet=quiet,
+                                                   resume=resume and last_path(att_path).exists())
     for v in variants:
         out = out_dir / f"{scene}-{v}.pt"
-        pcfg = PredictorTrainConfig(scene, variant=v, seed=seed, attention_checkpoint=str(att_path),
-                                    extra={"recipe": recipe}, **RECIPES[recipe])
-        results[v] = train_predictor(pcfg, data_dir, out, resume=resume and out.with_name(out.name + ".last").exists())
+        pcfg = PredictorTrainConfig(scene, variant=v, seed=seed, extra={"recipe": recipe},
+                                    attention_checkpoint=str(att_path) if v in ("agcn", "avgcn") else "",
+                                    **recipe_settings(recipe, RECIPES, **schedule))
+        results[v] = train_predictor(pcfg, data_dir, out, quiet=quiet, resume=resume and last_path(out).exists())
     return results

@@ -4,7 +4,11 @@ e_i = LSTM_en(MLP_mot(x_rel_i^{1:t_obs}))            motion feature (32)
 p_i = sum_j a_ij MLP_cont(x_j - x_i)                 social context (16)
 [v_1..v_N] = GCN_si([e_i, p_i]; A_si = [a_1..a_N])  two layers (128, 8)
 mu_z, log Sigma_z = MLP_mean(v_i), MLP_var(v_i);  z ~ N(mu_z, Sigma_z)   (8)
-x_rel^t = MLP_dec(LSTM_de(concat(z, MLP_enc(x_rel^{t-1}))))  with feedback, 12 steps
+x_rel^t = MLP_dec(LSTM_de(concat(z, MLP_enc(x_rel^{t-1})), h_de))  with feedback, 12 steps
+
+Sequence to sequence: the decoder's hidden state h_de starts from the encoder's e_i (both 32
+wide in the paper). Without it every pedestrian of a window would share the same z under the
+plain (uniform) adjacency, and the decoder would know nothing of its own pedestrian's past.
 
 The attention rows a_i come from the variant: ``gcn`` plain adjacency, ``agcn`` the learned
 attention, ``vgcn`` the visual field only, ``avgcn`` the attention then the visual field.
@@ -35,6 +39,7 @@ class PredictorConfig:
     z_dim: int = 8
     mlp_enc: int = 16
     lstm_de: int = 32
+    residual_decoder: bool = False  # option: MLP_dec gives the change of x_rel (x_rel^t = x_rel^{t-1} + MLP_dec)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -44,11 +49,13 @@ class PredictorConfig:
 class Encoded:
     """The predictor's encoding of one Batch."""
 
+    e: torch.Tensor  # (B, N, 32) motion feature e_i, the decoder's initial hidden state
     mu_z: torch.Tensor  # (B, N, z)
     logvar_z: torch.Tensor  # (B, N, z)
     adjacency: torch.Tensor  # (B, N, N) rows a_i used for pooling and GCN_si
     attention: torch.Tensor | None  # (B, N, N) attention before the visual field, if learned
     visual_field: torch.Tensor | None  # (B, N, N) visual-field mask, if used
+    mask: torch.Tensor | None = None  # (B, N) real pedestrians (only they draw samples of z)
 
 
 def gcn_layer(adj: torch.Tensor, h: torch.Tensor, lin: nn.Linear) -> torch.Tensor:
@@ -73,6 +80,8 @@ class GCNPredictor(nn.Module):
         self.mlp_mean = nn.Linear(g2, cfg.z_dim)
         self.mlp_var = nn.Linear(g2, cfg.z_dim)  # log variance
         self.mlp_enc = nn.Linear(2, cfg.mlp_enc)
+        if cfg.lstm_de != cfg.lstm_en:
+            raise ValueError("lstm_de must equal lstm_en: the decoder starts from the encoder's state")
         self.lstm_de = nn.LSTMCell(cfg.z_dim + cfg.mlp_enc, cfg.lstm_de)
         self.mlp_dec = nn.Linear(cfg.lstm_de, 2)
         self.attention_net = attention_net if cfg.variant in ("agcn", "avgcn") else None
@@ -107,35 +116,42 @@ class GCNPredictor(nn.Module):
         p = (torch.relu(self.mlp_cont(p_rel)) * adj[..., None]).sum(2)  # (B, N, 16)
         c = torch.cat([e, p], dim=-1)  # (B, N, 48)
         v = gcn_layer(adj, torch.relu(gcn_layer(adj, c, self.gcn_si1)), self.gcn_si2)  # (B, N, 8)
-        return Encoded(self.mlp_mean(v), self.mlp_var(v), adj, att, vis)
+        return Encoded(e, self.mlp_mean(v), self.mlp_var(v), adj, att, vis, m)
 
-    def decode(self, z: torch.Tensor, batch: Batch, pred_len: int = PRED_LEN) -> torch.Tensor:
+    def decode(self, z: torch.Tensor, enc: Encoded, batch: Batch, pred_len: int = PRED_LEN) -> torch.Tensor:
         """z (K, B, N, z) -> absolute future positions (K, B, N, pred_len, 2)."""
         m = batch.mask
         k, p = z.shape[0], int(m.sum())
         zf = z[:, m].reshape(k * p, -1)  # (K*P, z) real pedestrians only
         x_prev = batch.obs_rel[m][:, -1].repeat(k, 1)  # (K*P, 2) last observed displacement
-        h = zf.new_zeros(k * p, self.cfg.lstm_de)
+        h = enc.e[m].repeat(k, 1)  # (K*P, 32) h_de starts from e_i
         c = torch.zeros_like(h)
         steps = []
         for _ in range(pred_len):
             h, c = self.lstm_de(torch.cat([zf, torch.relu(self.mlp_enc(x_prev))], dim=-1), (h, c))
-            x_prev = self.mlp_dec(h)
+            x_prev = x_prev + self.mlp_dec(h) if self.cfg.residual_decoder else self.mlp_dec(h)
             steps.append(x_prev)
         rel = z.new_zeros(k, *m.shape, pred_len, 2)
         rel[:, m] = torch.stack(steps, dim=1).reshape(k, p, pred_len, 2)
         return batch.obs[..., -1:, :] + rel.cumsum(dim=-2)
 
     def sample_z(self, enc: Encoded, num_samples: int, generator: torch.Generator | None = None) -> torch.Tensor:
-        """z ~ N(mu_z, Sigma_z): (K, B, N, z)."""
-        shape = (num_samples, *enc.mu_z.shape)
-        eps = torch.randn(shape, generator=generator, dtype=enc.mu_z.dtype)
+        """z ~ N(mu_z, Sigma_z): (K, B, N, z).
+
+        Noise is drawn for real pedestrians only (padded slots get eps = 0), so that padding a
+        batch does not change its samples.
+        """
+        mask = enc.mask if enc.mask is not None else torch.ones(enc.mu_z.shape[:2], dtype=torch.bool)
+        eps = enc.mu_z.new_zeros(num_samples, *enc.mu_z.shape)
+        noise = torch.randn((num_samples, int(mask.sum()), enc.mu_z.shape[-1]), generator=generator,
+                            dtype=enc.mu_z.dtype)
+        eps[:, mask] = noise.to(eps.device)
         return enc.mu_z + eps * (0.5 * enc.logvar_z).exp()
 
     def forward(self, batch: Batch, num_samples: int = 1, generator: torch.Generator | None = None) -> tuple[torch.Tensor, Encoded]:
         """Sampled futures (K, B, N, 12, 2) and the encoding."""
         enc = self.encode(batch)
-        return self.decode(self.sample_z(enc, num_samples, generator), batch), enc
+        return self.decode(self.sample_z(enc, num_samples, generator), enc, batch), enc
 
 
 def kl_standard_normal(mu: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:

@@ -29,6 +29,7 @@ from avgcn.checkpoint import sha256_file
 from avgcn.config import OBS_LEN, PRED_LEN, SCENES
 from avgcn.data import Batch, relative, user_cache_dir
 from avgcn.evaluate import ModelError, Prediction
+from avgcn.reference import PAPER
 
 SGAN_DIR_ENV = "AVGCN_SGAN_DIR"
 SET_OF_POOLING = {"none": "sgan-models", "pool_net": "sgan-p-models"}  # checkpoint set per pooling type
@@ -38,13 +39,7 @@ DOWNLOAD_HINT = (
     "https://www.dropbox.com/s/h8q5z4axfgzx9eb/models.zip?dl=0, unzips to models/sgan-models and "
     f"models/sgan-p-models) and point --sgan-dir (or ${SGAN_DIR_ENV}) at that models/ folder"
 )
-# ADE/FDE (m, best-of-20 per window) published with the release (agrimgupta92/sgan MODEL_ZOO.md, pred_len 12)
-MODEL_ZOO = {
-    "sgan-models": {"eth": (0.71, 1.29), "hotel": (0.48, 1.02), "univ": (0.56, 1.18),
-                    "zara1": (0.34, 0.69), "zara2": (0.31, 0.64)},
-    "sgan-p-models": {"eth": (0.77, 1.39), "hotel": (0.43, 0.88), "univ": (0.75, 1.50),
-                      "zara1": (0.34, 0.68), "zara2": (0.36, 0.73)},
-}
+MODEL_ZOO = {k: PAPER[k] for k in ("sgan-models", "sgan-p-models")}  # published with the release
 REPRODUCTION_TOLERANCE = (0.03, 0.05)  # ADE, FDE: allowed |mean over seeds - MODEL_ZOO|
 POOL_MLP_DIM = 512  # hidden width of the pre-pool MLP (fixed in the release, not an arg)
 POOL_CHUNK = 1 << 15  # pairs per pre-pool MLP call (bounds memory on crowded windows)

@@ -1,0 +1,28 @@
+"""Published numbers that our results are compared with (ADE/FDE in metres, best-of-20).
+
+Sources: the AVGCN paper (Tables 1-3) and the Social-GAN release's MODEL_ZOO.md (pred_len 12).
+"""
+from __future__ import annotations
+
+# AVGCN paper, Table 2 (AVGCN) and Table 3 (ablations): scene -> (ADE, FDE)
+PAPER: dict[str, dict[str, tuple[float, float]]] = {
+    "avgcn": {"eth": (0.62, 1.06), "hotel": (0.31, 0.58), "univ": (0.55, 1.20), "zara1": (0.33, 0.70),
+              "zara2": (0.27, 0.58), "average": (0.416, 0.824)},
+    "gcn": {"eth": (0.72, 1.41), "hotel": (0.37, 0.71), "univ": (0.64, 1.34), "zara1": (0.34, 0.71),
+            "zara2": (0.30, 0.62), "average": (0.474, 0.958)},
+    "agcn": {"eth": (0.77, 1.35), "hotel": (0.30, 0.58), "univ": (0.55, 1.18), "zara1": (0.33, 0.70),
+             "zara2": (0.26, 0.56), "average": (0.44, 0.872)},
+    "vgcn": {"eth": (0.69, 1.26), "hotel": (0.33, 0.56), "univ": (0.63, 1.33), "zara1": (0.35, 0.70),
+             "zara2": (0.27, 0.57), "average": (0.454, 0.884)},
+    # the released Social-GAN generators, as published with them (MODEL_ZOO.md)
+    "sgan-models": {"eth": (0.71, 1.29), "hotel": (0.48, 1.02), "univ": (0.56, 1.18), "zara1": (0.34, 0.69),
+                    "zara2": (0.31, 0.64)},
+    "sgan-p-models": {"eth": (0.77, 1.39), "hotel": (0.43, 0.88), "univ": (0.75, 1.50), "zara1": (0.34, 0.68),
+                      "zara2": (0.36, 0.73)},
+}
+
+# AVGCN paper, Table 1: one-step motion MAE of the attention network (with / without attention loss)
+PAPER_TABLE1: dict[str, tuple[float, float]] = {
+    "eth": (0.130, 0.141), "hotel": (0.075, 0.081), "univ": (0.075, 0.083), "zara1": (0.088, 0.096),
+    "zara2": (0.059, 0.058), "average": (0.085, 0.092),
+}
