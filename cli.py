@@ -1,8 +1,8 @@
-"""The ``avgcn`` command: data management and evaluation on ETH/UCY (Social-GAN protocol).
+"""The ``avgcn`` command: data management, training and evaluation on ETH/UCY (Social-GAN protocol).
 
-Commands parse options and print; the work lives in ``avgcn.report``, ``avgcn.release`` and
-``avgcn.data``. Expected failures (bad data, unknown model, unreadable path) end in one line
-``error: <message>`` on stderr and exit code 1.
+Commands parse options and print; the work lives in ``avgcn.report``, ``avgcn.release``,
+``avgcn.train`` and ``avgcn.data``. Expected failures (bad data, unknown model, unreadable path)
+end in one line ``error: <message>`` on stderr and exit code 1.
 """
 from __future__ import annotations
 
@@ -12,13 +12,17 @@ from enum import Enum
 from pathlib import Path
 from typing import Annotated, Optional
 
+import torch
 import typer
 from typer.core import TyperGroup
 
-from avgcn import __version__, release, report
-from avgcn.config import NUM_SAMPLES, VARIANTS
-from avgcn.data import DATA_ENV, DataError, bench_cache, clear_cache, resolve_data_dir, windows_cache_dir
+from avgcn import __version__, release, report, train
+from avgcn.checkpoint import PACKAGE_CHECKPOINTS, CheckpointError
+from avgcn.config import FIELD_ANGLE_DEG, NUM_SAMPLES, VARIANTS
+from avgcn.data import (DATA_ENV, DataError, bench_cache, clear_cache, resolve_data_dir, split_dir,
+                        windows_cache_dir)
 from avgcn.evaluate import ModelError
+from avgcn.gaze import gaze_label, gaze_source
 
 # Typer's own usage errors are click exceptions; found through the MRO so that both the click
 # Typer vendors (typer >= 0.2x) and the click package it used before do
@@ -83,7 +87,7 @@ def user_errors(command):
     def wrapper(*args, **kwargs):
         try:
             return command(*args, **kwargs)
-        except (DataError, ModelError, OSError) as e:
+        except (DataError, ModelError, CheckpointError, OSError) as e:
             typer.echo(f"error: {one_line(e) or type(e).__name__}", err=True)
             raise typer.Exit(1) from None
 
@@ -183,6 +187,223 @@ def data_bench(
                + report.text_table(["load", "cold ms", "warm ms", "cold/warm"], rows))
 
 
+# ----------------------------------------------------------------------------- training
+
+train_app = typer.Typer(
+    help="Train the attention network and the GCN predictors of a fold (named by its test scene: "
+    "train on SCENE/train, keep the best epoch on SCENE/val). Files go to ./checkpoints/ by "
+    "default; the package's committed checkpoints (avgcn/checkpoints/, what `avgcn eval` uses) "
+    "are written only when --out names them.",
+    no_args_is_help=True,
+)
+app.add_typer(train_app, name="train")
+
+
+class Recipe(str, Enum):
+    fast = "fast"
+    as_written = "as-written"
+
+
+TrainSceneOpt = Annotated[str, typer.Option("--scene", "-s", help="Fold, named by its test scene: eth, hotel, univ, zara1, zara2.")]
+TrainRecipeOpt = Annotated[Optional[Recipe], typer.Option(
+    show_default=False, help="fast (default): the project's shorter schedule (predictors: Adam 1e-3, "
+    "30 epochs, best-of-8 variety loss, rotation, residual decoder; attention: 20 epochs); "
+    "as-written: the paper's "
+    "(predictors: Adam 1e-4, 200 epochs, plain L2 + alpha KL, no variety loss, no rotation; "
+    "attention: Adam 1e-3, 100 epochs). Options given below override it.")]
+TrainAsWrittenOpt = Annotated[bool, typer.Option("--as-written", help="Same as --recipe as-written.")]
+TrainGazeOpt = Annotated[str, typer.Option(
+    help="Gaze of the attention loss: proxy (computed from the observed tracks: PROXY gaze, NOT "
+    "human gaze), none (beta = 0: motion loss only) or file:PATH (recorded gaze, CSV "
+    "recording,frame_id,ped_id,x,y; see avgcn/gaze.py).")]
+TrainSeedOpt = Annotated[int, typer.Option(help="Random seed (initial weights, batch order, samples).")]
+TrainResumeOpt = Annotated[bool, typer.Option(
+    "--resume", help="Continue from OUT.last (the latest finished epoch, with optimiser and RNG "
+    "state: the result equals an uninterrupted run); same settings, a larger --epochs allowed.")]
+TrainThreadsOpt = Annotated[int, typer.Option(min=1, help="CPU threads for torch.")]
+TrainEpochsOpt = Annotated[Optional[int], typer.Option(min=1, show_default=False, help="Epochs (default: the recipe's).")]
+TrainLrOpt = Annotated[Optional[float], typer.Option(min=0.0, show_default=False, help="Adam learning rate (default: the recipe's).")]
+TrainMaxBatchesOpt = Annotated[Optional[int], typer.Option(min=1, hidden=True, help="At most this many batches per epoch (tests).")]
+TrainOutOpt = Annotated[Optional[Path], typer.Option(
+    show_default=False, help="Best checkpoint (default ./checkpoints/SCENE-attention.pt or "
+    "SCENE-VARIANT.pt in the current folder; to replace the package's committed checkpoints pass "
+    "--out avgcn/checkpoints/... explicitly).")]
+
+
+def _recipe(recipe: Optional[Recipe], as_written: bool) -> str:
+    if as_written and recipe is Recipe.fast:
+        raise ModelError("--as-written contradicts --recipe fast; give one of them")
+    return "as-written" if as_written else (recipe or Recipe.fast).value
+
+
+def _default_out(out: Optional[Path], name: str) -> Path:
+    """``out`` if given, else ./checkpoints/NAME -- never the package's checkpoints by default."""
+    if out is not None:
+        return out
+    path = Path("checkpoints") / name
+    if path.resolve().parent == PACKAGE_CHECKPOINTS.resolve():
+        raise ModelError(f"the default output {path} is the package's committed checkpoints; "
+                         "pass --out explicitly to replace them")
+    return path
+
+
+def _fold_data(data: Optional[Path], scene: str) -> Path:
+    """The data folder, checked to hold the fold's train and val splits (before any output)."""
+    data_dir = resolve_data_dir(data)
+    for split in ("train", "val"):
+        split_dir(data_dir, scene, split)
+    return data_dir
+
+
+def _check_resume(out: Path, resume: bool) -> None:
+    if resume and not train.last_path(out).is_file():
+        raise CheckpointError(f"{train.last_path(out)}: nothing to resume from (train without --resume first)")
+
+
+def _trained(kind: str, out: Path, best: dict) -> str:
+    """One summary line of a finished training: best epoch, its validation metrics, the files."""
+    if "epoch" not in best:
+        raise ModelError(f"{kind}: no epoch gave a finite validation score; {out} not written")
+    scores = " ".join(f"{k} {v:.4f}" for k, v in best.items() if k.startswith("val_") and isinstance(v, float))
+    total = best["train_config"]["epochs"]
+    return f"{kind}: best epoch {best['epoch']}/{total}: {scores}; wrote {out} and {train.last_path(out)} (--resume)"
+
+
+@train_app.command("attention")
+@user_errors
+def train_attention_cmd(
+    scene: TrainSceneOpt,
+    gaze: TrainGazeOpt = "proxy",
+    beta: Annotated[float, typer.Option(min=0.0, help="Weight of the KL to the gaze attention (paper: 0.5).")] = 0.5,
+    recipe: TrainRecipeOpt = None,
+    as_written: TrainAsWrittenOpt = False,
+    epochs: TrainEpochsOpt = None,
+    lr: TrainLrOpt = None,
+    seed: TrainSeedOpt = 0,
+    out: TrainOutOpt = None,
+    resume: TrainResumeOpt = False,
+    data: DataOpt = None,
+    threads: TrainThreadsOpt = 1,
+    max_batches: TrainMaxBatchesOpt = None,
+) -> None:
+    """Train the attention network of a fold (paper II.C.1): next-motion loss + beta KL(a || a_gt).
+
+    Writes OUT (the epoch with the lowest validation loss) and OUT.last (the latest epoch, what
+    --resume reads). The gaze source is printed and stored in the checkpoint.
+    """
+    torch.set_num_threads(threads)
+    data_dir = _fold_data(data, scene)
+    gaze_source(gaze)  # a bad gaze source fails before anything else
+    out = _default_out(out, f"{scene}-attention.pt")
+    _check_resume(out, resume)
+    settings = train.recipe_settings(_recipe(recipe, as_written), train.ATTENTION_RECIPES, epochs=epochs, lr=lr)
+    cfg = train.AttentionTrainConfig(scene, gaze=gaze, beta=beta, seed=seed, max_batches=max_batches, **settings)
+    typer.echo(f"attention network, fold {scene}; gaze: {gaze_label(gaze)}; "
+               f"beta {beta if gaze != 'none' else 0.0}, lr {cfg.lr:g}, epochs {cfg.epochs}")
+    best = train.train_attention(cfg, data_dir, out, resume=resume)
+    typer.echo(_trained("attention", out, best))
+
+
+@train_app.command("predictor")
+@user_errors
+def train_predictor_cmd(
+    scene: TrainSceneOpt,
+    variant: Annotated[str, typer.Option(
+        help="gcn (plain adjacency), agcn (learned attention), vgcn (visual field), avgcn (both).")] = "avgcn",
+    attention: Annotated[Optional[Path], typer.Option(
+        show_default=False, help="Attention checkpoint for agcn/avgcn (default: SCENE-attention.pt "
+        "beside OUT, where `avgcn train attention` writes it).")] = None,
+    recipe: TrainRecipeOpt = None,
+    as_written: TrainAsWrittenOpt = False,
+    epochs: TrainEpochsOpt = None,
+    lr: TrainLrOpt = None,
+    variety_k: Annotated[Optional[int], typer.Option(
+        min=1, show_default=False, help="Best-of-k L2 per window (1: plain L2; default: the recipe's).")] = None,
+    rotate: Annotated[Optional[bool], typer.Option(
+        "--rotate/--no-rotate", show_default=False, help="Random rotation of whole windows (default: the recipe's).")] = None,
+    field_angle: Annotated[float, typer.Option(min=0.0, max=360.0, help="Visual field in degrees (vgcn, avgcn).")] = FIELD_ANGLE_DEG,
+    alpha: Annotated[float, typer.Option(min=0.0, help="Weight of KL(z || N(0, I)) (paper: 0.001).")] = 1e-3,
+    seed: TrainSeedOpt = 0,
+    out: TrainOutOpt = None,
+    resume: TrainResumeOpt = False,
+    data: DataOpt = None,
+    threads: TrainThreadsOpt = 1,
+    max_batches: TrainMaxBatchesOpt = None,
+) -> None:
+    """Train the GCN predictor of a fold (paper II.B) in one variant (paper Table 3).
+
+    Writes OUT (the epoch with the lowest validation ADE, best of 20) and OUT.last (the latest
+    epoch, what --resume reads). Evaluate it with `avgcn eval -m avgcn --variant V --checkpoint OUT`.
+    """
+    torch.set_num_threads(threads)
+    data_dir = _fold_data(data, scene)
+    if variant not in VARIANTS:
+        raise ModelError(f"unknown variant {variant!r}; valid variants: {', '.join(VARIANTS)}")
+    out = _default_out(out, f"{scene}-{variant}.pt")
+    _check_resume(out, resume)
+    recipe_name = _recipe(recipe, as_written)
+    settings = train.recipe_settings(recipe_name, train.RECIPES, epochs=epochs, lr=lr, variety_k=variety_k, rotate=rotate)
+    att_text = "no attention network"
+    if variant in ("agcn", "avgcn"):
+        attention = attention or out.parent / f"{scene}-attention.pt"
+        if not attention.is_file():
+            raise ModelError(f"variant {variant} needs an attention checkpoint: {attention} not found; train "
+                             f"one with `avgcn train attention --scene {scene}` or pass --attention PATH")
+        _, att_meta = train.load_attention(attention)
+        att_text = f"attention {attention}; gaze: {gaze_label(att_meta.get('gaze_source', 'unknown'))}"
+    cfg = train.PredictorTrainConfig(scene, variant=variant, field_angle=field_angle, alpha=alpha, seed=seed,
+                                     max_batches=max_batches, attention_checkpoint=str(attention or ""),
+                                     extra={"recipe": recipe_name}, **settings)
+    typer.echo(f"predictor {variant}, fold {scene}; {att_text}; recipe {recipe_name}: lr {cfg.lr:g}, "
+               f"epochs {cfg.epochs}, variety_k {cfg.variety_k}, rotate {cfg.rotate}, "
+               f"residual decoder {cfg.residual_decoder}, alpha {cfg.alpha:g}")
+    best = train.train_predictor(cfg, data_dir, out, resume=resume)
+    typer.echo(_trained(variant, out, best))
+
+
+@train_app.command("fold")
+@user_errors
+def train_fold_cmd(
+    scene: Annotated[str, typer.Option("--scene", "-s", help="Fold(s), comma-separated, or 'all'.")],
+    recipe: TrainRecipeOpt = None,
+    as_written: TrainAsWrittenOpt = False,
+    variants: Annotated[str, typer.Option(help="Predictor variants, comma-separated.")] = ",".join(VARIANTS),
+    gaze: TrainGazeOpt = "proxy",
+    epochs: Annotated[Optional[int], typer.Option(
+        min=1, show_default=False, help="Epochs of every training (default: the recipe's).")] = None,
+    seed: TrainSeedOpt = 0,
+    out: Annotated[Optional[Path], typer.Option(
+        show_default=False, help="Folder for SCENE-attention.pt and SCENE-VARIANT.pt (default "
+        "./checkpoints/; to replace the package's committed checkpoints pass --out avgcn/checkpoints "
+        "explicitly).")] = None,
+    resume: Annotated[bool, typer.Option(
+        "--resume", help="Continue every training that has a .last file; start the others.")] = False,
+    data: DataOpt = None,
+    threads: TrainThreadsOpt = 1,
+    max_batches: TrainMaxBatchesOpt = None,
+) -> None:
+    """Train a whole fold: the attention network (if agcn/avgcn are asked for), then each variant.
+
+    Predictors agcn/avgcn use the fold's new attention network. One line per training is printed.
+    """
+    torch.set_num_threads(threads)
+    scenes = report.parse_scenes(scene)
+    data_dir = [_fold_data(data, s) for s in scenes][0]  # every fold's data is checked first
+    names = report.split_list(variants)
+    bad = [v for v in names if v not in VARIANTS] or ([] if names else ["(none)"])
+    if bad:
+        raise ModelError(f"unknown variant {bad[0]!r}; valid variants: {', '.join(VARIANTS)}")
+    gaze_source(gaze)  # a bad gaze file fails before any training
+    out_dir = out if out is not None else _default_out(None, "x.pt").parent
+    recipe_name = _recipe(recipe, as_written)
+    typer.echo(f"recipe {recipe_name}; gaze: {gaze_label(gaze)}; into {out_dir}")
+    for s in scenes:
+        res = train.train_fold(s, data_dir, out_dir, recipe_name, tuple(names), gaze=gaze,
+                               seed=seed, resume=resume, epochs=epochs, max_batches=max_batches)
+        for kind, best in res.items():
+            typer.echo(f"{s} " + _trained(kind, out_dir / f"{s}-{kind}.pt", best))
+
+
 # ----------------------------------------------------------------------------- evaluation
 
 
@@ -227,6 +448,135 @@ def eval_cmd(
     result = report.run_eval(models, report.parse_scenes(scene), resolve_data_dir(data), samples,
                              list(range(seed, seed + seeds)), options, progress=True)
     typer.echo(report.to_json(result) if fmt is Format.json else report.eval_table(result))
+
+
+
+# ----------------------------------------------------------------------------- dashboard (Rerun)
+# The work lives in viz.commands; rerun is imported only when a dashboard command runs.
+
+from viz import DEFAULT_VIEWER_URL  # noqa: E402
+from viz.runs import DEFAULT_RULE  # noqa: E402
+
+viz_app = typer.Typer(help="Rerun dashboard: record a scene's windows, predictions, attention and visual "
+                      "fields into one .rrd (open it with `rerun FILE`).", no_args_is_help=True)
+app.add_typer(viz_app, name="viz")
+compare_app = typer.Typer(help="Side-by-side Rerun recordings of AVGCN and another model.", no_args_is_help=True)
+app.add_typer(compare_app, name="compare")
+
+SceneArg = Annotated[str, typer.Argument(help="Test scene: eth, hotel, univ, zara1 or zara2.", show_default=False)]
+UrlArg = Annotated[Optional[str], typer.Argument(
+    metavar="URL", show_default=False,
+    help=f"With --connect: the viewer's address (default {DEFAULT_VIEWER_URL}).")]
+WindowOpt = Annotated[Optional[list[str]], typer.Option(
+    "--window", "-w", show_default=False,
+    help="Window number(s) of the test split to record; repeat or comma-separate (--window 3 -w 5,7).")]
+FramesOpt = Annotated[Optional[str], typer.Option(
+    "--frames", show_default=False, help="Dataset frame range A:B; records the windows whose 20 frames lie within it.")]
+AllOpt = Annotated[bool, typer.Option("--all", help="Record every window of the test split.")]
+VizVariantOpt = Annotated[str, typer.Option(help=f"AVGCN variant: {', '.join(VARIANTS)}.")]
+VizCheckpointOpt = Annotated[Optional[Path], typer.Option(
+    show_default=False, help="AVGCN checkpoint (default: the committed one of the fold, "
+    "avgcn/checkpoints/SCENE-VARIANT.pt).")]
+VizSamplesOpt = Annotated[int, typer.Option("--samples", "-k", min=1, help="Samples per pedestrian.")]
+SeedOpt = Annotated[int, typer.Option(help="Random seed (same seed, same recording).")]
+FocalOpt = Annotated[Optional[float], typer.Option(
+    show_default=False, help="Pedestrian id whose attention is drawn (default: each pedestrian in turn); "
+    "alone, it records the windows of that pedestrian.")]
+OutOpt = Annotated[Optional[Path], typer.Option(
+    "--out", "-O", show_default=False, help="The .rrd to write (default recordings/SCENE-MODEL.rrd; "
+    "with --connect, only written when given).")]
+ConnectOpt = Annotated[bool, typer.Option(
+    "--connect", help=f"Stream live to a running viewer: --connect [URL] (default {DEFAULT_VIEWER_URL}).")]
+
+
+def _selection(window, frames, all_, focal):
+    from viz.commands import Selection
+
+    return Selection(windows=window, frames=frames, all=all_, focal=focal)
+
+
+@viz_app.command("scene", help="Record one scene's test windows with an AVGCN checkpoint into a .rrd.\n\n"
+                 "Per window: observed tracks (8), ground truth (12), the samples and the mean prediction, "
+                 "pedestrian ids, attention circles of the focal pedestrian, visual-field cones, velocity arrows, "
+                 "per-window ADE/FDE and a notes panel. Without --window, --frames or --all it records "
+                 + DEFAULT_RULE + ".")
+@user_errors
+def viz_scene_cmd(
+    scene: SceneArg, url: UrlArg = None, window: WindowOpt = None, frames: FramesOpt = None, all_: AllOpt = False,
+    variant: VizVariantOpt = "avgcn", checkpoint: VizCheckpointOpt = None, samples: VizSamplesOpt = NUM_SAMPLES,
+    seed: SeedOpt = 0, focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
+) -> None:
+    """Record one scene's test windows with an AVGCN checkpoint into a .rrd (help: see the decorator)."""
+    from viz import commands
+
+    scene, viewer = commands.connect_target(scene, connect, url)
+    result = commands.viz_scene(scene, _selection(window, frames, all_, focal), variant, checkpoint, samples, seed,
+                                out, viewer, data)
+    typer.echo(result.message())
+
+
+@compare_app.command("sgan")
+@user_errors
+def compare_sgan_cmd(
+    scene: SceneArg, url: UrlArg = None,
+    sgan_checkpoint: Annotated[Optional[Path], typer.Option(
+        show_default=False, help="One Social-GAN generator file instead of the fold's in --sgan-dir.")] = None,
+    sgan_dir: Annotated[Optional[Path], typer.Option(
+        envvar="AVGCN_SGAN_DIR", show_default=False,
+        help="Folder with the official Social-GAN generators (sgan-models/, sgan-p-models/).")] = None,
+    sgan_set: Annotated[str, typer.Option(help="Checkpoint set: sgan-models or sgan-p-models.")] = "sgan-models",
+    window: WindowOpt = None, frames: FramesOpt = None, all_: AllOpt = False, variant: VizVariantOpt = "avgcn",
+    checkpoint: VizCheckpointOpt = None, samples: VizSamplesOpt = NUM_SAMPLES, seed: SeedOpt = 0,
+    focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
+) -> None:
+    """Record AVGCN and Social-GAN side by side on the same windows into one .rrd.
+
+    Two 2D views share the observed and ground-truth tracks, each with its model's samples; the
+    ADE/FDE of both per window; the notes rank the windows where AVGCN wins or loses most.
+    Window choice as in `avgcn viz scene`.
+    """
+    from viz import commands
+
+    scene, viewer = commands.connect_target(scene, connect, url)
+    result = commands.compare_sgan(scene, _selection(window, frames, all_, focal), variant, checkpoint, sgan_set,
+                                   sgan_dir, sgan_checkpoint, samples, seed, out, viewer, data)
+    typer.echo(result.message())
+
+
+@viz_app.command("screenshot")
+@user_errors
+def viz_screenshot_cmd(
+    rrd: Annotated[Path, typer.Argument(help="A recording made by `avgcn viz` or `avgcn compare`.")],
+    png: Annotated[Path, typer.Argument(help="The PNG to write, e.g. docs/dashboard.png.")],
+    frame: Annotated[Optional[int], typer.Option(
+        show_default=False, help="Time to show (default: 5 steps after t_obs of the most crowded window).")] = None,
+    timeline: Annotated[str, typer.Option(help="Timeline of --frame: frame or window.")] = "frame",
+    size: Annotated[str, typer.Option(help="Viewer size WIDTHxHEIGHT.")] = "1600x1000",
+) -> None:
+    """Screenshot a recording in a headless Rerun viewer (software Vulkan, 127.0.0.1 only)."""
+    from viz import commands
+
+    for report_line in commands.screenshot(rrd, png, frame, timeline, size):
+        typer.echo(f"warning: {report_line}", err=True)
+    typer.echo(f"wrote {png}")
+
+
+@viz_app.command("bench")
+@user_errors
+def viz_bench_cmd(
+    scene: Annotated[str, typer.Argument(help="Test scene.")] = "zara1",
+    checkpoint: VizCheckpointOpt = None,
+    compare: Annotated[bool, typer.Option("--compare", help="Also time `compare sgan SCENE --all`.")] = False,
+    sgan_dir: Annotated[Optional[Path], typer.Option(envvar="AVGCN_SGAN_DIR", show_default=False,
+                                                     help="Social-GAN checkpoint folder (for --compare).")] = None,
+    data: DataOpt = None,
+) -> None:
+    """Time recording a whole scene (--all, inference included): windows/s and bytes/window."""
+    from viz import bench
+
+    typer.echo(bench.report(bench.bench(scene, checkpoint, data=data), f"viz scene {scene} --all"))
+    if compare:
+        typer.echo(bench.report(bench.bench(scene, checkpoint, True, sgan_dir, data), f"compare sgan {scene} --all"))
 
 
 if __name__ == "__main__":

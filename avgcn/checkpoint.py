@@ -8,7 +8,7 @@ import hashlib
 import os
 import pickle
 import subprocess
-import zipfile
+import warnings
 from pathlib import Path
 
 import torch
@@ -68,18 +68,34 @@ def load_checkpoint(path: str | Path, kind: str | None = None) -> dict:
     if not path.is_file():
         raise CheckpointError(f"{path}: checkpoint not found")
     try:
-        ck = torch.load(path, map_location="cpu", weights_only=True)
-    except (pickle.UnpicklingError, RuntimeError, EOFError, zipfile.BadZipFile, OSError, ValueError) as e:
-        first = str(e).strip().splitlines()[0] if str(e).strip() else e.__class__.__name__
-        raise CheckpointError(f"{path}: not a readable avgcn checkpoint ({first[:120]})") from None
+        with warnings.catch_warnings():  # e.g. "pickle protocol 4": the error below says enough
+            warnings.simplefilter("ignore")
+            ck = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as e:
+        if "weights only" in str(e).lower():
+            raise CheckpointError(f"{path}: refused: it holds pickled objects other than weights "
+                                  "(never executed)") from None
+        raise CheckpointError(f"{path}: not a readable avgcn checkpoint ({first_line(e)})") from None
+    except Exception as e:  # noqa: BLE001 -- any failure of a corrupt, truncated or foreign file
+        raise CheckpointError(f"{path}: not a readable avgcn checkpoint (corrupt or truncated: "
+                              f"{first_line(e)})") from None
     if not isinstance(ck, dict) or ck.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not an avgcn checkpoint")
     version = ck.get("format_version")
     if not isinstance(version, int) or version > FORMAT_VERSION:
         raise CheckpointError(f"{path}: checkpoint format {version} is newer than this avgcn reads ({FORMAT_VERSION}); upgrade avgcn")
     if kind is not None and ck.get("kind") != kind:
-        raise CheckpointError(f"{path}: holds a {ck.get('kind')} checkpoint, expected {kind}")
+        raise CheckpointError(f"{path}: holds a checkpoint of kind {ck.get('kind')!r}, expected {kind!r}")
+    missing = [k for k, t in (("config", dict), ("state_dict", dict), ("meta", dict)) if not isinstance(ck.get(k), t)]
+    if missing:
+        raise CheckpointError(f"{path}: incomplete checkpoint (no {', '.join(missing)})")
     return ck
+
+
+def first_line(e: BaseException) -> str:
+    """The first line of an exception's message (at most 120 characters), or its class name."""
+    text = str(e).strip()
+    return text.splitlines()[0][:120] if text else e.__class__.__name__
 
 
 def default_checkpoint(scene: str, variant: str) -> Path:

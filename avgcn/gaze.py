@@ -107,15 +107,19 @@ class GazeFile:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         try:
-            df = pd.read_csv(self.path)
-        except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as e:
+            # blank lines are kept (then dropped) so that the row index gives the file's line
+            df = pd.read_csv(self.path, dtype=str, keep_default_na=False, skip_blank_lines=False)
+        except (OSError, ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as e:
             raise DataError(f"{self.path}: cannot read gaze file ({e.__class__.__name__})") from None
         if tuple(df.columns) != GAZE_COLUMNS:
             raise DataError(f"{self.path}:1: gaze header must be {','.join(GAZE_COLUMNS)}, got {','.join(map(str, df.columns))}")
+        df = df[(df != "").any(axis=1)]
         num = df[["frame_id", "ped_id", "x", "y"]].apply(pd.to_numeric, errors="coerce")
-        bad = num.isna().any(axis=1) | ~np.isfinite(num.to_numpy()).all(axis=1)
+        bad = (num.isna() | ~np.isfinite(num)).to_numpy()
         if bad.any():
-            raise DataError(f"{self.path}:{int(np.argmax(bad.to_numpy())) + 2}: non-numeric or non-finite gaze value")
+            r, c = np.argwhere(bad)[0]
+            raise DataError(f"{self.path}:{df.index[r] + 2}: non-numeric or non-finite {num.columns[c]} "
+                            f"value {df[num.columns[c]].iloc[r]!r}")
         self.table: dict[tuple[str, float, float], np.ndarray] = {}
         for key, grp in pd.concat([df[["recording"]].astype(str), num], axis=1).groupby(["recording", "frame_id", "ped_id"]):
             self.table[(str(key[0]), float(key[1]), float(key[2]))] = grp[["x", "y"]].to_numpy(np.float32)
@@ -138,9 +142,20 @@ class GazeFile:
             for k in range(n):
                 m = len(found[bi][k])
                 if m:
-                    points[bi, k, :m] = torch.from_numpy(found[bi][k])
+                    points[bi, k, :m] = torch.tensor(found[bi][k])
                     gmask[bi, k, :m] = True
         return GazePoints(points, gmask)
+
+
+def gaze_label(name: str) -> str:
+    """How a gaze source is named to the user (proxy gaze is never passed off as human gaze)."""
+    if name == "proxy":
+        return "PROXY gaze — not human gaze (collision-risk cue from observed tracks)"
+    if name == "none":
+        return "none (beta = 0: motion loss only)"
+    if name.startswith("file:"):
+        return f"recorded gaze from {name[5:]}"
+    return name
 
 
 def gaze_source(name: str):

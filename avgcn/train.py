@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -88,7 +88,9 @@ def _resume_state(out: Path, kind: str, resume: bool, cfg):
     if not last.exists():
         raise CheckpointError(f"{last}: nothing to resume from")
     state = load_checkpoint(last, kind)
-    saved, now = state["meta"].get("train_config", {}), asdict(cfg)
+    # a setting added after the file was written counts as its default (what the old code did)
+    defaults = {f.name: f.default for f in fields(cfg) if f.default is not MISSING}
+    saved, now = {**defaults, **state["meta"].get("train_config", {})}, asdict(cfg)
     changed = [k for k in now if k not in RESUMABLE_CHANGES and saved.get(k) != now[k]]
     if changed:
         diff = ", ".join(f"{k} {saved.get(k)!r} -> {now[k]!r}" for k in changed)

@@ -138,14 +138,15 @@ class GCNPredictor(nn.Module):
     def sample_z(self, enc: Encoded, num_samples: int, generator: torch.Generator | None = None) -> torch.Tensor:
         """z ~ N(mu_z, Sigma_z): (K, B, N, z).
 
-        Noise is drawn for real pedestrians only (padded slots get eps = 0), so that padding a
-        batch does not change its samples.
+        Noise is drawn for real pedestrians only (padded slots get eps = 0), pedestrian after
+        pedestrian, so that a window's samples change neither with padding nor with the windows
+        batched after it.
         """
         mask = enc.mask if enc.mask is not None else torch.ones(enc.mu_z.shape[:2], dtype=torch.bool)
         eps = enc.mu_z.new_zeros(num_samples, *enc.mu_z.shape)
-        noise = torch.randn((num_samples, int(mask.sum()), enc.mu_z.shape[-1]), generator=generator,
+        noise = torch.randn((int(mask.sum()), num_samples, enc.mu_z.shape[-1]), generator=generator,
                             dtype=enc.mu_z.dtype)
-        eps[:, mask] = noise.to(eps.device)
+        eps[:, mask] = noise.transpose(0, 1).to(eps.device)
         return enc.mu_z + eps * (0.5 * enc.logvar_z).exp()
 
     def forward(self, batch: Batch, num_samples: int = 1, generator: torch.Generator | None = None) -> tuple[torch.Tensor, Encoded]:

@@ -1,0 +1,52 @@
+"""The training options of the 'fast' recipe, each measured against the paper's as-written recipe.
+
+    python scripts/recipe_ablation.py --data ../shared/datasets/eth_ucy [--scene zara1] [--variant vgcn]
+
+Trains the variant on one fold with: the as-written recipe (Adam 1e-4, 200 epochs, L2 + alpha KL),
+the 'fast' recipe, and 'fast' without each of its options; reports the best validation
+best-of-20 ADE/FDE (and mean-prediction ADE/FDE), epoch reached and seconds per epoch.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from pathlib import Path
+
+import torch
+
+from avgcn.report import text_table
+from avgcn.train import RECIPES, PredictorTrainConfig, train_predictor
+
+p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+p.add_argument("--data", required=True)
+p.add_argument("--scene", default="zara1")
+p.add_argument("--variant", default="vgcn")
+p.add_argument("--configs", nargs="+", default=["fast", "fast-no-residual", "fast-no-variety", "fast-no-rotate", "as-written"])
+p.add_argument("--out", default="results/recipe_ablation")
+args = p.parse_args()
+torch.set_num_threads(1)
+
+CONFIGS = {
+    "as-written": RECIPES["as-written"],
+    "fast": RECIPES["fast"],
+    "fast-no-residual": {**RECIPES["fast"], "residual_decoder": False},
+    "fast-no-variety": {**RECIPES["fast"], "variety_k": 1},
+    "fast-no-rotate": {**RECIPES["fast"], "rotate": False},
+}
+out = Path(args.out)
+out.parent.mkdir(parents=True, exist_ok=True)
+doc = json.loads(out.with_suffix(".json").read_text()) if out.with_suffix(".json").exists() else {}
+with tempfile.TemporaryDirectory() as tmp:
+    for name in args.configs:
+        cfg = PredictorTrainConfig(args.scene, variant=args.variant, **CONFIGS[name])
+        best = train_predictor(cfg, args.data, Path(tmp) / f"{name}.pt")
+        doc[name] = {"options": CONFIGS[name], **{k: best[k] for k in ("epoch", "val_ade", "val_fde", "val_mean_ade",
+                                                                        "val_mean_fde", "seconds_per_epoch")}}
+        out.with_suffix(".json").write_text(json.dumps(doc, indent=2))
+rows = [[n, json.dumps(d["options"]), d["epoch"], f"{d['val_ade']:.3f}/{d['val_fde']:.3f}",
+         f"{d['val_mean_ade']:.3f}/{d['val_mean_fde']:.3f}", f"{d['seconds_per_epoch']:.1f}"] for n, d in doc.items()]
+table = text_table(["config", "options", "best epoch", "val best-of-20", "val mean (mu_z)", "s/epoch"], rows)
+title = f"{args.variant} on fold {args.scene}: validation ADE/FDE (m) of the best epoch"
+print(title + "\n" + table)
+out.with_suffix(".md").write_text(f"`python scripts/recipe_ablation.py --data DATA --scene {args.scene} --variant {args.variant}`\n\n{title}\n\n```\n{table}\n```\n")

@@ -1,0 +1,132 @@
+"""``avgcn train attention|predictor|fold`` in-process, on univ with a few batches per epoch."""
+from __future__ import annotations
+
+import pytest
+
+import cli
+from avgcn.checkpoint import load_checkpoint
+from tests.test_cli import assert_one_line_error, run
+
+FAST = ("--scene", "univ", "--epochs", "1", "--max-batches", "2")
+PROXY = "PROXY gaze — not human gaze"
+
+
+@pytest.fixture(scope="module")
+def attention(data_dir, tmp_path_factory):
+    """An attention checkpoint trained by the CLI, and the command's result."""
+    out = tmp_path_factory.mktemp("cli-train") / "univ-attention.pt"
+    result = run("train", "attention", *FAST, "--data", str(data_dir), "--out", str(out))
+    return out, result
+
+
+@pytest.mark.parametrize("command", [["train"], ["train", "attention"], ["train", "predictor"], ["train", "fold"]])
+def test_help(command):
+    result = run(*command, "--help")
+    assert result.exit_code == 0 and "Usage" in result.stdout
+    text = " ".join(result.stdout.split())
+    if command != ["train"]:
+        assert "./checkpoints/" in text and "avgcn/checkpoints" in text and "--max-batches" not in text
+
+
+def test_attention_names_proxy_gaze(attention):
+    out, result = attention
+    assert result.exit_code == 0, result.output
+    assert PROXY in result.stdout and "best epoch 1/1" in result.stdout
+    assert out.is_file() and out.with_name(out.name + ".last").is_file()
+    meta = load_checkpoint(out, "attention")["meta"]
+    assert meta["gaze_source"] == "proxy" and meta["train_config"]["epochs"] == 1
+
+
+def test_predictor_uses_attention_beside_out(attention, data_dir):
+    att, _ = attention
+    out = att.with_name("univ-avgcn.pt")
+    result = run("train", "predictor", *FAST, "--variant", "avgcn", "--data", str(data_dir), "--out", str(out))
+    assert result.exit_code == 0, result.output
+    assert PROXY in result.stdout and str(att) in result.stdout
+    meta = load_checkpoint(out, "predictor")["meta"]
+    assert meta["variant"] == "avgcn" and meta["gaze_source"] == "proxy"
+    assert meta["train_config"]["attention_checkpoint"] == str(att)
+    assert (meta["train_config"]["variety_k"], meta["train_config"]["rotate"]) == (8, True)  # fast recipe
+
+
+def test_default_out_and_resume(data_dir, tmp_path, monkeypatch):
+    data_dir = data_dir.resolve()
+    monkeypatch.chdir(tmp_path)
+    first = run("train", "predictor", *FAST, "--variant", "gcn", "--data", str(data_dir))
+    assert first.exit_code == 0, first.output
+    assert "no attention network" in first.stdout
+    out = tmp_path / "checkpoints" / "univ-gcn.pt"
+    assert out.is_file()
+    again = run("train", "predictor", "--scene", "univ", "--epochs", "2", "--max-batches", "2", "--variant", "gcn",
+                "--data", str(data_dir), "--resume")
+    assert again.exit_code == 0, again.output
+    last = load_checkpoint(out.with_name("univ-gcn.pt.last"), "predictor")
+    assert last["meta"]["epoch"] == 2 and "best epoch" in again.stdout
+
+
+def test_as_written_recipe(data_dir, tmp_path):
+    out = tmp_path / "p.pt"
+    result = run("train", "predictor", *FAST, "--variant", "vgcn", "--as-written", "--data", str(data_dir),
+                 "--out", str(out), "--field-angle", "90")
+    assert result.exit_code == 0, result.output
+    tc = load_checkpoint(out, "predictor")["meta"]["train_config"]
+    assert (tc["lr"], tc["variety_k"], tc["rotate"], tc["alpha"], tc["field_angle"]) == (1e-4, 1, False, 1e-3, 90.0)
+    assert tc["extra"] == {"recipe": "as-written"}
+
+
+def test_gaze_none(data_dir, tmp_path):
+    out = tmp_path / "a.pt"
+    result = run("train", "attention", *FAST, "--gaze", "none", "--data", str(data_dir), "--out", str(out))
+    assert result.exit_code == 0, result.output
+    assert "gaze: none" in result.stdout and PROXY not in result.stdout
+    assert load_checkpoint(out, "attention")["meta"]["beta"] == 0.0
+
+
+def test_fold(data_dir, tmp_path):
+    result = run("train", "fold", *FAST, "--variants", "gcn,agcn", "--data", str(data_dir), "--out", str(tmp_path))
+    assert result.exit_code == 0, result.output
+    assert PROXY in result.stdout
+    assert [ln.split(":")[0] for ln in result.stdout.splitlines()[1:]] == ["univ attention", "univ gcn", "univ agcn"]
+    assert {p.name for p in tmp_path.glob("*.pt")} == {"univ-attention.pt", "univ-gcn.pt", "univ-agcn.pt"}
+
+
+def test_default_out_never_the_package_folder(data_dir, tmp_path, monkeypatch):
+    package = tmp_path / "avgcn"
+    (package / "checkpoints").mkdir(parents=True)
+    monkeypatch.setattr(cli, "PACKAGE_CHECKPOINTS", package / "checkpoints")
+    data_dir = data_dir.resolve()
+    monkeypatch.chdir(package)
+    assert_one_line_error(run("train", "predictor", *FAST, "--variant", "gcn", "--data", str(data_dir)),
+                          "committed checkpoints", "--out")
+    assert not any((package / "checkpoints").iterdir())
+
+
+@pytest.mark.parametrize(("args", "words"), [
+    (["predictor", "--variant", "avgcn", "--attention", "nope.pt"], ["nope.pt", "not found", "train attention"]),
+    (["predictor", "--variant", "agcn", "--out", "DIR/p.pt"], ["DIR/univ-attention.pt", "not found"]),
+    (["predictor", "--variant", "bogus"], ["bogus", "gcn, agcn, vgcn, avgcn"]),
+    (["predictor", "--variant", "gcn", "--resume", "--out", "DIR/p.pt"], ["p.pt.last", "nothing to resume"]),
+    (["attention", "--gaze", "file:DIR/nope.csv"], ["nope.csv"]),
+    (["attention", "--gaze", "file:DIR/bad.csv"], ["bad.csv:3:", "non-numeric"]),
+    (["attention", "--gaze", "bogus"], ["unknown gaze source"]),
+    (["attention", "--as-written", "--recipe", "fast"], ["--as-written"]),
+    (["fold", "--variants", "gcn,xgcn"], ["xgcn"]),
+    (["fold", "--gaze", "file:DIR/bad.csv"], ["bad.csv:3:"]),
+])
+def test_errors(data_dir, tmp_path, args, words):
+    (tmp_path / "bad.csv").write_text("recording,frame_id,ped_id,x,y\na,1,2,3,4\na,1,2,x,4\n")
+    args = [a.replace("DIR", str(tmp_path)) for a in args]
+    words = [w.replace("DIR", str(tmp_path)) for w in words]
+    result = run("train", *args, "--scene", "univ", "--epochs", "1", "--max-batches", "1", "--data", str(data_dir))
+    assert_one_line_error(result, *words)
+    assert not list(tmp_path.glob("*.pt"))
+
+
+def test_unknown_scene(data_dir):
+    assert_one_line_error(run("train", "attention", "--scene", "mars", "--data", str(data_dir)), "mars")
+    assert_one_line_error(run("train", "fold", "--scene", "mars", "--data", str(data_dir)), "mars")
+
+
+def test_missing_data_fails_before_output(tmp_path):
+    result = run("train", "predictor", "--scene", "univ", "--variant", "gcn", "--data", str(tmp_path / "nodata"))
+    assert_one_line_error(result, "nodata")

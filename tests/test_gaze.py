@@ -1,0 +1,128 @@
+"""avgcn.gaze: ground-truth attention a_gt(sigma), the KL, proxy gaze and recorded gaze files."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from avgcn.data import DataError, make_batch
+from avgcn.gaze import GazeFile, GazePoints, gaze_label, gaze_source, gt_log_attention, kl_attention, proxy_gaze
+from tests.synthetic import straight, windows_of
+
+
+def example():
+    """Three pedestrians on the x axis and a padded slot; pedestrian 0 gazes at (0, 0) and (1, 0)."""
+    pos = torch.tensor([[[0.0, 0.0], [1.0, 0.0], [3.0, 0.0], [0.0, 0.0]]])
+    mask = torch.tensor([[True, True, True, False]])
+    points = torch.zeros(1, 4, 3, 2)
+    points[0, 0, 1] = torch.tensor([1.0, 0.0])
+    points[0, 0, 2] = torch.tensor([9.0, 9.0])  # masked out below
+    gmask = torch.zeros(1, 4, 3, dtype=torch.bool)
+    gmask[0, 0, :2] = True
+    gmask[0, 1:3, 0] = True  # the others gaze at the origin
+    return pos, mask, GazePoints(points, gmask)
+
+
+@pytest.mark.parametrize("sigma2", [1.0, 0.25])
+def test_a_gt_is_the_normalised_gaussian_mixture_density(sigma2):
+    pos, mask, gaze = example()
+    a_gt = gt_log_attention(pos, mask, gaze, torch.full((1, 4), math.log(sigma2))).exp()
+
+    def density(x):  # mixture of Gaussians of variance sigma2 on the gaze points (0, 0) and (1, 0)
+        return sum(math.exp(-((x - g) ** 2) / (2 * sigma2)) for g in (0.0, 1.0))
+
+    d = [density(x) for x in (0.0, 1.0, 3.0)]
+    assert a_gt[0, 0, :3].tolist() == pytest.approx([v / sum(d) for v in d], rel=1e-5)
+    assert a_gt[0, 0, 3] == 0  # padded pedestrian
+    assert torch.allclose(a_gt[0, :3].sum(-1), torch.ones(3))
+
+
+def test_kl_zero_when_equal_positive_otherwise():
+    pos, mask, gaze = example()
+    log_gt = gt_log_attention(pos, mask, gaze, torch.zeros(1, 4))
+    a = log_gt.exp() * mask[:, :, None]
+    assert torch.allclose(kl_attention(a, log_gt, mask)[0, :3], torch.zeros(3), atol=1e-6)
+    other = torch.tensor([[[0.2, 0.3, 0.5, 0.0]] * 4])
+    kl = kl_attention(other, log_gt, mask)
+    assert (kl[0, :3] > 1e-3).all()
+    p, q = other[0, 0, :3], log_gt[0, 0, :3].exp()
+    assert kl[0, 0].item() == pytest.approx(float((p * (p / q).log()).sum()), rel=1e-5)
+
+
+def test_proxy_gaze_picks_colliding_neighbour():
+    focal = straight((0, 0), (1, 0))
+    colliding = straight((4, 0.2), (-1, 0))  # head-on: closest approach 0.2 m at t = 2 s
+    diverging = straight((-2, 0), (-1, 0))  # behind and walking away: never closer than 2 m
+    passing = straight((2, 3), (0, 1))  # ahead but moving off: never closer than 3 m
+    batch = make_batch(windows_of([[focal, colliding, diverging, passing]]), [0])
+    g = proxy_gaze(batch.obs, batch.mask)
+    assert g.mask[0, 0].tolist() == [True, True, False, False]
+    assert torch.equal(g.points[0, 0, 1], batch.obs[0, 1, -1])  # gaze at the neighbour's position at t_obs
+    assert g.mask[0].diagonal().all()  # every pedestrian gazes at its own position
+    assert g.mask[0, 1].tolist() == [True, True, False, False]  # symmetric risk
+
+
+def test_proxy_gaze_ignores_future_and_padding():
+    tracks = [straight((0, 0), (1, 0)), straight((4, 0.2), (-1, 0))]
+    win = windows_of([tracks, tracks + [straight((1, 0.1), (1, 0))]])
+    batch = make_batch(win, [0, 1])
+    g = proxy_gaze(batch.obs, batch.mask)
+    assert g.mask[0, :2, :2].all() and not g.mask[0, 2].any() and not g.mask[0, :, 2].any()
+    batch.fut += 5.0
+    assert torch.equal(proxy_gaze(batch.obs, batch.mask).mask, g.mask)
+
+
+def test_gaze_file_points_match_recording_frame_and_pedestrian(tmp_path):
+    tracks = [straight((0, 0), (1, 0)), straight((4, 0), (-1, 0))]
+    win = windows_of([tracks, tracks], files=["zara1/train/crowds_zara01_train.txt", "zara1/train/students003_train.txt"],
+                     source=[0, 1], first_frames=[1000.0, 1000.0],
+                     ped_ids=[np.array([17.0, 18.0]), np.array([17.0, 5.0])])
+    t_obs = 1000 + 10 * 7
+    path = tmp_path / "gaze.csv"
+    path.write_text(
+        "recording,frame_id,ped_id,x,y\n"
+        f"crowds_zara01,{t_obs},17,1.5,2.5\n"
+        f"crowds_zara01,{t_obs},17,3.0,4.0\n"
+        f"crowds_zara01,{t_obs},18,-1,-2\n"
+        f"crowds_zara01,{t_obs - 10},18,99,99\n"  # wrong frame
+        f"students003,{t_obs},5,7,8\n"
+        f"crowds_zara02,{t_obs},17,99,99\n"  # wrong recording
+    )
+    g = gaze_source(f"file:{path}")
+    assert isinstance(g, GazeFile)
+    pts = g(make_batch(win, [0, 1]), win)
+    assert pts.mask.shape == (2, 2, 2)
+    assert pts.points[0, 0][pts.mask[0, 0]].tolist() == [[1.5, 2.5], [3.0, 4.0]]
+    assert pts.points[0, 1][pts.mask[0, 1]].tolist() == [[-1.0, -2.0]]
+    assert not pts.mask[1, 0].any()  # pedestrian 17 of students003 has no gaze
+    assert pts.points[1, 1][pts.mask[1, 1]].tolist() == [[7.0, 8.0]]
+    assert pts.has_gaze.tolist() == [[True, True], [False, True]]
+
+
+@pytest.mark.parametrize(("text", "where", "words"), [
+    ("recording,frame,ped_id,x,y\na,1,2,3,4\n", ":1:", "header"),
+    ("recording,frame_id,ped_id,x,y\na,1,2,3,4\na,1,2,abc,4\n", ":3:", "non-numeric"),
+    ("recording,frame_id,ped_id,x,y\na,1,2,3,4\n\na,1,2,3,inf\n", ":4:", "non-finite"),
+])
+def test_bad_gaze_file_one_line_error(tmp_path, text, where, words):
+    path = tmp_path / "bad_gaze.csv"
+    path.write_text(text)
+    with pytest.raises(DataError) as e:
+        gaze_source(f"file:{path}")
+    msg = str(e.value)
+    assert f"bad_gaze.csv{where}" in msg and words in msg and "\n" not in msg
+
+
+def test_missing_gaze_file(tmp_path):
+    with pytest.raises(DataError, match="nope.csv"):
+        gaze_source(f"file:{tmp_path / 'nope.csv'}")
+
+
+def test_gaze_source_names():
+    assert gaze_source("none") is None
+    with pytest.raises(DataError, match="unknown gaze source 'bogus'.*proxy"):
+        gaze_source("bogus")
+    assert "PROXY gaze — not human gaze" in gaze_label("proxy")
+    assert "human" not in gaze_label("file:g.csv") and "g.csv" in gaze_label("file:g.csv")

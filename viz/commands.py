@@ -1,0 +1,178 @@
+"""The dashboard commands as plain functions (cli.py only parses options and prints).
+
+``viz_scene``: one model's dashboard of a scene; ``compare_sgan``: the same recording with
+Social-GAN as a second model; ``screenshot``: a PNG of a recording in a headless viewer.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from avgcn.config import NUM_SAMPLES
+from avgcn.data import check_scene, load_split, resolve_data_dir
+from avgcn.evaluate import make_predictor
+from viz import DEFAULT_VIEWER_URL
+from viz.recording import Settings, temp_output, write_recording
+from viz.runs import (DEFAULT_RULE, SceneWindows, VizError, all_windows, default_selection,
+                      explicit_windows, parse_window_list, run_model)
+
+RECORDINGS = Path("recordings")
+SGAN_SETS = ("sgan-models", "sgan-p-models")
+
+
+@dataclass
+class Selection:
+    """Which windows to record: --window (numbers), --frames A:B, --all, --focal."""
+
+    windows: list[str] | None = None
+    frames: str | None = None
+    all: bool = False
+    focal: float | None = None
+
+
+@dataclass
+class Result:
+    """What a command did, for the CLI to print."""
+
+    path: Path | None
+    windows: int
+    bytes: int
+    seconds: float  # everything: loading, inference and recording
+    record_seconds: float  # writing the recording only
+    connect: str | None = None
+    recording_id: str = ""
+
+    def message(self) -> str:
+        """Lines to print: where it went and how to open it."""
+        lines = []
+        if self.path is not None:
+            lines.append(f"wrote {self.path} ({self.windows} windows, {self.bytes / 1e6:.1f} MB, "
+                         f"{self.seconds:.1f} s)")
+            lines.append(f"open it with: rerun {self.path}")
+        if self.connect:
+            lines.append(f"streamed {self.windows} windows to the viewer at {self.connect}")
+        return "\n".join(lines)
+
+
+def connect_target(scene: str, connect: bool, url: str | None) -> tuple[str, str | None]:
+    """(scene, viewer URL or None) from `SCENE [URL] --connect`: --connect alone means the local
+    viewer; a URL without --connect is an error; `--connect URL SCENE` is understood too."""
+    if url is not None and "://" in scene and "://" not in url:
+        scene, url = url, scene
+    if url is not None and not connect:
+        raise VizError(f"unexpected argument {url!r}; a viewer URL goes with --connect")
+    return scene, (url or DEFAULT_VIEWER_URL) if connect else None
+
+
+def load_scene(scene: str, data: str | Path | None) -> tuple[object, Path]:
+    """The test split of ``scene`` and the data folder it came from."""
+    check_scene(scene)
+    data_dir = resolve_data_dir(data)
+    return load_split(data_dir, scene, "test"), data_dir
+
+
+def choose_windows(scene: str, windows, data_dir: Path, sel: Selection) -> SceneWindows | None:
+    """The windows picked by the options, or None for the default choice (made after inference)."""
+    numbers = parse_window_list(sel.windows or [])
+    if sel.all and (numbers or sel.frames):
+        raise VizError("--all cannot be combined with --window or --frames")
+    full = all_windows(scene, windows, data_dir)
+    picked = explicit_windows(windows, numbers, sel.frames, sel.focal)
+    if picked is None:
+        return full if sel.all else None
+    return full.subset(picked)
+
+
+def describe_selection(sel: Selection, sw: SceneWindows) -> str:
+    """The window choice in words (for the notes)."""
+    if sel.windows:
+        return "chosen with --window"
+    if sel.frames:
+        return f"the windows within frames {sel.frames}"
+    if sel.focal is not None and not sel.all:
+        return f"the windows of pedestrian {sel.focal:g}"
+    if sel.all or sw.num_windows == sw.total:
+        return "all windows"
+    return DEFAULT_RULE
+
+
+def record(scene: str, models: list[tuple[str, object]], sel: Selection, samples: int, seed: int,
+           out: Path | None, connect: str | None, data: str | Path | None) -> Result:
+    """Run every (label, predictor) on the chosen windows and write one recording of them all."""
+    t0 = time.perf_counter()
+    if samples < 1:
+        raise VizError("--samples must be at least 1")
+    windows, data_dir = load_scene(scene, data)
+    sw = choose_windows(scene, windows, data_dir, sel)
+    if out is not None:
+        temp_output(Path(out)).unlink()  # fail on an unwritable path before the long part
+    if sw is None:  # default: run on everything, keep the informative windows
+        full = all_windows(scene, windows, data_dir)
+        runs_full = [run_model(label, p, full, samples, seed) for label, p in models]
+        keep = default_selection(runs_full[0])
+        sw = full.subset(keep)
+        runs = [r.subset(keep, full.windows) for r in runs_full]
+    else:
+        runs = [run_model(label, p, sw, samples, seed) for label, p in models]
+    settings = Settings(samples=samples, seed=seed, focal=sel.focal, selection=describe_selection(sel, sw))
+    written = write_recording(Path(out) if out is not None else None, sw, runs, settings, connect)
+    return Result(written["path"], sw.num_windows, written["bytes"], time.perf_counter() - t0,
+                  written["seconds"], connect, written["recording_id"])
+
+
+def avgcn_model(scene: str, variant: str = "avgcn", checkpoint: str | Path | None = None) -> tuple[str, object]:
+    """(label, predictor) of the AVGCN checkpoint of the fold (or ``checkpoint``)."""
+    predictor = make_predictor("avgcn", scene, variant=variant, checkpoint=str(checkpoint) if checkpoint else None)
+    return predictor.name, predictor
+
+
+def sgan_model(scene: str, sgan_set: str = "sgan-models", sgan_dir: str | Path | None = None,
+               sgan_checkpoint: str | Path | None = None) -> tuple[str, object]:
+    """(label, predictor) of the released Social-GAN generator of the fold (or ``sgan_checkpoint``)."""
+    if sgan_set not in SGAN_SETS:
+        raise VizError(f"unknown Social-GAN set {sgan_set!r}; valid: {', '.join(SGAN_SETS)}")
+    predictor = make_predictor(sgan_set if not sgan_checkpoint else "sgan", scene, sgan_dir=sgan_dir,
+                               sgan_checkpoint=sgan_checkpoint)
+    return predictor.name, predictor
+
+
+def default_out(scene: str, *labels: str) -> Path:
+    """recordings/<scene>-<label>[-vs-<label>].rrd"""
+    return RECORDINGS / f"{scene}-{'-vs-'.join(labels)}.rrd"
+
+
+def viz_scene(scene: str, sel: Selection, variant: str = "avgcn", checkpoint: str | Path | None = None,
+              samples: int = NUM_SAMPLES, seed: int = 0, out: Path | None = None, connect: str | None = None,
+              data: str | Path | None = None) -> Result:
+    """`avgcn viz scene`: the dashboard of one AVGCN checkpoint on a scene's test windows."""
+    check_scene(scene)
+    model = avgcn_model(scene, variant, checkpoint)
+    if out is None and connect is None:
+        out = default_out(scene, variant)
+    return record(scene, [model], sel, samples, seed, out, connect, data)
+
+
+def compare_sgan(scene: str, sel: Selection, variant: str = "avgcn", checkpoint: str | Path | None = None,
+                 sgan_set: str = "sgan-models", sgan_dir: str | Path | None = None,
+                 sgan_checkpoint: str | Path | None = None, samples: int = NUM_SAMPLES, seed: int = 0,
+                 out: Path | None = None, connect: str | None = None, data: str | Path | None = None) -> Result:
+    """`avgcn compare sgan`: AVGCN and Social-GAN side by side on the same windows (one recording)."""
+    check_scene(scene)
+    models = [avgcn_model(scene, variant, checkpoint), sgan_model(scene, sgan_set, sgan_dir, sgan_checkpoint)]
+    if models[0][0] == models[1][0]:
+        raise VizError(f"both models are labelled {models[0][0]!r}")
+    if out is None and connect is None:
+        out = default_out(scene, models[0][0], models[1][0])
+    return record(scene, models, sel, samples, seed, out, connect, data)
+
+
+def screenshot(rrd: Path, png: Path, frame: int | None = None, timeline: str = "frame",
+               size: str = "1600x1000") -> list[str]:
+    """Open ``rrd`` in a headless viewer, set the time, save a PNG; returns the views' error reports."""
+    from viz.viewer import screenshot_recording
+
+    rrd = Path(rrd)
+    if not rrd.is_file():
+        raise VizError(f"{rrd}: recording not found")
+    return screenshot_recording(rrd, Path(png), frame=frame, timeline=timeline, size=size)

@@ -1,0 +1,286 @@
+"""What a dashboard recording shows: the chosen windows of a scene and each model's outputs on them.
+
+A recording takes a list of ``(label, predictor)``; ``run_model`` turns each into a ``ModelRun``
+(samples, mean, attention rows, per-window metrics). The comparison with Social-GAN is just a
+second ``ModelRun`` on the same ``SceneWindows``.
+"""
+from __future__ import annotations
+
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from avgcn.config import OBS_LEN, PRED_LEN, SEQ_LEN
+from avgcn.data import DataError, Windows, make_batch
+from avgcn.metrics import best_of_k_window, single
+
+BATCH_WINDOWS = 64  # windows per inference batch
+
+
+class VizError(DataError):
+    """Bad dashboard input (window out of range, unknown pedestrian, ...); one-line message."""
+
+
+@dataclass
+class SceneWindows:
+    """The windows of one scene's test split that a recording shows, in recording order.
+
+    Window ``k`` occupies the steps ``frame_start[k] .. frame_start[k] + steps[k] - 1`` of the
+    ``frame`` timeline: its 20 frames, then (in crowded windows) extra steps that hold the last
+    frame until every pedestrian has been the focal one of the attention circles.
+    """
+
+    scene: str
+    windows: Windows  # the chosen windows only
+    index: np.ndarray  # (W,) window numbers in the split
+    total: int  # windows in the split
+    data_dir: str = ""
+
+    @property
+    def num_windows(self) -> int:
+        return self.windows.num_windows
+
+    @property
+    def steps(self) -> np.ndarray:
+        """(W,) steps per window: 20, or more in crowded windows so that from t_obs on each pedestrian is
+        the focal one of the attention circles for one step."""
+        return np.maximum(SEQ_LEN, OBS_LEN - 1 + self.windows.sizes)
+
+    @property
+    def frame_start(self) -> np.ndarray:
+        """(W,) first step of each window on the ``frame`` timeline."""
+        return np.concatenate([[0], np.cumsum(self.steps)[:-1]]).astype(np.int64)
+
+    def subset(self, positions: np.ndarray | list[int]) -> SceneWindows:
+        """The windows at ``positions`` (indices into this set)."""
+        positions = np.asarray(positions, dtype=np.int64)
+        return SceneWindows(self.scene, self.windows.subset(positions), self.index[positions], self.total,
+                            self.data_dir)
+
+
+def all_windows(scene: str, windows: Windows, data_dir: str | Path = "") -> SceneWindows:
+    """Every window of the split."""
+    return SceneWindows(scene, windows, np.arange(windows.num_windows), windows.num_windows, str(data_dir))
+
+
+def window_range(windows: Windows) -> str:
+    """'0..601': the valid window numbers, for error messages."""
+    return f"0..{windows.num_windows - 1}"
+
+
+def parse_frames(text: str) -> tuple[float, float]:
+    """'A:B' -> (A, B); either side may be empty (open)."""
+    a, sep, b = text.partition(":")
+    try:
+        if not sep:
+            raise ValueError
+        return float(a) if a.strip() else -np.inf, float(b) if b.strip() else np.inf
+    except ValueError:
+        raise VizError(f"--frames {text!r}: expected A:B (dataset frame ids, e.g. 0:500)") from None
+
+
+def parse_window_list(values: list[str]) -> list[int]:
+    """Window numbers from repeated and/or comma-separated values ('3', '5,7')."""
+    out = []
+    for v in values:
+        for part in str(v).split(","):
+            if part.strip():
+                try:
+                    out.append(int(part))
+                except ValueError:
+                    raise VizError(f"--window {part!r}: not a window number") from None
+    return out
+
+
+def explicit_windows(windows: Windows, numbers: list[int] | None = None, frames: str | None = None,
+                     focal: float | None = None) -> np.ndarray | None:
+    """Window numbers chosen by --window / --frames / --focal (None when none of them is given).
+
+    --frames A:B keeps the windows whose 20 frames all lie in [A, B] (dataset frame ids);
+    --focal alone keeps the windows that contain that pedestrian.
+    """
+    picked = None
+    if numbers:
+        bad = [w for w in numbers if not 0 <= w < windows.num_windows]
+        if bad:
+            raise VizError(f"window {bad[0]} out of range; valid windows: {window_range(windows)}")
+        picked = np.array(list(dict.fromkeys(numbers)), dtype=np.int64)
+    if frames is not None:
+        lo, hi = parse_frames(frames)
+        inside = np.nonzero((windows.frames[:, 0] >= lo) & (windows.frames[:, -1] <= hi))[0]
+        if picked is not None:
+            inside = picked[np.isin(picked, inside)]
+        if not len(inside):
+            first, last = windows.frames[:, 0].min(), windows.frames[:, -1].max()
+            raise VizError(f"no window lies within frames {frames}; frames run {first:g}..{last:g}")
+        picked = inside
+    if focal is not None:
+        has = np.array([focal in windows.ped_ids[windows.window_slice(w)] for w in range(windows.num_windows)])
+        if not has.any():
+            raise VizError(f"pedestrian {focal:g} is in no window of this split")
+        if picked is None:
+            picked = np.nonzero(has)[0]
+        elif not has[picked].all():
+            w = int(picked[~has[picked]][0])
+            mine = np.nonzero(has)[0]
+            raise VizError(f"pedestrian {focal:g} is not in window {w}; its windows: {mine.min()}..{mine.max()}")
+    return picked
+
+
+# ----------------------------------------------------------------------------- model outputs
+
+
+@dataclass
+class ModelRun:
+    """One model's outputs on a SceneWindows; pedestrian rows follow ``windows.start``."""
+
+    label: str
+    info: dict  # model, variant, checkpoint, checkpoint_sha256, gaze_source, field_angle
+    samples: np.ndarray  # (P, K, PRED_LEN, 2)
+    mean: np.ndarray | None  # (P, PRED_LEN, 2)
+    adjacency: list[np.ndarray] | None  # per window (N, N): rows of attention the model used
+    ade_sum: np.ndarray  # (W,) best-of-K: min over samples of the summed ADE terms
+    fde_sum: np.ndarray  # (W,)
+    mean_ade_sum: np.ndarray | None = None
+    mean_fde_sum: np.ndarray | None = None
+    sizes: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # (W,) pedestrians
+
+    @property
+    def field_angle(self) -> float | None:
+        """The visual-field angle (degrees) the model used, or None if it uses no visual field."""
+        return self.info.get("field_angle")
+
+    def per_window(self) -> dict[str, np.ndarray]:
+        """(W,) ADE/FDE per window: best-of-K and, if there is one, of the mean prediction."""
+        out = {"ade": self.ade_sum / (self.sizes * PRED_LEN), "fde": self.fde_sum / self.sizes}
+        if self.mean_ade_sum is not None:
+            out["mean_ade"] = self.mean_ade_sum / (self.sizes * PRED_LEN)
+            out["mean_fde"] = self.mean_fde_sum / self.sizes
+        return out
+
+    def totals(self) -> dict[str, float]:
+        """ADE/FDE over all windows of the run (Social-GAN protocol: averages over pedestrians)."""
+        peds = int(self.sizes.sum())
+        out = {"ade": float(self.ade_sum.sum()) / (peds * PRED_LEN), "fde": float(self.fde_sum.sum()) / peds}
+        if self.mean_ade_sum is not None:
+            out["mean_ade"] = float(self.mean_ade_sum.sum()) / (peds * PRED_LEN)
+            out["mean_fde"] = float(self.mean_fde_sum.sum()) / peds
+        return out
+
+    def subset(self, positions: np.ndarray, windows: Windows) -> ModelRun:
+        """The run restricted to the windows at ``positions`` (``windows`` is the full set it ran on)."""
+        rows = np.concatenate([np.arange(windows.start[p], windows.start[p + 1]) for p in positions])
+
+        def pick(a: np.ndarray | None, at: np.ndarray = positions) -> np.ndarray | None:
+            return None if a is None else a[at]
+
+        return ModelRun(self.label, self.info, self.samples[rows], pick(self.mean, rows),
+                        None if self.adjacency is None else [self.adjacency[p] for p in positions],
+                        self.ade_sum[positions], self.fde_sum[positions], pick(self.mean_ade_sum),
+                        pick(self.mean_fde_sum), self.sizes[positions])
+
+
+def describe(predictor) -> dict:
+    """What a recording says about a predictor: model, variant, checkpoint and its sha256, gaze source."""
+    from avgcn.checkpoint import sha256_file
+
+    meta = dict(getattr(predictor, "meta", None) or {})
+    cfg = getattr(getattr(predictor, "model", None), "cfg", None)
+    checkpoint = str(meta.get("checkpoint", "n/a"))
+    sha = meta.get("sha256") or (sha256_file(checkpoint) if Path(checkpoint).is_file() else "n/a")
+    if cfg is not None:  # an AVGCN predictor
+        info = {"model": "avgcn", "variant": cfg.variant, "gaze_source": str(meta.get("gaze_source", "n/a"))}
+        if cfg.variant in ("vgcn", "avgcn"):
+            info["field_angle"] = float(cfg.field_angle)
+    else:  # Social-GAN (its meta names the pooling type and checkpoint set) or another predictor
+        info = {"model": "social-gan" if "pooling_type" in meta else predictor.name,
+                "variant": str(meta.get("checkpoint_set", meta.get("variant", predictor.name))),
+                "gaze_source": "n/a (no attention)"}
+    return {**info, "checkpoint": checkpoint, "checkpoint_sha256": sha}
+
+
+@contextmanager
+def one_thread():
+    """Run torch on one intra-op thread inside the block (restored after). The dashboard's batches are
+    small: extra threads gain little and, with other processes on the cores, contend (10x slower here)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+@torch.no_grad()
+def run_model(label: str, predictor, sw: SceneWindows, num_samples: int, seed: int) -> ModelRun:
+    """Run ``predictor`` on every window of ``sw`` (batches of windows in order; one generator seeded once)."""
+    gen = torch.Generator().manual_seed(seed)
+    win = sw.windows
+    samples, means, adjacency, sums = [], [], [], {k: [] for k in ("ade", "fde", "mean_ade", "mean_fde")}
+    has_mean = has_adj = True
+    with one_thread():
+        for s in range(0, win.num_windows, BATCH_WINDOWS):
+            batch = make_batch(win, np.arange(s, min(s + BATCH_WINDOWS, win.num_windows)))
+            pred = predictor.predict(batch, num_samples, gen)
+            if pred.samples.shape[0] != num_samples:
+                raise VizError(f"{label} gave {pred.samples.shape[0]} samples, expected {num_samples}")
+            samples.append(pred.samples.permute(1, 2, 0, 3, 4)[batch.mask].float().numpy())  # (P_b, K, 12, 2)
+            ade, fde = best_of_k_window(pred.samples, batch.fut, batch.mask)
+            sums["ade"].append(ade.double().numpy())
+            sums["fde"].append(fde.double().numpy())
+            if pred.mean is None:
+                has_mean = False
+            else:
+                means.append(pred.mean[batch.mask].float().numpy())
+                m_ade, m_fde = single(pred.mean, batch.fut, batch.mask)
+                sums["mean_ade"].append(m_ade.double().numpy())
+                sums["mean_fde"].append(m_fde.double().numpy())
+            adj = pred.extras.get("adjacency")
+            if adj is None:
+                has_adj = False
+            else:
+                n = batch.mask.sum(1).tolist()
+                adjacency += [adj[b, :k, :k].float().numpy() for b, k in enumerate(n)]
+    total = {k: np.concatenate(v) if v else None for k, v in sums.items()}
+    if not has_mean:
+        total["mean_ade"] = total["mean_fde"] = None
+    return ModelRun(label, describe(predictor), np.concatenate(samples), np.concatenate(means) if has_mean else None,
+                    adjacency if has_adj else None, total["ade"], total["fde"], total["mean_ade"], total["mean_fde"],
+                    win.sizes.copy())
+
+
+# ----------------------------------------------------------------------------- default selection
+
+DEFAULT_WINDOWS = 10
+DEFAULT_RULE = ("the 10 most informative windows: the 4 with most pedestrians, the 3 with the largest "
+                "best-of-K ADE of the first model and the 3 with the most concentrated attention (highest mean "
+                "over pedestrians of the largest weight given to another pedestrian), ties to the earlier "
+                "window, duplicates replaced by the next of the same kind, shown in window order")
+
+
+def attention_concentration(run: ModelRun) -> np.ndarray:
+    """(W,) mean over pedestrians of the largest attention weight given to someone else (0 without attention)."""
+    if run.adjacency is None:
+        return np.zeros(len(run.sizes))
+    out = []
+    for a in run.adjacency:
+        off = a - np.diag(np.diag(a))
+        out.append(float(off.max(1).mean()) if len(a) > 1 else 0.0)
+    return np.array(out)
+
+
+def default_selection(run: ModelRun) -> np.ndarray:
+    """Positions of the default windows (see DEFAULT_RULE) among the windows ``run`` ran on."""
+    w = len(run.sizes)
+    if w <= DEFAULT_WINDOWS:
+        return np.arange(w)
+    keys = [(4, run.sizes.astype(float)), (3, run.per_window()["ade"]), (3, attention_concentration(run))]
+    chosen: list[int] = []
+    for quota, score in keys:
+        order = np.argsort(-score, kind="stable")
+        picked = [int(p) for p in order if int(p) not in chosen][:quota]
+        chosen += picked
+    return np.array(sorted(chosen), dtype=np.int64)

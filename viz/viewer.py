@@ -1,0 +1,126 @@
+"""A headless Rerun viewer on 127.0.0.1 (software Vulkan): open a recording, check it, take a screenshot.
+
+Runs the real viewer binary of the rerun package (not the ``rerun`` wrapper script, whose child
+would keep the ports after the wrapper is stopped).
+"""
+from __future__ import annotations
+
+import socket
+import subprocess
+import tempfile
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+from viz.runs import VizError
+
+
+class ViewerUnavailable(VizError):
+    """The headless viewer could not be started (no Vulkan driver, binary missing, ...)."""
+
+
+def viewer_binary() -> Path:
+    """The real viewer executable inside the installed rerun package."""
+    import rerun_cli
+
+    path = Path(rerun_cli.__file__).parent / "rerun"
+    if not path.is_file():
+        raise ViewerUnavailable(f"no rerun viewer binary at {path}")
+    return path
+
+
+def free_port() -> int:
+    """A TCP port free on 127.0.0.1 right now."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextmanager
+def headless_viewer(size: str = "1600x1000", timeout: float = 60.0):
+    """Start a headless viewer on a free local port; yields (ViewerClient, url); stops it afterwards."""
+    from rerun.experimental import ViewerClient
+
+    port = free_port()
+    url = f"rerun+http://127.0.0.1:{port}/proxy"
+    log = tempfile.TemporaryFile()
+    proc = subprocess.Popen([str(viewer_binary()), "--headless", "--bind", "127.0.0.1", "--port", str(port),
+                             "--hide-welcome-screen", "--window-size", size],
+                            stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
+    client = None
+    try:
+        deadline = time.monotonic() + timeout
+        while client is None:
+            if proc.poll() is not None:
+                log.seek(0)
+                tail = " ".join(log.read().decode(errors="replace").split())[-300:]
+                raise ViewerUnavailable(f"the headless viewer exited with code {proc.returncode}: {tail}")
+            try:
+                client = ViewerClient.connect(url)
+                client.get_state()
+            except Exception:  # noqa: BLE001 - not listening yet
+                client = None
+                if time.monotonic() > deadline:
+                    raise ViewerUnavailable(f"the headless viewer did not answer on {url} within {timeout:.0f} s") from None
+                time.sleep(0.3)
+        yield client, url
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        log.close()
+
+
+def wait_loaded(client, timeout: float = 30.0) -> None:
+    """Wait until the viewer holds a recording and has nothing left loading."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        state = client.get_state()
+        if state.recordings and not state.loading:
+            return
+        time.sleep(0.3)
+
+
+def view_reports(client) -> list[str]:
+    """'view: severity: summary' for every report a view of the viewer shows (errors, warnings)."""
+    return [f"{v.name}: {r.severity}: {r.summary}" for v in client.get_state().views for r in v.reports]
+
+
+def show(client, rrd: Path, frame: int | None = None, timeline: str = "frame", settle: float = 3.0) -> None:
+    """Open ``rrd``, pause at ``frame`` of ``timeline`` (default: its busiest step) and let it render."""
+    client.open(str(Path(rrd).resolve()))
+    wait_loaded(client)
+    client.set_time(timeline, sequence=busiest_frame(rrd) if frame is None else frame, play_state="paused")
+    time.sleep(settle)
+
+
+def screenshot_recording(rrd: Path, png: Path, frame: int | None = None, timeline: str = "frame",
+                         size: str = "1600x1000") -> list[str]:
+    """A PNG of ``rrd`` in a headless viewer at ``frame``; returns the views' reports."""
+    with headless_viewer(size) as (client, _):
+        show(client, rrd, frame, timeline)
+        reports = view_reports(client)
+        data = client.take_screenshot()
+    png = Path(png)
+    png.parent.mkdir(parents=True, exist_ok=True)
+    png.write_bytes(data)
+    return reports
+
+
+def busiest_frame(rrd: Path) -> int:
+    """Frame (on the ``frame`` timeline) five steps after t_obs of the recording's most crowded window."""
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+
+    from viz.recording import DATA, T_OBS
+
+    chunks = RrdReader(str(rrd)).stream().filter(content=f"{DATA}/observed").to_chunks()
+    table = pa.Table.from_batches([c.to_record_batch() for c in chunks if not c.is_static])
+    if table.num_rows == 0:
+        return 0
+    counts = [len(s) for s in table.column("LineStrips2D:strips").to_pylist()]
+    best = max(range(len(counts)), key=counts.__getitem__)
+    return int(table.column("frame").to_pylist()[best]) + T_OBS + 5
