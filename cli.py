@@ -450,6 +450,35 @@ def eval_cmd(
     typer.echo(report.to_json(result) if fmt is Format.json else report.eval_table(result))
 
 
+@app.command("bench")
+@user_errors
+def bench_cmd(
+    quick: Annotated[bool, typer.Option(
+        "--quick", help="Under a minute: one run each, inference on eth only, training epochs timed on a "
+        "few batches and extrapolated, no memory measurement.")] = False,
+    fmt: Annotated[Format, typer.Option(
+        "--format", help="table: text tables; json: one JSON document on stdout.")] = Format.table,
+    data: DataOpt = None,
+    sgan_dir: Annotated[Optional[Path], typer.Option(
+        envvar="AVGCN_SGAN_DIR", show_default=False,
+        help="Folder with the official Social-GAN generators (sgan-models/, sgan-p-models/).")] = None,
+    repeat: Annotated[Optional[int], typer.Option(
+        min=1, show_default=False, help="Runs per measurement (default 3, 1 with --quick); medians and min-max are shown.")] = None,
+    threads: Annotated[int, typer.Option(min=1, help="CPU threads for torch.")] = 1,
+) -> None:
+    """Measure speed and memory of AVGCN beside Social-GAN, in one process.
+
+    Inference (20 samples, eth and univ test splits, AVGCN and both Social-GAN generators, and
+    their ratio), the full Table 2 evaluation, seconds per training epoch (zara1), recording a
+    scene for the dashboard, peak memory of each (a fresh subprocess per item) and parameter
+    counts. Folds without a trained AVGCN checkpoint are timed with untrained weights (said so).
+    """
+    from avgcn import bench
+
+    result = bench.run_bench(resolve_data_dir(data), sgan_dir, quick=quick, repeat=repeat, threads=threads)
+    typer.echo(report.to_json(result) if fmt is Format.json else bench.bench_table(result))
+
+
 
 # ----------------------------------------------------------------------------- dashboard (Rerun)
 # The work lives in viz.commands; rerun is imported only when a dashboard command runs.

@@ -466,7 +466,7 @@ def build_blueprint(sw: SceneWindows, labels: list[str]) -> rrb.Blueprint:
         rrb.TimeSeriesView(origin="/metrics/fde", name="FDE per window (m)"),
         rrb.TextDocumentView(origin="/notes/window", name="window"),
         rrb.TextDocumentView(origin="/notes/summary", name="notes"),
-        row_shares=[1, 1, 1, 2])
+        row_shares=[1, 1, 1.3, 1.7])
     return rrb.Blueprint(
         rrb.Horizontal(*views, side, column_shares=[3] * len(views) + [2]),
         rrb.TimePanel(timeline="frame", state="collapsed"),
