@@ -132,9 +132,12 @@ def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
         avg_runs = [{k: float(np.mean([by_scene[s][i][k] for s in by_scene])) for k in ("ade", "fde")}
                     for i in range(len(seeds))]
         entry["average"] = _mean_std(avg_runs)
-        for scene, (ade, fde) in PAPER.get(label, {}).items():
-            if scene in entry:
-                entry[scene]["paper"] = {"ade": ade, "fde": fde}
+        paper = PAPER.get(label, {})
+        for scene in by_scene:
+            if scene in paper:
+                entry[scene]["paper"] = dict(zip(("ade", "fde"), paper[scene]))
+        if paper and all(scene in paper for scene in by_scene):  # the paper's mean over the same scenes
+            entry["average"]["paper"] = {k: float(np.mean([paper[s][i] for s in by_scene])) for i, k in enumerate(("ade", "fde"))}
         results[label] = entry
     return {"protocol": PROTOCOL, "samples": samples, "seeds": list(seeds), "data": str(data_dir),
             "scenes": list(scenes), "results": results}
@@ -159,11 +162,22 @@ def eval_table(report: dict) -> str:
     title = (f"ADE/FDE (m) on the test split, best-of-{report['samples']}, minimum per window "
              f"(Social-GAN protocol), {seed_txt}")
     headers = [m if k == "ours" else f"{m} (paper)" for m, k in columns]
-    gaze = {m: e["meta"]["gaze_source"] for m in labels for e in results[m].values()
-            if isinstance(e, dict) and "gaze_source" in e.get("meta", {})}
-    notes = [f"{m}: gaze source {g}" + (" (PROXY gaze computed from trajectories, NOT human gaze)" if g == "proxy" else "")
-             for m, g in gaze.items()]
+    notes = [note for m in labels if (note := model_note(m, results[m]))]
     return "\n".join([title, text_table(["scene", "windows", "peds", *headers], rows), *notes])
+
+
+def model_note(label: str, entry: dict) -> str:
+    """One line on how a trained model was made: recipe, its options and the gaze source."""
+    metas = [e["meta"] for e in entry.values() if isinstance(e, dict) and "train_config" in e.get("meta", {})]
+    if not metas:
+        return ""
+    tc = metas[0]["train_config"]
+    recipe = tc.get("extra", {}).get("recipe", "custom")
+    opts = ", ".join(f"{k} {tc[k]}" for k in ("lr", "epochs", "variety_k", "rotate", "residual_decoder") if k in tc)
+    gaze = metas[0].get("gaze_source", "")
+    if gaze == "proxy":
+        gaze = "proxy (computed from trajectories, NOT human gaze)"
+    return f"{label}: recipe {recipe} ({opts}); gaze source {gaze}"
 
 
 def to_json(report: dict) -> str:

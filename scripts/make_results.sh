@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# Regenerate the committed results/ tables from the committed checkpoints.
+#   bash scripts/make_results.sh DATA_DIR SGAN_DIR
+set -euo pipefail
+data=${1:?usage: make_results.sh DATA_DIR SGAN_DIR}
+sgan=${2:?usage: make_results.sh DATA_DIR SGAN_DIR}
+mkdir -p results
+run() {  # run NAME CMD...: the JSON document in NAME.json, its table (and the command) in NAME.md
+  local name=$1; shift
+  "$@" --format json > "results/$name.json"
+  { echo "\`$*\`"; echo; echo '```'
+    python -c 'import json, sys; from avgcn.report import eval_table; print(eval_table(json.load(open(sys.argv[1]))))' "results/$name.json"
+    echo '```'; } > "results/$name.md"
+}
+# Table 2 / Table 3: AVGCN and its ablations, paper numbers beside ours
+run table2_3 avgcn eval --model avgcn --variant all --scene all --samples 20 --seed 0 --data "$data"
+# every model side by side: constant velocity, both Social-GAN sets, AVGCN
+run comparison avgcn eval --model cv,sgan,avgcn --sgan-dir "$sgan" --scene all --samples 20 --seed 0 --data "$data"
+python scripts/table1.py --data "$data"
+python scripts/sweep_field_angle.py --data "$data"
