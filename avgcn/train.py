@@ -51,6 +51,7 @@ class PredictorTrainConfig:
     variety_k: int = 1  # >1: best-of-k (variety) L2 per window, as in Social-GAN
     rotate: bool = False  # random rotation augmentation of whole windows
     residual_decoder: bool = False  # decoder predicts the change of displacement (see PredictorConfig)
+    shared_noise: bool = False  # one eps per window, shared by its pedestrians (see PredictorConfig)
     val_samples: int = NUM_SAMPLES
     seed: int = 0
     max_batches: int | None = None
@@ -171,10 +172,11 @@ def train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: str | 
                 loss.backward()
                 opt.step()
                 bar.update(1, epoch=epoch + 1, loss=loss.item())
+            t_train = time.perf_counter() - t0  # the training pass, validation excluded (as for the predictor)
             net.eval()
             val_loss = attention_val_loss(net, val, gaze, beta)
             meta = {**meta_base, "epoch": epoch + 1, "val_loss": val_loss, "val_motion_mae": motion_mae(net, val),
-                    "seconds_per_epoch": time.perf_counter() - t0}
+                    "seconds_per_epoch": t_train}
             bar.update(0, val_loss=val_loss)
             if val_loss < best["val_loss"]:
                 best = meta
@@ -200,13 +202,28 @@ def load_attention(path: str | Path) -> tuple[AttentionNet, dict]:
 # ----------------------------------------------------------------------------- predictor
 
 
-def predictor_loss(model: GCNPredictor, batch: Batch, alpha: float, k: int, gen: torch.Generator):
-    """L2 on displacements (best of ``k`` per window when k > 1) + alpha KL(z || N(0, I))."""
-    pred, enc = model(batch, k, gen)  # (K, B, N, 12, 2)
-    full = torch.cat([batch.obs[..., -1:, :].expand(k, *batch.obs.shape[:2], 1, 2), pred], dim=-2)
+def window_se(pred: torch.Tensor, batch: Batch) -> torch.Tensor:
+    """(K, B) squared error of the predicted displacements (K, B, N, 12, 2 positions), mean over
+    the steps, summed over each window's pedestrians."""
+    full = torch.cat([batch.obs[..., -1:, :].expand(pred.shape[0], *batch.obs.shape[:2], 1, 2), pred], dim=-2)
     pred_rel = full[..., 1:, :] - full[..., :-1, :]
-    se = ((pred_rel - batch.fut_rel) ** 2).sum(-1).mean(-1) * batch.mask  # (K, B, N)
-    l2 = se.sum(-1).min(0).values.sum() / batch.mask.sum()  # min over samples per window
+    return (((pred_rel - batch.fut_rel) ** 2).sum(-1).mean(-1) * batch.mask).sum(-1)
+
+
+def predictor_loss(model: GCNPredictor, batch: Batch, alpha: float, k: int, gen: torch.Generator):
+    """L2 on displacements (best of ``k`` per window when k > 1) + alpha KL(z || N(0, I)).
+
+    Only the best of a window's k samples receives gradient, so with k > 1 the k samples are
+    decoded without autograd and the best one once more with it: the loss and gradients of
+    backpropagating through all k, at about half the cost of a training step.
+    """
+    enc = model.encode(batch)
+    z = model.sample_z(enc, k, gen)  # (K, B, N, z)
+    if k > 1:
+        with torch.no_grad():
+            best = window_se(model.decode(z, enc, batch), batch).min(0).indices  # (B,) best sample per window
+        z = z[best, torch.arange(len(best))][None]  # (1, B, N, z)
+    l2 = window_se(model.decode(z, enc, batch), batch).min(0).values.sum() / batch.mask.sum()
     kl = (kl_standard_normal(enc.mu_z, enc.logvar_z) * batch.mask).sum() / batch.mask.sum()
     return l2 + alpha * kl, l2, kl
 
@@ -248,7 +265,7 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
             raise CheckpointError(f"variant {cfg.variant} needs --attention CHECKPOINT (train one with `avgcn train attention`)")
         att, att_meta = load_attention(cfg.attention_checkpoint)
     model = GCNPredictor(PredictorConfig(variant=cfg.variant, field_angle=cfg.field_angle,
-                                         residual_decoder=cfg.residual_decoder), att)
+                                         residual_decoder=cfg.residual_decoder, shared_noise=cfg.shared_noise), att)
     params = [p for p in model.parameters() if p.requires_grad]
     opt = torch.optim.Adam(params, lr=cfg.lr)
     rng = np.random.default_rng(cfg.seed)

@@ -3,7 +3,8 @@
     python scripts/recipe_ablation.py --data ../shared/datasets/eth_ucy [--scene zara1] [--variant vgcn]
 
 Trains the variant on one fold with: the as-written recipe (Adam 1e-4, 200 epochs, L2 + alpha KL),
-the 'fast' recipe, and 'fast' without each of its options; reports the best validation
+the 'fast' recipe (read from the committed checkpoint when it was trained so), 'fast' without
+each of its options and with the shared-noise option; reports the best validation
 best-of-20 ADE/FDE (and mean-prediction ADE/FDE), epoch reached and seconds per epoch.
 """
 from __future__ import annotations
@@ -15,14 +16,16 @@ from pathlib import Path
 
 import torch
 
+from avgcn.checkpoint import default_checkpoint
 from avgcn.report import text_table
-from avgcn.train import RECIPES, PredictorTrainConfig, train_predictor
+from avgcn.train import RECIPES, PredictorTrainConfig, load_predictor, train_predictor
 
 p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
 p.add_argument("--data", required=True)
 p.add_argument("--scene", default="zara1")
 p.add_argument("--variant", default="vgcn")
-p.add_argument("--configs", nargs="+", default=["fast", "fast-no-residual", "fast-no-variety", "fast-no-rotate", "as-written"])
+p.add_argument("--configs", nargs="+",
+               default=["fast", "fast-no-residual", "fast-no-variety", "fast-no-rotate", "fast+shared-noise", "as-written"])
 p.add_argument("--out", default="results/recipe_ablation")
 args = p.parse_args()
 torch.set_num_threads(1)
@@ -33,14 +36,19 @@ CONFIGS = {
     "fast-no-residual": {**RECIPES["fast"], "residual_decoder": False},
     "fast-no-variety": {**RECIPES["fast"], "variety_k": 1},
     "fast-no-rotate": {**RECIPES["fast"], "rotate": False},
+    "fast+shared-noise": {**RECIPES["fast"], "shared_noise": True},
 }
 out = Path(args.out)
 out.parent.mkdir(parents=True, exist_ok=True)
 doc = json.loads(out.with_suffix(".json").read_text()) if out.with_suffix(".json").exists() else {}
 with tempfile.TemporaryDirectory() as tmp:
     for name in args.configs:
-        cfg = PredictorTrainConfig(args.scene, variant=args.variant, **CONFIGS[name])
-        best = train_predictor(cfg, args.data, Path(tmp) / f"{name}.pt")
+        committed = default_checkpoint(args.scene, args.variant)
+        if name == "fast" and committed.exists() and load_predictor(committed)[1]["train_config"]["extra"].get("recipe") == "fast":
+            best = load_predictor(committed)[1]  # the committed checkpoint was trained with this recipe
+        else:
+            cfg = PredictorTrainConfig(args.scene, variant=args.variant, **CONFIGS[name])
+            best = train_predictor(cfg, args.data, Path(tmp) / f"{name}.pt")
         doc[name] = {"options": CONFIGS[name], **{k: best[k] for k in ("epoch", "val_ade", "val_fde", "val_mean_ade",
                                                                         "val_mean_fde", "seconds_per_epoch")}}
         out.with_suffix(".json").write_text(json.dumps(doc, indent=2))

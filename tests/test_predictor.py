@@ -133,3 +133,19 @@ def test_rotate_batch_preserves_pairwise_distances(batch):
     speed = (batch.fut[..., 1:, :] - batch.fut[..., :-1, :]).norm(dim=-1)
     assert torch.allclose((rot.fut[..., 1:, :] - rot.fut[..., :-1, :]).norm(dim=-1), speed, atol=1e-4)
     assert not torch.allclose(rot.obs[batch.mask], batch.obs[batch.mask])
+
+
+def test_shared_noise_is_one_eps_per_window():
+    win = random_windows([4, 3], seed=5)
+    batch = make_batch(win, [0, 1])
+    torch.manual_seed(0)
+    m = GCNPredictor(PredictorConfig(variant="vgcn", shared_noise=True)).eval()
+    enc = m.encode(batch)
+    z = m.sample_z(enc, 6, gen(1))
+    eps = (z - enc.mu_z) / (0.5 * enc.logvar_z).exp()  # (K, B, N, z)
+    for b, n in enumerate([4, 3]):
+        assert torch.allclose(eps[:, b, :n], eps[:, b, :1].expand(-1, n, -1), atol=1e-5)  # shared in a window
+        assert (eps[:, b, n:] == 0).all()  # padded slots draw nothing
+    assert not torch.allclose(eps[:, 0, 0], eps[:, 1, 0])  # windows differ
+    alone = m.sample_z(m.encode(make_batch(win, [0])), 6, gen(1))
+    assert torch.allclose(alone[:, 0, :4], z[:, 0, :4], atol=1e-5)  # batching after it changes nothing

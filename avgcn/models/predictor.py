@@ -25,6 +25,8 @@ from avgcn.data import Batch
 from avgcn.models.attention import AttentionNet
 from avgcn.models.visual_field import apply_visual_field, uniform_rows, visual_field_mask
 
+DECODE_ROWS = 4096  # (sample, pedestrian) rows decoded together: 2x faster than all at once on univ
+
 
 @dataclass
 class PredictorConfig:
@@ -39,6 +41,7 @@ class PredictorConfig:
     z_dim: int = 8
     mlp_enc: int = 16
     lstm_de: int = 32
+    shared_noise: bool = False  # option: one eps per window, shared by its pedestrians (see sample_z)
     residual_decoder: bool = False  # option: MLP_dec gives the change of x_rel (x_rel^t = x_rel^{t-1} + MLP_dec)
 
     def as_dict(self) -> dict:
@@ -123,30 +126,42 @@ class GCNPredictor(nn.Module):
         m = batch.mask
         k, p = z.shape[0], int(m.sum())
         zf = z[:, m].reshape(k * p, -1)  # (K*P, z) real pedestrians only
-        x_prev = batch.obs_rel[m][:, -1].repeat(k, 1)  # (K*P, 2) last observed displacement
-        h = enc.e[m].repeat(k, 1)  # (K*P, 32) h_de starts from e_i
+        x_last = batch.obs_rel[m][:, -1].repeat(k, 1)  # (K*P, 2) last observed displacement
+        h0 = enc.e[m].repeat(k, 1)  # (K*P, 32) h_de starts from e_i
+        # rows are independent: roll them out DECODE_ROWS at a time, so the LSTM state stays in cache
+        chunks = zip(zf.split(DECODE_ROWS), x_last.split(DECODE_ROWS), h0.split(DECODE_ROWS))
+        rel = z.new_zeros(k, *m.shape, pred_len, 2)
+        rel[:, m] = torch.cat([self.roll_out(*rows, pred_len) for rows in chunks]).reshape(k, p, pred_len, 2)
+        return batch.obs[..., -1:, :] + rel.cumsum(dim=-2)
+
+    def roll_out(self, z: torch.Tensor, x_prev: torch.Tensor, h: torch.Tensor, pred_len: int) -> torch.Tensor:
+        """LSTM_de from state (h, 0), fed back its own displacements: z (R, z), x_prev (R, 2) -> (R, pred_len, 2)."""
         c = torch.zeros_like(h)
         steps = []
         for _ in range(pred_len):
-            h, c = self.lstm_de(torch.cat([zf, torch.relu(self.mlp_enc(x_prev))], dim=-1), (h, c))
+            h, c = self.lstm_de(torch.cat([z, torch.relu(self.mlp_enc(x_prev))], dim=-1), (h, c))
             x_prev = x_prev + self.mlp_dec(h) if self.cfg.residual_decoder else self.mlp_dec(h)
             steps.append(x_prev)
-        rel = z.new_zeros(k, *m.shape, pred_len, 2)
-        rel[:, m] = torch.stack(steps, dim=1).reshape(k, p, pred_len, 2)
-        return batch.obs[..., -1:, :] + rel.cumsum(dim=-2)
+        return torch.stack(steps, dim=1)
 
     def sample_z(self, enc: Encoded, num_samples: int, generator: torch.Generator | None = None) -> torch.Tensor:
         """z ~ N(mu_z, Sigma_z): (K, B, N, z).
 
         Noise is drawn for real pedestrians only (padded slots get eps = 0), pedestrian after
         pedestrian, so that a window's samples change neither with padding nor with the windows
-        batched after it.
+        batched after it. With ``shared_noise`` one eps per window is shared by its pedestrians
+        (as Social-GAN draws its noise), each still scaled by its own mu_z and Sigma_z.
         """
         mask = enc.mask if enc.mask is not None else torch.ones(enc.mu_z.shape[:2], dtype=torch.bool)
         eps = enc.mu_z.new_zeros(num_samples, *enc.mu_z.shape)
-        noise = torch.randn((int(mask.sum()), num_samples, enc.mu_z.shape[-1]), generator=generator,
-                            dtype=enc.mu_z.dtype)
-        eps[:, mask] = noise.transpose(0, 1).to(eps.device)
+        z_dim = enc.mu_z.shape[-1]
+        if self.cfg.shared_noise:
+            noise = torch.randn((mask.shape[0], num_samples, z_dim), generator=generator, dtype=eps.dtype)
+            eps[:] = noise.transpose(0, 1)[:, :, None, :]
+            eps *= mask[None, :, :, None]
+        else:
+            noise = torch.randn((int(mask.sum()), num_samples, z_dim), generator=generator, dtype=eps.dtype)
+            eps[:, mask] = noise.transpose(0, 1).to(eps.device)
         return enc.mu_z + eps * (0.5 * enc.logvar_z).exp()
 
     def forward(self, batch: Batch, num_samples: int = 1, generator: torch.Generator | None = None) -> tuple[torch.Tensor, Encoded]:
