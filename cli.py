@@ -421,7 +421,7 @@ def eval_cmd(
     seeds: Annotated[int, typer.Option(
         min=1, help="Number of seeds (seed, seed+1, ...); the report gives their mean (std in JSON).")] = 1,
     variant: Annotated[str, typer.Option(
-        help=f"AVGCN variant: {', '.join(VARIANTS)} (ablations of the paper's Table 3).")] = "avgcn",
+        help=f"AVGCN variant: {', '.join(VARIANTS)}, or all (every variant side by side: the paper's Table 3).")] = "avgcn",
     checkpoint: Annotated[Optional[Path], typer.Option(
         help="Model checkpoint (file or folder) instead of the model's default.", show_default=False)] = None,
     sgan_dir: Annotated[Optional[Path], typer.Option(
@@ -432,14 +432,16 @@ def eval_cmd(
         help="Extra model option KEY=VALUE, passed on to the model (repeatable), e.g. -o device=cuda.")] = None,
     fmt: Annotated[Format, typer.Option(
         "--format", help="table: text table; json: one JSON document on stdout.")] = Format.table,
+    threads: TrainThreadsOpt = 1,
 ) -> None:
     """Evaluate models on the test split of each scene (best-of-K ADE/FDE).
 
     Leave-one-out folds; the minimum over the K samples is taken per window, as in Social-GAN
     and the AVGCN paper. Progress goes to stderr, the table or JSON to stdout.
     """
-    if variant not in VARIANTS:
-        raise ModelError(f"unknown variant {variant!r}; valid variants: {', '.join(VARIANTS)}")
+    if variant not in (*VARIANTS, "all"):
+        raise ModelError(f"unknown variant {variant!r}; valid variants: {', '.join(VARIANTS)}, all")
+    torch.set_num_threads(threads)  # 1: on 2 shared cores, 2 threads make AVGCN 2-3x slower
     models = report.split_list(model)
     if not models:
         raise ModelError("no model given; e.g. --model cv")
@@ -464,7 +466,7 @@ def bench_cmd(
         help="Folder with the official Social-GAN generators (sgan-models/, sgan-p-models/).")] = None,
     repeat: Annotated[Optional[int], typer.Option(
         min=1, show_default=False, help="Runs per measurement (default 3, 1 with --quick); medians and min-max are shown.")] = None,
-    threads: Annotated[int, typer.Option(min=1, help="CPU threads for torch.")] = 1,
+    threads: TrainThreadsOpt = 1,
 ) -> None:
     """Measure speed and memory of AVGCN beside Social-GAN, in one process.
 
