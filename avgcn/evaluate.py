@@ -60,9 +60,12 @@ class SceneResult:
         return d
 
 
+EVAL_BATCH_WINDOWS = 128  # windows per batch of the evaluation (sorted by size: little padding)
+
+
 @torch.no_grad()
 def evaluate(predictor: Predictor, windows: Windows, scene: str, num_samples: int = NUM_SAMPLES,
-             seed: int = 0, batch_size: int = 128) -> SceneResult:
+             seed: int = 0, batch_size: int = EVAL_BATCH_WINDOWS) -> SceneResult:
     """Best-of-``num_samples`` ADE/FDE of ``predictor`` on ``windows``."""
     gen = torch.Generator().manual_seed(seed)
     best, best_ped, mean = Totals(), Totals(), Totals()

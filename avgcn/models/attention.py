@@ -16,6 +16,7 @@ from torch import nn
 from avgcn.config import DT
 
 NEG = -1e9  # a finite "minus infinity" for masking (keeps gradients finite)
+ATTENTION_PAIRS = 4096  # (focal, neighbour) pairs per pass of the network (see AttentionNet.forward)
 
 
 @dataclass
@@ -63,7 +64,17 @@ class AttentionNet(nn.Module):
         self.fc = nn.Linear(cfg.gcn_att, 4)  # next motion [dx, dy, vx, vy]
 
     def forward(self, obs: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """obs (B, N, T, 2), mask (B, N) -> a (B, N_i, N_j), log_sigma2 (B, N_i), motion (B, N_i, 4)."""
+        """obs (B, N, T, 2), mask (B, N) -> a (B, N_i, N_j), log_sigma2 (B, N_i), motion (B, N_i, 4).
+
+        Windows are independent: they pass through ``star_graphs`` about ATTENTION_PAIRS (i, j)
+        pairs at a time, so that the (pairs, 128) activations stay in cache (3x faster on CPU).
+        """
+        per_pass = max(1, ATTENTION_PAIRS // max(1, obs.shape[1]) ** 2)  # windows
+        parts = [self.star_graphs(o, m) for o, m in zip(obs.split(per_pass), mask.split(per_pass))]
+        return parts[0] if len(parts) == 1 else tuple(torch.cat(p) for p in zip(*parts))
+
+    def star_graphs(self, obs: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The network on all windows of ``obs`` at once (same inputs and outputs as ``forward``)."""
         s = attention_input(obs)  # (B, N, N, 4)
         b = self.mlp_att(s)  # (B, N, N, 64)
         u = torch.relu(self.gcn_att1(star_propagate(b, mask)))  # (B, N, N, 64)

@@ -1,0 +1,544 @@
+"""``avgcn bench``: measured speed and memory of AVGCN, side by side with Social-GAN, in one process.
+
+Parts (each a function returning plain values; :func:`run_bench` runs the chosen ones):
+
+- ``inference``: 20 samples on a whole test scene (eth, univ) in the evaluation's batches
+  (128 windows sorted by size, built beforehand), AVGCN and both Social-GAN generators taking
+  turns in every repeat, so that the ratio AVGCN / Social-GAN is measured in the same run;
+- ``table2``: the full Table 2 evaluation (5 folds x 20 samples, variant avgcn), data cache warm;
+- ``training``: seconds per epoch (the training pass; validation excluded) of the attention network
+  and of the AVGCN predictor with the ``fast`` and ``as-written`` recipes, on zara1;
+- ``recording``: ``viz scene --all`` on zara1 (viz.bench);
+- ``memory``: peak resident memory of each item above, each in a fresh subprocess;
+- ``parameters``: parameter counts of every model.
+
+Timings are medians over ``repeat`` runs with their min-max (wall clock) and the median CPU
+time of this process. Where a fold has no trained AVGCN checkpoint an untrained GCNPredictor with
+an untrained AttentionNet is timed instead (speed does not depend on the weights); the output
+says so.
+
+Memory: ``tracemalloc`` does not see torch's allocations, and ``torch.profiler`` counts tensors
+only (not the allocator's, oneDNN's or Python's own memory). Each item runs once in a fresh
+``python -m avgcn.bench --memory ITEM``: its resident set after the setup (imports, data, models),
+then the peak resident set during the item (Linux VmHWM, reset after the setup). That is the
+high-water mark ``ru_maxrss`` reports, without its flaw here: Linux carries ``ru_maxrss`` over
+fork and exec, so a child of the (large) bench process would report the parent's peak.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from avgcn.checkpoint import default_checkpoint, save_checkpoint
+from avgcn.config import NUM_SAMPLES, SCENES, VARIANTS
+from avgcn.data import iter_batches, load_split
+from avgcn.evaluate import EVAL_BATCH_WINDOWS, AvgcnPredictor, ModelError, evaluate
+from avgcn.models.attention import AttentionNet
+from avgcn.models.predictor import GCNPredictor, PredictorConfig
+from avgcn.models.sgan import SGAN_SETS, sgan_predictor
+
+PARTS = ("parameters", "inference", "table2", "training", "recording", "memory")
+INFERENCE_SCENES = ("eth", "univ")
+MODELS = ("avgcn", *SGAN_SETS)
+TRAIN_SCENE = RECORD_SCENE = "zara1"
+QUICK_TRAIN_SHARE = 0.25  # --quick: a training epoch's first batches that make this share of its work
+QUICK_TABLE2_EVERY = 4  # --quick: Table 2 on every 4th test window of each fold (time extrapolated)
+MIN_RUN_S = 0.5  # a timed inference run repeats the pass over a small scene until it lasts this long
+TARGETS = {  # on the 2-core development machine
+    "table2_s": 30.0,  # full Table 2 evaluation of AVGCN, seconds
+    "avgcn_over_sgan_p": 2.0,  # AVGCN inference time per window / Social-GAN with pooling
+    "predictor_epoch_s": 5.0,  # one training epoch of the predictor, seconds
+}
+
+
+# ----------------------------------------------------------------------------- timing
+
+
+@dataclass
+class Runs:
+    """Wall-clock (and, where measured, CPU) seconds of repeated runs."""
+
+    wall: list[float] = field(default_factory=list)
+    cpu: list[float] = field(default_factory=list)
+
+    def time(self, fn: Callable[[], object]):
+        """Run ``fn`` once, record its times, return its result."""
+        c, t = time.process_time(), time.perf_counter()
+        out = fn()
+        self.wall.append(time.perf_counter() - t)
+        self.cpu.append(time.process_time() - c)
+        return out
+
+    def scaled(self, factor: float) -> Runs:
+        """The same runs with every time multiplied by ``factor``."""
+        return Runs([factor * t for t in self.wall], [factor * t for t in self.cpu])
+
+    def summary(self) -> dict:
+        """Median, min and max wall seconds, and the median CPU seconds of this process if measured."""
+        s = {"median_s": statistics.median(self.wall), "min_s": min(self.wall), "max_s": max(self.wall),
+             "runs": len(self.wall)}
+        return {**s, "cpu_s": statistics.median(self.cpu)} if self.cpu else s
+
+
+@contextmanager
+def torch_threads(n: int | None):
+    """torch's intra-op thread count set to ``n`` inside the block (None: unchanged)."""
+    before = torch.get_num_threads()
+    if n:
+        torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+# ----------------------------------------------------------------------------- models
+
+
+def untrained_avgcn(seed: int = 0) -> GCNPredictor:
+    """GCNPredictor (variant avgcn) with an untrained AttentionNet: the stand-in for a missing checkpoint."""
+    torch.manual_seed(seed)
+    return GCNPredictor(PredictorConfig(variant="avgcn"), AttentionNet()).eval()
+
+
+def avgcn_predictor(scene: str) -> tuple[AvgcnPredictor, str]:
+    """The fold's committed AVGCN checkpoint, else the untrained stand-in; and which it is."""
+    try:
+        p = AvgcnPredictor.from_checkpoint(scene, "avgcn")
+        return p, f"checkpoint {Path(p.meta['checkpoint']).name}"
+    except ModelError:
+        return AvgcnPredictor(untrained_avgcn(), {}, "untrained"), "untrained (no checkpoint)"
+
+
+def predictors(scene: str, sgan_dir: str | Path | None) -> tuple[dict, dict[str, str]]:
+    """{model: predictor} for AVGCN and both Social-GAN sets, and where each came from."""
+    avgcn, source = avgcn_predictor(scene)
+    out, sources = {"avgcn": avgcn}, {"avgcn": source}
+    for name in SGAN_SETS:
+        out[name] = sgan_predictor(name, scene, sgan_dir=sgan_dir)
+        sources[name] = f"checkpoint {name}/{Path(out[name].meta['checkpoint']).name}"
+    return out, sources
+
+
+def count(module: torch.nn.Module, trainable_only: bool = False) -> int:
+    return sum(p.numel() for p in module.parameters() if p.requires_grad or not trainable_only)
+
+
+def bench_parameters(sgan_dir: str | Path | None) -> dict:
+    """Parameter counts: attention network, predictor per variant (own, and with the frozen
+    attention network), and the released Social-GAN generators (eth fold; all folds are alike)."""
+    out = {"attention": count(AttentionNet())}
+    for v in VARIANTS:
+        att = AttentionNet() if v in ("agcn", "avgcn") else None
+        model = GCNPredictor(PredictorConfig(variant=v), att)
+        out[f"predictor {v}"] = count(model, trainable_only=True)
+        if att is not None:
+            out[f"predictor {v} + attention"] = count(model)
+    for name in SGAN_SETS:
+        out[name] = sgan_predictor(name, "eth", sgan_dir=sgan_dir).num_parameters
+    return out
+
+
+# ----------------------------------------------------------------------------- inference
+
+
+@torch.no_grad()
+def infer(predictor, batches: list, samples: int = NUM_SAMPLES, seed: int = 0) -> None:
+    """``predictor.predict`` on every batch (one generator, as in ``evaluate``)."""
+    gen = torch.Generator().manual_seed(seed)
+    for batch in batches:
+        predictor.predict(batch, samples, gen)
+
+
+def bench_inference(data_dir: Path, sgan_dir: str | Path | None, scenes: Sequence[str] = INFERENCE_SCENES,
+                    repeat: int = 3, samples: int = NUM_SAMPLES) -> dict:
+    """Per scene and model: seconds per pass over the test split, windows/s, ms per window; and
+    per scene the ratio AVGCN / each Social-GAN set (median over repeats of the per-repeat ratio).
+
+    A first pass of each model (taking turns) measures how many passes make a run of MIN_RUN_S;
+    where that is one pass for every model it counts as the first repeat, else it was a warm-up.
+    """
+    rows, ratios, sources = [], {}, {}
+    for scene in scenes:
+        windows = load_split(data_dir, scene, "test")
+        batches = list(iter_batches(windows, EVAL_BATCH_WINDOWS, by_size=True))
+        models, sources[scene] = predictors(scene, sgan_dir)
+        runs = {name: Runs() for name in models}
+        for name, p in models.items():
+            runs[name].time(lambda: infer(p, batches, samples))
+        passes = {name: max(1, math.ceil(MIN_RUN_S / r.wall[0])) for name, r in runs.items()}
+        if any(n > 1 for n in passes.values()):
+            runs = {name: Runs() for name in models}
+        while len(runs["avgcn"].wall) < repeat:
+            for name, p in models.items():
+                runs[name].time(lambda: [infer(p, batches, samples) for _ in range(passes[name])])
+        runs = {name: r.scaled(1 / passes[name]) for name, r in runs.items()}
+        for name, r in runs.items():
+            s = r.summary()
+            rows.append({"scene": scene, "model": name, "windows": windows.num_windows,
+                         "pedestrians": windows.num_peds, **s, "passes_per_run": passes[name],
+                         "windows_per_s": windows.num_windows / s["median_s"],
+                         "ms_per_window": 1e3 * s["median_s"] / windows.num_windows})
+        ratios[scene] = {f"avgcn/{name}": statistics.median(a / b for a, b in zip(runs["avgcn"].wall, runs[name].wall))
+                         for name in SGAN_SETS}
+    return {"samples": samples, "batch_windows": EVAL_BATCH_WINDOWS, "rows": rows, "ratios": ratios,
+            "sources": sources}
+
+
+# ----------------------------------------------------------------------------- evaluation
+
+
+def table2(data_dir: Path, samples: int = NUM_SAMPLES, every: int = 1) -> dict:
+    """The Table 2 evaluation as ``avgcn eval --model avgcn --scene all`` does it (load, build,
+    evaluate); ``every`` > 1 keeps every n-th test window only."""
+    out = {}
+    for scene in SCENES:
+        windows = load_split(data_dir, scene, "test")
+        if every > 1:
+            windows = windows.subset(np.arange(0, windows.num_windows, every))
+        predictor, source = avgcn_predictor(scene)
+        res = evaluate(predictor, windows, scene, num_samples=samples)
+        out[scene] = {"ade": res.best.ade, "fde": res.best.fde, "source": source}
+    return out
+
+
+def bench_table2(data_dir: Path, repeat: int = 3, samples: int = NUM_SAMPLES, every: int = 1) -> dict:
+    """Seconds of the Table 2 evaluation; with ``every`` > 1 that of every n-th window, times n."""
+    for scene in SCENES:  # warm the window cache
+        load_split(data_dir, scene, "test")
+    runs = Runs()
+    for _ in range(repeat):
+        scenes = runs.time(lambda: table2(data_dir, samples, every))
+    return {**runs.scaled(every).summary(), "samples": samples, "every": every, "scenes": scenes,
+            "average": {k: float(np.mean([s[k] for s in scenes.values()])) for k in ("ade", "fde")}}
+
+
+# ----------------------------------------------------------------------------- training
+
+
+def attention_stand_in(path: Path) -> Path:
+    """An untrained attention checkpoint at ``path`` for the predictor's training (speed only)."""
+    net = AttentionNet()
+    save_checkpoint(path, "attention", asdict(net.cfg), net.state_dict(), {"gaze_source": "none (bench stand-in)"})
+    return path
+
+
+def epoch_work(kind: str, data_dir: Path, batch_size: int = 64, seed: int = 0) -> list[int]:
+    """Work of each batch of TRAIN_SCENE's first training epoch, in the trainer's order (same seed):
+    (i, j) pairs with padding for the attention network (its cost grows with N^2), pedestrians
+    for the predictor (its decoder dominates)."""
+    windows = load_split(data_dir, TRAIN_SCENE, "train")
+    batches = iter_batches(windows, batch_size, shuffle=True, generator=np.random.default_rng(seed), by_size=True)
+    return [m.shape[0] * m.shape[1] ** 2 if kind == "attention" else int(m.sum()) for m in (b.mask for b in batches)]
+
+
+def train_epoch(kind: str, data_dir: Path, tmp: Path, share: float = 1.0) -> tuple[float, float, int, int]:
+    """One training epoch (``attention``, or the predictor with recipe ``fast`` or ``as-written``)
+    on TRAIN_SCENE, or its first batches that make ``share`` of its work: the seconds of the
+    training pass as the trainer reports them, the share of the work they cover, the batches
+    timed and the batches of a whole epoch."""
+    from avgcn import train
+
+    defaults = train.AttentionTrainConfig if kind == "attention" else train.PredictorTrainConfig
+    work = np.cumsum(epoch_work(kind, data_dir, defaults.batch_size, defaults.seed))
+    work = work / work[-1]  # share of the epoch's work done after each batch
+    timed = int(np.searchsorted(work, share - 1e-9)) + 1
+    max_batches = timed if timed < len(work) else None
+    if kind == "attention":
+        cfg = train.AttentionTrainConfig(TRAIN_SCENE, epochs=1, max_batches=max_batches)
+        meta = train.train_attention(cfg, data_dir, tmp / "attention.pt", quiet=True)
+    else:
+        settings = {**train.recipe_settings(kind, train.RECIPES), "epochs": 1}
+        att = attention_stand_in(tmp / "attention-stand-in.pt")
+        cfg = train.PredictorTrainConfig(TRAIN_SCENE, attention_checkpoint=str(att), max_batches=max_batches,
+                                         val_samples=1, **settings)
+        meta = train.train_predictor(cfg, data_dir, tmp / f"{kind}.pt", quiet=True)
+    return meta["seconds_per_epoch"], float(work[timed - 1]), timed, len(work)
+
+
+def bench_training(data_dir: Path, repeat: int = 3, share: float = 1.0) -> dict:
+    """Seconds per epoch; with ``share`` < 1 the time of the first batches that make that share of
+    the epoch's work, divided by their share."""
+    from avgcn import train
+
+    kinds = ("attention", "fast", "as-written")
+    runs = {kind: Runs() for kind in kinds}
+    with tempfile.TemporaryDirectory(prefix="avgcn-bench-") as tmp:
+        for _ in range(repeat):
+            for kind in kinds:
+                seconds, covered, timed, full = train_epoch(kind, data_dir, Path(tmp), share)
+                runs[kind].wall.append(seconds / covered)
+    rows = [{"model": "attention" if kind == "attention" else "predictor avgcn",
+             "recipe": "both" if kind == "attention" else kind,
+             "settings": ("fast and as-written differ in epochs only" if kind == "attention" else
+                          ", ".join(f"{k} {v}" for k, v in train.RECIPES[kind].items() if k != "epochs")),
+             **runs[kind].summary(), "batches": full, "timed_batches": timed} for kind in kinds]
+    return {"scene": TRAIN_SCENE, "extrapolated": timed < full, "rows": rows}
+
+
+# ----------------------------------------------------------------------------- recording
+
+
+def bench_recording(data_dir: Path, repeat: int = 1) -> dict:
+    """``viz scene zara1 --all`` timed by ``viz.bench`` (inference included)."""
+    try:
+        from viz.bench import bench as viz_bench
+    except ImportError as e:
+        return {"available": False, "reason": f"viz.bench not importable ({e})"}
+    path = default_checkpoint(RECORD_SCENE, "avgcn")
+    with tempfile.TemporaryDirectory(prefix="avgcn-bench-") as tmp:
+        source = f"checkpoint {path.name}"
+        if not path.is_file():
+            path, source = Path(tmp) / "untrained.pt", "untrained (no checkpoint)"
+            model = untrained_avgcn()
+            save_checkpoint(path, "predictor", model.cfg.as_dict(), model.state_dict(), {"note": "bench stand-in"})
+        runs, writing = Runs(), []
+        for _ in range(repeat):
+            res = runs.time(lambda: viz_bench(RECORD_SCENE, checkpoint=path, data=data_dir))
+            writing.append(res.record_seconds)
+    s = runs.summary()
+    return {"available": True, "scene": RECORD_SCENE, "source": source, "windows": res.windows,
+            **s, "windows_per_s": res.windows / s["median_s"], "bytes": res.bytes,
+            "bytes_per_window": res.bytes / res.windows, "write_s": statistics.median(writing)}
+
+
+# ----------------------------------------------------------------------------- memory
+
+
+def memory_items(quick: bool) -> list[str]:
+    scenes = INFERENCE_SCENES[:1] if quick else INFERENCE_SCENES
+    return ([f"inference:{s}:{m}" for s in scenes for m in MODELS] + ["table2"]
+            + [f"training:{k}" for k in ("attention", "fast", "as-written")] + ["recording"])
+
+
+def proc_status_mib(key: str) -> float | None:
+    """``VmHWM`` (peak) or ``VmRSS`` (now) of this process from /proc/self/status, MiB; None off Linux."""
+    try:
+        lines = Path("/proc/self/status").read_text().splitlines()
+    except OSError:
+        return None
+    return next((int(line.split()[1]) / 1024 for line in lines if line.startswith(key + ":")), None)
+
+
+def measure_memory(item: str, data_dir: Path, sgan_dir: str | Path | None, quick: bool = False) -> dict:
+    """Run ``item`` once in this (fresh) process: resident set after setup, and its peak during the item, MiB.
+
+    The peak is VmHWM, reset after setup through /proc/self/clear_refs. Not ``ru_maxrss``: Linux
+    carries it over fork and exec, so a child started by a large process reports the parent's peak.
+    """
+    kind, _, rest = item.partition(":")
+    with tempfile.TemporaryDirectory(prefix="avgcn-bench-") as tmp:
+        if kind == "inference":
+            scene, model = rest.split(":")
+            batches = list(iter_batches(load_split(data_dir, scene, "test"), EVAL_BATCH_WINDOWS, by_size=True))
+            predictor = avgcn_predictor(scene)[0] if model == "avgcn" else sgan_predictor(model, scene, sgan_dir=sgan_dir)
+            run = lambda: infer(predictor, batches)  # noqa: E731
+        elif kind == "table2":
+            for scene in SCENES:
+                load_split(data_dir, scene, "test")
+            run = lambda: table2(data_dir)  # noqa: E731
+        elif kind == "training":
+            run = lambda: train_epoch(rest, data_dir, Path(tmp), QUICK_TRAIN_SHARE if quick else 1.0)  # noqa: E731
+        elif kind == "recording":
+            import viz.bench  # noqa: F401
+            run = lambda: bench_recording(data_dir)  # noqa: E731
+        else:
+            raise ValueError(f"unknown memory item {item!r}")
+        before = proc_status_mib("VmRSS")
+        if before is None:
+            raise OSError("peak memory needs Linux /proc/self/status")
+        Path("/proc/self/clear_refs").write_text("5")  # VmHWM := VmRSS
+        run()
+        peak = proc_status_mib("VmHWM")
+        return {"setup_mib": before, "peak_mib": peak, "item_mib": peak - before}
+
+
+def bench_memory(data_dir: Path, sgan_dir: str | Path | None, threads: int | None, quick: bool = False) -> dict:
+    """Each memory item in its own subprocess (sequentially)."""
+    out = {}
+    for item in memory_items(quick):
+        cmd = [sys.executable, "-m", "avgcn.bench", "--memory", item, "--data", str(data_dir)]
+        cmd += ["--sgan-dir", str(sgan_dir)] if sgan_dir else []
+        cmd += ["--threads", str(threads)] if threads else []
+        cmd += ["--quick"] if quick else []
+        done = subprocess.run(cmd, capture_output=True, text=True)
+        if done.returncode != 0:
+            lines = done.stderr.strip().splitlines() or ["no output"]
+            out[item] = {"error": lines[-1]}
+        else:
+            out[item] = json.loads(done.stdout.strip().splitlines()[-1])
+    return out
+
+
+# ----------------------------------------------------------------------------- all
+
+
+def machine(threads: int | None) -> dict:
+    return {"cpus": os.cpu_count(), "cpu": platform.processor() or platform.machine(),
+            "torch": torch.__version__, "threads": threads or torch.get_num_threads(),
+            "load_average": [round(x, 2) for x in os.getloadavg()]}
+
+
+def targets(result: dict) -> list[dict]:
+    """The project's targets with the measured figures (where the parts ran)."""
+    out = []
+    if "table2" in result:
+        m, est = result["table2"]["median_s"], " (estimate)" if result["table2"]["every"] > 1 else ""
+        out.append({"target": f"Table 2 evaluation <= {TARGETS['table2_s']:g} s", "measured": f"{m:.1f} s{est}",
+                    "met": m <= TARGETS["table2_s"]})
+    for scene, r in result.get("inference", {}).get("ratios", {}).items():
+        x = r["avgcn/sgan-p-models"]
+        out.append({"target": f"AVGCN <= {TARGETS['avgcn_over_sgan_p']:g}x Social-GAN-P per window ({scene})",
+                    "measured": f"{x:.2f}x", "met": x <= TARGETS["avgcn_over_sgan_p"]})
+    for row in result.get("training", {}).get("rows", []):
+        if row["model"].startswith("predictor"):
+            m = row["median_s"]
+            out.append({"target": f"predictor epoch ({row['recipe']}) <= {TARGETS['predictor_epoch_s']:g} s",
+                        "measured": f"{m:.1f} s", "met": m <= TARGETS["predictor_epoch_s"]})
+    return out
+
+
+def run_bench(data_dir: str | Path, sgan_dir: str | Path | None = None, quick: bool = False,
+              repeat: int | None = None, parts: Sequence[str] = PARTS, threads: int | None = 1,
+              scenes: Sequence[str] | None = None) -> dict:
+    """Run the chosen ``parts`` (see PARTS) and return one JSON-ready document.
+
+    ``quick``: one run each (unless ``repeat``), inference on eth only, Table 2 on every
+    QUICK_TABLE2_EVERY-th window and training epochs on QUICK_TRAIN_SHARE of their work (both
+    extrapolated), no memory subprocesses.
+    ``threads``: torch intra-op threads for the whole run (None: torch's default).
+    """
+    data_dir = Path(data_dir)
+    unknown = set(parts) - set(PARTS)
+    if unknown:
+        raise ValueError(f"unknown bench parts {sorted(unknown)}; valid: {', '.join(PARTS)}")
+    repeat = repeat or (1 if quick else 3)
+    scenes = scenes or (INFERENCE_SCENES[:1] if quick else INFERENCE_SCENES)
+    t0 = time.perf_counter()
+    result: dict = {"quick": quick, "repeat": repeat, "machine": machine(threads), "notes": []}
+    with torch_threads(threads):
+        if "parameters" in parts:
+            result["parameters"] = bench_parameters(sgan_dir)
+        if "inference" in parts:
+            result["inference"] = bench_inference(data_dir, sgan_dir, scenes, repeat)
+        if "table2" in parts:
+            result["table2"] = bench_table2(data_dir, repeat, every=QUICK_TABLE2_EVERY if quick else 1)
+        if "training" in parts:
+            result["training"] = bench_training(data_dir, repeat, QUICK_TRAIN_SHARE if quick else 1.0)
+        if "recording" in parts:
+            result["recording"] = bench_recording(data_dir, repeat if not quick else 1)
+    if "memory" in parts:
+        result["memory"] = (bench_memory(data_dir, sgan_dir, threads) if not quick
+                            else {"skipped": "not measured with --quick"})
+    result["targets"] = targets(result)
+    result["machine"]["load_average_end"] = [round(x, 2) for x in os.getloadavg()]
+    result["seconds"] = time.perf_counter() - t0
+    if any("untrained" in str(v) for v in _sources(result)):
+        result["notes"].append("some folds have no trained AVGCN checkpoint: an untrained GCNPredictor "
+                               "with an untrained AttentionNet (variant avgcn) was timed instead")
+    if quick and "table2" in parts:
+        result["notes"].append(f"--quick: Table 2 evaluated on every {QUICK_TABLE2_EVERY}th window of each fold, "
+                               f"the time multiplied by {QUICK_TABLE2_EVERY} (its ADE/FDE are of those windows)")
+    if quick and "training" in parts:
+        result["notes"].append(f"--quick: training epochs timed on their first batches that make {QUICK_TRAIN_SHARE:.0%} "
+                               "of the work (padded pairs for the attention network, pedestrians for the predictor), "
+                               "divided by that share")
+    return result
+
+
+def _sources(result: dict) -> list[str]:
+    out = [s for by_model in result.get("inference", {}).get("sources", {}).values() for s in by_model.values()]
+    out += [s["source"] for s in result.get("table2", {}).get("scenes", {}).values()]
+    return out + [result.get("recording", {}).get("source", "")]
+
+
+# ----------------------------------------------------------------------------- printing
+
+
+def _span(r: dict, fmt: str = "{:.2f}", scale: float = 1.0) -> str:
+    """'median (min-max)'."""
+    return f"{fmt.format(scale * r['median_s'])} ({fmt.format(scale * r['min_s'])}-{fmt.format(scale * r['max_s'])})"
+
+
+def bench_table(result: dict) -> str:
+    """The result as text tables (one per part)."""
+    from avgcn.report import text_table
+
+    m = result["machine"]
+    out = [f"avgcn bench{' --quick' if result['quick'] else ''}: {m['cpus']} CPUs, torch {m['torch']}, "
+           f"{m['threads']} thread(s), load average {m['load_average'][0]:.1f} -> {m['load_average_end'][0]:.1f}; "
+           f"median (min-max) of {result['repeat']} run(s), wall clock"]
+    if "inference" in result:
+        inf = result["inference"]
+        rows = [[r["scene"], r["model"], r["windows"], r["pedestrians"], _span(r), f"{r['windows_per_s']:.0f}",
+                 f"{r['ms_per_window']:.2f}", f"{r['cpu_s']:.2f}"] for r in inf["rows"]]
+        out += ["", f"1. Inference, {inf['samples']} samples, whole test split in batches of {inf['batch_windows']} windows",
+                text_table(["scene", "model", "windows", "peds", "s", "windows/s", "ms/window", "cpu s"], rows, left=2)]
+        out += [f"   {scene}: AVGCN / " + ", AVGCN / ".join(f"{k.split('/')[1]} {v:.2f}x" for k, v in r.items())
+                for scene, r in inf["ratios"].items()]
+    if "table2" in result:
+        t = result["table2"]
+        part = f", extrapolated from every {t['every']}th window" if t["every"] > 1 else ""
+        out += ["", f"2. Table 2 evaluation (5 folds x {t['samples']} samples, AVGCN{part}), warm cache: "
+                    f"{_span(t, '{:.1f}')} s, cpu {t['cpu_s']:.1f} s; ADE/FDE {t['average']['ade']:.3f}/{t['average']['fde']:.3f}"]
+    if "training" in result:
+        tr = result["training"]
+        rows = [[r["model"], r["recipe"], _span(r, "{:.1f}"), r["timed_batches"]] for r in tr["rows"]]
+        extra = ", estimated from the timed batches' share of the work" if tr["extrapolated"] else ""
+        out += ["", f"3. Training, seconds per epoch ({tr['scene']}, {tr['rows'][0]['batches']} batches of 64 windows{extra})",
+                text_table(["model", "recipe", "s/epoch", "timed batches"], rows, left=2)]
+    if "recording" in result:
+        r = result["recording"]
+        out += ["", "4. Recording " + (f"(viz scene {r['scene']} --all, {r['windows']} windows, inference included): "
+                                       f"{_span(r)} s, {r['windows_per_s']:.0f} windows/s, "
+                                       f"{r['bytes_per_window'] / 1e3:.1f} kB/window (writing {r['write_s']:.2f} s)"
+                                       if r.get("available") else f"not available: {r['reason']}")]
+    if "memory" in result:
+        mem = result["memory"]
+        if "skipped" in mem:
+            out += ["", f"5. Peak memory: {mem['skipped']}"]
+        else:
+            rows = [[k, *(("error: " + v["error"], "", "") if "error" in v else
+                         (f"{v['peak_mib']:.0f}", f"{v['setup_mib']:.0f}", f"{v['item_mib']:.0f}"))]
+                    for k, v in mem.items()]
+            out += ["", "5. Peak memory: resident set of a fresh process per item, MiB (peak during the item, "
+                        "after setup, and the difference)", text_table(["item", "peak", "after setup", "item"], rows)]
+    if "parameters" in result:
+        out += ["", "6. Parameters", text_table(["model", "parameters"], [[k, f"{v:,}"] for k, v in result["parameters"].items()])]
+    if result["targets"]:
+        rows = [[t["target"], t["measured"], "yes" if t["met"] else "NO"] for t in result["targets"]]
+        out += ["", "Targets", text_table(["target", "measured", "met"], rows)]
+    out += [f"note: {n}" for n in result["notes"]]
+    return "\n".join(out)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m avgcn.bench --memory ITEM``: one memory measurement (used by bench_memory)."""
+    ap = argparse.ArgumentParser(description=main.__doc__)
+    ap.add_argument("--memory", required=True)
+    ap.add_argument("--data", required=True)
+    ap.add_argument("--sgan-dir")
+    ap.add_argument("--threads", type=int)
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args(argv)
+    with torch_threads(args.threads):
+        print(json.dumps(measure_memory(args.memory, Path(args.data), args.sgan_dir, args.quick)))
+
+
+if __name__ == "__main__":
+    main()

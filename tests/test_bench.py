@@ -1,0 +1,54 @@
+"""`avgcn bench`: the smallest part of the quick bench runs and has the documented structure
+(figures are machine-dependent and not asserted)."""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from avgcn.bench import MODELS, PARTS, bench_table, run_bench
+from avgcn.models.sgan import SGAN_SETS
+from cli import app
+
+SGAN_DIR = Path(os.environ.get("AVGCN_SGAN_DIR") or Path(__file__).resolve().parents[2] / "shared" / "external")
+
+
+@pytest.fixture(scope="module")
+def sgan_dir() -> Path:
+    if not all((SGAN_DIR / s).is_dir() for s in SGAN_SETS):
+        pytest.skip(f"Social-GAN checkpoints not in {SGAN_DIR}")
+    return SGAN_DIR
+
+
+def test_quick_inference_and_parameters(data_dir, sgan_dir):
+    result = run_bench(data_dir, sgan_dir, quick=True, parts=("parameters", "inference"))
+    json.dumps(result)  # JSON-ready
+    assert result["quick"] and result["repeat"] == 1 and result["machine"]["threads"] == 1
+    rows = result["inference"]["rows"]
+    assert [(r["scene"], r["model"]) for r in rows] == [("eth", m) for m in MODELS]
+    for r in rows:
+        assert (r["windows"], r["pedestrians"]) == (70, 181)
+        assert r["min_s"] <= r["median_s"] <= r["max_s"] and r["runs"] == 1
+        assert r["windows_per_s"] > 0 and r["ms_per_window"] > 0
+    assert set(result["inference"]["ratios"]["eth"]) == {f"avgcn/{s}" for s in SGAN_SETS}
+    params = result["parameters"]
+    assert params["sgan-models"] == 16_634 and params["sgan-p-models"] == 46_386
+    assert params["predictor avgcn + attention"] == params["predictor avgcn"] + params["attention"]
+    assert [t["target"].split(" <=")[0] for t in result["targets"]] == ["AVGCN"]
+    text = bench_table(result)
+    assert "1. Inference" in text and "6. Parameters" in text and "16,634" in text
+
+
+def test_unknown_part(data_dir):
+    with pytest.raises(ValueError, match="unknown bench parts"):
+        run_bench(data_dir, parts=("speed",))
+    assert "memory" in PARTS
+
+
+def test_cli_help():
+    result = CliRunner().invoke(app, ["bench", "--help"])
+    assert result.exit_code == 0
+    assert all(opt in result.stdout for opt in ("--quick", "--format", "--data", "--sgan-dir", "--repeat"))
