@@ -57,8 +57,9 @@ class OneLineUsageErrors(TyperGroup):
 app = typer.Typer(
     cls=OneLineUsageErrors,
     help="AVGCN pedestrian trajectory prediction (ICRA 2021 reimplementation) on ETH/UCY: "
-    "check or download the Social-GAN data release and evaluate models (constant velocity, "
-    "Social-GAN, AVGCN) with the Social-GAN best-of-20 protocol.",
+    "check or download the Social-GAN data release, train AVGCN and its ablations, evaluate "
+    "them beside constant velocity and the official Social-GAN generators (best-of-20, Social-GAN "
+    "protocol), and record what a model predicted, attended to and could see into Rerun .rrd files.",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
