@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 import torch
 
-from avgcn.config import DT, PRED_LEN
+from avgcn.config import DT, OBS_LEN, PRED_LEN
 from avgcn.data import Batch, DataError, Windows
 from avgcn.models.attention import NEG
 
@@ -126,8 +126,6 @@ class GazeFile:
 
     def __call__(self, batch: Batch, windows: Windows) -> GazePoints:
         """Gaze points of each focal pedestrian of ``batch`` (taken from ``windows``)."""
-        from avgcn.config import OBS_LEN
-
         b, n = batch.mask.shape
         found: list[list[np.ndarray]] = [[np.zeros((0, 2), np.float32)] * n for _ in range(b)]
         for bi, w in enumerate(batch.windows):
