@@ -205,6 +205,11 @@ class Recipe(str, Enum):
     as_written = "as-written"
 
 
+class Noise(str, Enum):
+    shared = "shared"
+    independent = "independent"
+
+
 TrainSceneOpt = Annotated[str, typer.Option("--scene", "-s", help="Fold, named by its test scene: eth, hotel, univ, zara1, zara2.")]
 TrainRecipeOpt = Annotated[Optional[Recipe], typer.Option(
     show_default=False, help="fast (default): the project's shorter schedule (predictors: Adam 1e-3, "
@@ -322,6 +327,9 @@ def train_predictor_cmd(
         min=1, show_default=False, help="Best-of-k L2 per window (1: plain L2; default: the recipe's).")] = None,
     rotate: Annotated[Optional[bool], typer.Option(
         "--rotate/--no-rotate", show_default=False, help="Random rotation of whole windows (default: the recipe's).")] = None,
+    noise: Annotated[Optional[Noise], typer.Option(
+        show_default=False, help="Noise of z: shared (one vector per window, for all its pedestrians) or "
+        "independent (one per pedestrian); default: the recipe's.")] = None,
     field_angle: Annotated[float, typer.Option(min=0.0, max=360.0, help="Visual field in degrees (vgcn, avgcn).")] = FIELD_ANGLE_DEG,
     alpha: Annotated[float, typer.Option(min=0.0, help="Weight of KL(z || N(0, I)) (paper: 0.001).")] = 1e-3,
     seed: TrainSeedOpt = 0,
@@ -343,7 +351,8 @@ def train_predictor_cmd(
     out = _default_out(out, f"{scene}-{variant}.pt")
     _check_resume(out, resume)
     recipe_name = _recipe(recipe, as_written)
-    settings = train.recipe_settings(recipe_name, train.RECIPES, epochs=epochs, lr=lr, variety_k=variety_k, rotate=rotate)
+    settings = train.recipe_settings(recipe_name, train.RECIPES, epochs=epochs, lr=lr, variety_k=variety_k, rotate=rotate,
+                                       shared_noise=None if noise is None else noise == Noise.shared)
     att_text = "no attention network"
     if variant in ("agcn", "avgcn"):
         attention = attention or out.parent / f"{scene}-attention.pt"
@@ -357,7 +366,7 @@ def train_predictor_cmd(
                                      extra={"recipe": recipe_name}, **settings)
     typer.echo(f"predictor {variant}, fold {scene}; {att_text}; recipe {recipe_name}: lr {cfg.lr:g}, "
                f"epochs {cfg.epochs}, variety_k {cfg.variety_k}, rotate {cfg.rotate}, "
-               f"residual decoder {cfg.residual_decoder}, alpha {cfg.alpha:g}")
+               f"residual decoder {cfg.residual_decoder}, shared noise {cfg.shared_noise}, alpha {cfg.alpha:g}")
     best = train.train_predictor(cfg, data_dir, out, resume=resume)
     typer.echo(_trained(variant, out, best))
 

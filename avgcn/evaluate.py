@@ -7,6 +7,7 @@ takes a ``torch.Generator`` so that a seed fixes the result.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Protocol
 
 import torch
@@ -138,11 +139,13 @@ class AvgcnPredictor:
         if variant not in VARIANTS:
             raise ModelError(f"unknown variant {variant!r}; valid variants: {', '.join(VARIANTS)}, all")
         path = checkpoint or default_checkpoint(scene, variant)
+        if checkpoint and Path(checkpoint).is_dir():  # a folder laid out as the package's: SCENE-VARIANT.pt
+            path = Path(checkpoint) / default_checkpoint(scene, variant).name
         try:
             model, meta = load_predictor(path)
         except CheckpointError as e:
             raise ModelError(str(e)) from None
-        if model.cfg.variant != variant and not checkpoint:
+        if model.cfg.variant != variant and (not checkpoint or Path(checkpoint).is_dir()):
             raise ModelError(f"{path}: holds variant {model.cfg.variant}, expected {variant}")
         return cls(model, meta, str(path))
 

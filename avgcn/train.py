@@ -338,10 +338,14 @@ class _Null:
 
 RECIPES: dict[str, dict] = {
     # the paper's recipe as written: Adam 1e-4, 200 epochs, plain L2 + alpha KL
-    "as-written": {"lr": 1e-4, "epochs": 200, "variety_k": 1, "rotate": False, "residual_decoder": False},
-    # the project's default: shorter schedule, best-of-8 variety loss, rotation augmentation,
-    # residual decoder (learns constant velocity in tens of steps instead of thousands)
-    "fast": {"lr": 1e-3, "epochs": 30, "variety_k": 8, "rotate": True, "residual_decoder": True},
+    "as-written": {"lr": 1e-4, "epochs": 200, "variety_k": 1, "rotate": False, "residual_decoder": False,
+                   "shared_noise": False},
+    # the project's default: shorter schedule, best-of-20 variety loss per window (Social-GAN; 20 as
+    # the evaluation's samples), one noise vector per window (so that a window's sample is one joint
+    # future, which the per-window best-of-20 rewards), residual decoder (learns constant velocity in
+    # tens of steps instead of thousands); no rotation (worse on validation, results/recipe_ablation.md)
+    "fast": {"lr": 1e-3, "epochs": 60, "variety_k": 20, "rotate": False, "residual_decoder": True,
+             "shared_noise": True},
 }
 ATTENTION_RECIPES: dict[str, dict] = {
     "as-written": {"lr": 1e-3, "epochs": 100},

@@ -4,7 +4,7 @@
 
 Trains the variant on one fold with: the as-written recipe (Adam 1e-4, 200 epochs, L2 + alpha KL),
 the 'fast' recipe (read from the committed checkpoint when it was trained so), 'fast' without
-each of its options and with the shared-noise option; reports the best validation
+each of its options, with rotation, and the recipe of the first checkpoints (v0.1); reports the best validation
 best-of-20 ADE/FDE (and mean-prediction ADE/FDE), epoch reached and seconds per epoch.
 """
 from __future__ import annotations
@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import tempfile
+from dataclasses import MISSING, fields
 from pathlib import Path
 
 import torch
@@ -25,7 +26,8 @@ p.add_argument("--data", required=True)
 p.add_argument("--scene", default="zara1")
 p.add_argument("--variant", default="vgcn")
 p.add_argument("--configs", nargs="+",
-               default=["fast", "fast-no-residual", "fast-no-variety", "fast-no-rotate", "fast+shared-noise", "as-written"])
+               default=["fast", "fast-independent-noise", "fast-k8", "fast-no-variety", "fast-no-residual", "fast+rotate",
+                        "fast-v0.1", "as-written"])
 p.add_argument("--out", default="results/recipe_ablation")
 args = p.parse_args()
 torch.set_num_threads(1)
@@ -33,18 +35,25 @@ torch.set_num_threads(1)
 CONFIGS = {
     "as-written": RECIPES["as-written"],
     "fast": RECIPES["fast"],
-    "fast-no-residual": {**RECIPES["fast"], "residual_decoder": False},
+    "fast-independent-noise": {**RECIPES["fast"], "shared_noise": False},
+    "fast-k8": {**RECIPES["fast"], "variety_k": 8},
     "fast-no-variety": {**RECIPES["fast"], "variety_k": 1},
-    "fast-no-rotate": {**RECIPES["fast"], "rotate": False},
-    "fast+shared-noise": {**RECIPES["fast"], "shared_noise": True},
+    "fast-no-residual": {**RECIPES["fast"], "residual_decoder": False},
+    "fast+rotate": {**RECIPES["fast"], "rotate": True},
+    # the recipe of the first committed checkpoints (v0.1.0)
+    "fast-v0.1": {**RECIPES["fast"], "epochs": 30, "variety_k": 8, "rotate": True, "shared_noise": False},
 }
 out = Path(args.out)
 out.parent.mkdir(parents=True, exist_ok=True)
 doc = json.loads(out.with_suffix(".json").read_text()) if out.with_suffix(".json").exists() else {}
+DEFAULTS = {f.name: f.default for f in fields(PredictorTrainConfig) if f.default is not MISSING}
+doc = {n: d for n, d in doc.items()  # keep the rows of unchanged settings (a missing setting is its default)
+       if n in CONFIGS and {**DEFAULTS, **d["options"]} == {**DEFAULTS, **CONFIGS[n]}}
 with tempfile.TemporaryDirectory() as tmp:
     for name in args.configs:
         committed = default_checkpoint(args.scene, args.variant)
-        if name == "fast" and committed.exists() and load_predictor(committed)[1]["train_config"]["extra"].get("recipe") == "fast":
+        tc = load_predictor(committed)[1]["train_config"] if committed.exists() else {}
+        if name == "fast" and all(tc.get(k) == v for k, v in CONFIGS["fast"].items()):
             best = load_predictor(committed)[1]  # the committed checkpoint was trained with this recipe
         else:
             cfg = PredictorTrainConfig(args.scene, variant=args.variant, **CONFIGS[name])
@@ -53,7 +62,8 @@ with tempfile.TemporaryDirectory() as tmp:
                                                                         "val_mean_fde", "seconds_per_epoch")}}
         out.with_suffix(".json").write_text(json.dumps(doc, indent=2))
 rows = [[n, json.dumps(d["options"]), d["epoch"], f"{d['val_ade']:.3f}/{d['val_fde']:.3f}",
-         f"{d['val_mean_ade']:.3f}/{d['val_mean_fde']:.3f}", f"{d['seconds_per_epoch']:.1f}"] for n, d in doc.items()]
+         f"{d['val_mean_ade']:.3f}/{d['val_mean_fde']:.3f}", f"{d['seconds_per_epoch']:.1f}"]
+        for n, d in sorted(doc.items(), key=lambda nd: list(CONFIGS).index(nd[0]))]
 table = text_table(["config", "options", "best epoch", "val best-of-20", "val mean (mu_z)", "s/epoch"], rows)
 title = f"{args.variant} on fold {args.scene}: validation ADE/FDE (m) of the best epoch"
 print(title + "\n" + table)

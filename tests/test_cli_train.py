@@ -1,10 +1,13 @@
 """``avgcn train attention|predictor|fold`` in-process, on univ with a few batches per epoch."""
 from __future__ import annotations
 
+import json
+
 import pytest
 
 import cli
 from avgcn.checkpoint import load_checkpoint
+from avgcn.train import RECIPES
 from tests.test_cli import assert_one_line_error, run
 
 FAST = ("--scene", "univ", "--epochs", "1", "--max-batches", "2")
@@ -46,7 +49,8 @@ def test_predictor_uses_attention_beside_out(attention, data_dir):
     meta = load_checkpoint(out, "predictor")["meta"]
     assert meta["variant"] == "avgcn" and meta["gaze_source"] == "proxy"
     assert meta["train_config"]["attention_checkpoint"] == str(att)
-    assert (meta["train_config"]["variety_k"], meta["train_config"]["rotate"]) == (8, True)  # fast recipe
+    fast = {k: v for k, v in RECIPES["fast"].items() if k != "epochs"}  # the default recipe, epochs given
+    assert {k: meta["train_config"][k] for k in fast} == fast
 
 
 def test_default_out_and_resume(data_dir, tmp_path, monkeypatch):
@@ -71,7 +75,18 @@ def test_as_written_recipe(data_dir, tmp_path):
     assert result.exit_code == 0, result.output
     tc = load_checkpoint(out, "predictor")["meta"]["train_config"]
     assert (tc["lr"], tc["variety_k"], tc["rotate"], tc["alpha"], tc["field_angle"]) == (1e-4, 1, False, 1e-3, 90.0)
-    assert tc["extra"] == {"recipe": "as-written"}
+    assert tc["extra"] == {"recipe": "as-written"} and tc["shared_noise"] is False
+
+
+def test_recipe_options_override(data_dir, tmp_path):
+    out = tmp_path / "p.pt"
+    result = run("train", "predictor", *FAST, "--variant", "gcn", "--data", str(data_dir), "--out", str(out),
+                 "--noise", "independent", "--rotate", "--variety-k", "3")
+    assert result.exit_code == 0, result.output
+    assert "shared noise False" in result.stdout
+    tc = load_checkpoint(out, "predictor")["meta"]["train_config"]
+    assert (tc["shared_noise"], tc["rotate"], tc["variety_k"], tc["lr"]) == (False, True, 3, RECIPES["fast"]["lr"])
+    assert load_checkpoint(out, "predictor")["config"]["shared_noise"] is False
 
 
 def test_gaze_none(data_dir, tmp_path):
@@ -130,3 +145,17 @@ def test_unknown_scene(data_dir):
 def test_missing_data_fails_before_output(tmp_path):
     result = run("train", "predictor", "--scene", "univ", "--variant", "gcn", "--data", str(tmp_path / "nodata"))
     assert_one_line_error(result, "nodata")
+
+
+def test_eval_reads_a_checkpoint_folder(data_dir, tmp_path):
+    folder = tmp_path / "mine"
+    trained = run("train", "predictor", *FAST, "--variant", "gcn", "--data", str(data_dir),
+                  "--out", str(folder / "univ-gcn.pt"))
+    assert trained.exit_code == 0, trained.output
+    result = run("eval", "-m", "avgcn", "--variant", "gcn", "--scene", "univ", "--checkpoint", str(folder),
+                 "--data", str(data_dir), "--format", "json")
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.stdout)["results"]["gcn"]["univ"]["meta"]["checkpoint"] == str(folder / "univ-gcn.pt")
+    missing = run("eval", "-m", "avgcn", "--variant", "vgcn", "--scene", "univ", "--checkpoint", str(folder),
+                  "--data", str(data_dir))
+    assert_one_line_error(missing, "univ-vgcn.pt")

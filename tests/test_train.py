@@ -7,7 +7,7 @@ import torch
 from avgcn.checkpoint import CheckpointError, load_checkpoint
 from avgcn.config import NUM_SAMPLES
 from avgcn.data import load_split
-from avgcn.train import (AttentionTrainConfig, PredictorTrainConfig, last_path, load_attention, load_predictor,
+from avgcn.train import (RECIPES, AttentionTrainConfig, PredictorTrainConfig, last_path, load_attention, load_predictor,
                          motion_mae, train_attention, train_fold, train_predictor, validate)
 
 SCENE = "univ"  # the smallest validation split
@@ -109,5 +109,5 @@ def test_train_fold(data_dir, tmp_path):
     assert res["vgcn"]["train_config"]["attention_checkpoint"] == ""
     assert res["agcn"]["train_config"]["attention_checkpoint"] == str(tmp_path / "univ-attention.pt")
     tc = res["agcn"]["train_config"]
-    assert (tc["lr"], tc["variety_k"], tc["rotate"], tc["epochs"], tc["extra"]) == (1e-3, 8, True, 1, {"recipe": "fast"})
+    assert {k: tc[k] for k in RECIPES["fast"]} == {**RECIPES["fast"], "epochs": 1} and tc["extra"] == {"recipe": "fast"}
     assert tc["val_samples"] == NUM_SAMPLES
