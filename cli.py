@@ -212,11 +212,8 @@ class Noise(str, Enum):
 
 TrainSceneOpt = Annotated[str, typer.Option("--scene", "-s", help="Fold, named by its test scene: eth, hotel, univ, zara1, zara2.")]
 TrainRecipeOpt = Annotated[Optional[Recipe], typer.Option(
-    show_default=False, help="fast (default): the project's shorter schedule (predictors: Adam 1e-3, "
-    "30 epochs, best-of-8 variety loss, rotation, residual decoder; attention: 20 epochs); "
-    "as-written: the paper's "
-    "(predictors: Adam 1e-4, 200 epochs, plain L2 + alpha KL, no variety loss, no rotation; "
-    "attention: Adam 1e-3, 100 epochs). Options given below override it.")]
+    show_default=False, help=f"fast (default): the project's shorter schedule ({train.describe_recipe('fast')}); "
+    f"as-written: the paper's ({train.describe_recipe('as-written')}). Options given below override it.")]
 TrainAsWrittenOpt = Annotated[bool, typer.Option("--as-written", help="Same as --recipe as-written.")]
 TrainGazeOpt = Annotated[str, typer.Option(
     help="Gaze of the attention loss: proxy (computed from the observed tracks: PROXY gaze, NOT "

@@ -353,6 +353,17 @@ ATTENTION_RECIPES: dict[str, dict] = {
 }
 
 
+def describe_recipe(recipe: str) -> str:
+    """One line on a recipe's predictor and attention settings, for --help."""
+    r, a = RECIPES[recipe], ATTENTION_RECIPES[recipe]
+    loss = f"best-of-{r['variety_k']} variety loss" if r["variety_k"] > 1 else "plain L2 + alpha KL"
+    opts = [f"Adam {r['lr']:g}", f"{r['epochs']} epochs", loss,
+            "one noise vector per window" if r["shared_noise"] else "noise per pedestrian",
+            "residual decoder" if r["residual_decoder"] else "plain decoder",
+            "rotation" if r["rotate"] else "no rotation"]
+    return f"predictors: {', '.join(opts)}; attention: Adam {a['lr']:g}, {a['epochs']} epochs"
+
+
 def recipe_settings(recipe: str, table: dict[str, dict], **given) -> dict:
     """The settings of ``recipe`` in ``table`` (RECIPES or ATTENTION_RECIPES), with each of the
     ``given`` ones that is not None on top."""

@@ -7,7 +7,7 @@ import torch
 from avgcn.checkpoint import CheckpointError, load_checkpoint
 from avgcn.config import NUM_SAMPLES
 from avgcn.data import load_split
-from avgcn.train import (RECIPES, AttentionTrainConfig, PredictorTrainConfig, last_path, load_attention, load_predictor,
+from avgcn.train import (RECIPES, AttentionTrainConfig, PredictorTrainConfig, describe_recipe, last_path, load_attention, load_predictor,
                          motion_mae, train_attention, train_fold, train_predictor, validate)
 
 SCENE = "univ"  # the smallest validation split
@@ -111,3 +111,10 @@ def test_train_fold(data_dir, tmp_path):
     tc = res["agcn"]["train_config"]
     assert {k: tc[k] for k in RECIPES["fast"]} == {**RECIPES["fast"], "epochs": 1} and tc["extra"] == {"recipe": "fast"}
     assert tc["val_samples"] == NUM_SAMPLES
+
+
+def test_describe_recipe_follows_the_table(monkeypatch):
+    assert "best-of-20 variety loss" in describe_recipe("fast") and "plain L2" in describe_recipe("as-written")
+    monkeypatch.setitem(RECIPES, "fast", {**RECIPES["fast"], "epochs": 7, "rotate": True, "shared_noise": False})
+    text = describe_recipe("fast")
+    assert "7 epochs" in text and "rotation" in text and "no rotation" not in text and "noise per pedestrian" in text
