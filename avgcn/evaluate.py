@@ -138,14 +138,15 @@ class AvgcnPredictor:
 
         if variant not in VARIANTS:
             raise ModelError(f"unknown variant {variant!r}; valid variants: {', '.join(VARIANTS)}, all")
-        path = checkpoint or default_checkpoint(scene, variant)
-        if checkpoint and Path(checkpoint).is_dir():  # a folder laid out as the package's: SCENE-VARIANT.pt
-            path = Path(checkpoint) / default_checkpoint(scene, variant).name
+        path = Path(checkpoint) if checkpoint else default_checkpoint(scene, variant)
+        named_file = path.is_file() and checkpoint is not None  # a file the user named may hold any variant
+        if path.is_dir():  # a folder laid out as the package's: SCENE-VARIANT.pt
+            path = path / default_checkpoint(scene, variant).name
         try:
             model, meta = load_predictor(path)
         except CheckpointError as e:
             raise ModelError(str(e)) from None
-        if model.cfg.variant != variant and (not checkpoint or Path(checkpoint).is_dir()):
+        if model.cfg.variant != variant and not named_file:
             raise ModelError(f"{path}: holds variant {model.cfg.variant}, expected {variant}")
         return cls(model, meta, str(path))
 

@@ -50,11 +50,12 @@ DEFAULTS = {f.name: f.default for f in fields(PredictorTrainConfig) if f.default
 doc = {n: d for n, d in doc.items()  # keep the rows of unchanged settings (a missing setting is its default)
        if n in CONFIGS and {**DEFAULTS, **d["options"]} == {**DEFAULTS, **CONFIGS[n]}}
 with tempfile.TemporaryDirectory() as tmp:
+    committed = default_checkpoint(args.scene, args.variant)
+    committed_meta = load_predictor(committed)[1] if committed.exists() else {"train_config": {}}
     for name in args.configs:
-        committed = default_checkpoint(args.scene, args.variant)
-        tc = load_predictor(committed)[1]["train_config"] if committed.exists() else {}
+        tc = committed_meta["train_config"]
         if name == "fast" and all(tc.get(k) == v for k, v in CONFIGS["fast"].items()):
-            best = load_predictor(committed)[1]  # the committed checkpoint was trained with this recipe
+            best = committed_meta  # the committed checkpoint was trained with this recipe
         else:
             cfg = PredictorTrainConfig(args.scene, variant=args.variant, **CONFIGS[name])
             best = train_predictor(cfg, args.data, Path(tmp) / f"{name}.pt")
