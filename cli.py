@@ -19,10 +19,11 @@ from typer.core import TyperGroup
 from avgcn import __version__, release, report, train
 from avgcn.checkpoint import PACKAGE_CHECKPOINTS, CheckpointError
 from avgcn.config import FIELD_ANGLE_DEG, NUM_SAMPLES, VARIANTS
-from avgcn.data import (DATA_ENV, DataError, bench_cache, clear_cache, resolve_data_dir, split_dir,
-                        windows_cache_dir)
+from avgcn.data import (DATA_ENV, LOCATIONS, DataError, bench_cache, check_holdout, clear_cache, resolve_data_dir,
+                        split_dir, windows_cache_dir)
 from avgcn.evaluate import ModelError
 from avgcn.gaze import gaze_label, gaze_source
+from avgcn.models.frame import FRAMES
 
 # Typer's own usage errors are click exceptions; found through the MRO so that both the click
 # Typer vendors (typer >= 0.2x) and the click package it used before do
@@ -210,6 +211,10 @@ class Noise(str, Enum):
     independent = "independent"
 
 
+Frame = Enum("Frame", {f: f for f in FRAMES}, type=str)
+Location = Enum("Location", {loc: loc for loc in LOCATIONS}, type=str)
+
+
 TrainSceneOpt = Annotated[str, typer.Option("--scene", "-s", help="Fold, named by its test scene: eth, hotel, univ, zara1, zara2.")]
 TrainRecipeOpt = Annotated[Optional[Recipe], typer.Option(
     show_default=False, help=f"fast (default): the project's shorter schedule ({train.describe_recipe('fast')}); "
@@ -327,6 +332,12 @@ def train_predictor_cmd(
     noise: Annotated[Optional[Noise], typer.Option(
         show_default=False, help="Noise of z: shared (one vector per window, for all its pedestrians) or "
         "independent (one per pedestrian); default: the recipe's.")] = None,
+    frame: Annotated[Optional[Frame], typer.Option(
+        show_default=False, help="Coordinate frame of the predictor: world, or canonical (each window rotated "
+        "so that its main axis of motion lies along +x, the prediction rotated back); default: the recipe's.")] = None,
+    holdout: Annotated[Optional[Location], typer.Option(
+        show_default=False, help="Cross-location validation: train without this location's files and validate "
+        "on all of them (model selection without the test scene; default: the fold's val split).")] = None,
     field_angle: Annotated[float, typer.Option(min=0.0, max=360.0, help="Visual field in degrees (vgcn, avgcn).")] = FIELD_ANGLE_DEG,
     alpha: Annotated[float, typer.Option(min=0.0, help="Weight of KL(z || N(0, I)) (paper: 0.001).")] = 1e-3,
     seed: TrainSeedOpt = 0,
@@ -345,11 +356,14 @@ def train_predictor_cmd(
     data_dir = _fold_data(data, scene)
     if variant not in VARIANTS:
         raise ModelError(f"unknown variant {variant!r}; valid variants: {', '.join(VARIANTS)}")
+    if holdout:
+        check_holdout(data_dir, scene, holdout.value)
     out = _default_out(out, f"{scene}-{variant}.pt")
     _check_resume(out, resume)
     recipe_name = _recipe(recipe, as_written)
     settings = train.recipe_settings(recipe_name, train.RECIPES, epochs=epochs, lr=lr, variety_k=variety_k, rotate=rotate,
-                                       shared_noise=None if noise is None else noise == Noise.shared)
+                                       shared_noise=None if noise is None else noise == Noise.shared,
+                                       frame=None if frame is None else frame.value)
     att_text = "no attention network"
     if variant in ("agcn", "avgcn"):
         attention = attention or out.parent / f"{scene}-attention.pt"
@@ -360,10 +374,11 @@ def train_predictor_cmd(
         att_text = f"attention {attention}; gaze: {gaze_label(att_meta.get('gaze_source', 'unknown'))}"
     cfg = train.PredictorTrainConfig(scene, variant=variant, field_angle=field_angle, alpha=alpha, seed=seed,
                                      max_batches=max_batches, attention_checkpoint=str(attention or ""),
-                                     extra={"recipe": recipe_name}, **settings)
+                                     holdout=holdout.value if holdout else "", extra={"recipe": recipe_name}, **settings)
     typer.echo(f"predictor {variant}, fold {scene}; {att_text}; recipe {recipe_name}: lr {cfg.lr:g}, "
                f"epochs {cfg.epochs}, variety_k {cfg.variety_k}, rotate {cfg.rotate}, "
-               f"residual decoder {cfg.residual_decoder}, shared noise {cfg.shared_noise}, alpha {cfg.alpha:g}")
+               f"residual decoder {cfg.residual_decoder}, shared noise {cfg.shared_noise}, frame {cfg.frame}, "
+               f"alpha {cfg.alpha:g}" + (f"; validation: held-out location {cfg.holdout}" if cfg.holdout else ""))
     best = train.train_predictor(cfg, data_dir, out, resume=resume)
     typer.echo(_trained(variant, out, best))
 

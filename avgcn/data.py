@@ -269,6 +269,50 @@ def load_split(data_dir: str | Path, scene: str, split: str, cache: bool = True)
     )
 
 
+# recording locations of the files (zara1/zara2/zara03 are one place, univ's files another)
+LOCATIONS: dict[str, tuple[str, ...]] = {
+    "eth": ("biwi_eth",), "hotel": ("biwi_hotel",),
+    "univ": ("students001", "students003", "uni_examples"),
+    "zara": ("crowds_zara01", "crowds_zara02", "crowds_zara03"),
+}
+
+
+def file_location(name: str) -> str:
+    """The recording location of a split file (``.../crowds_zara02_train.txt`` -> ``zara``)."""
+    stem = Path(name).stem.removesuffix("_train").removesuffix("_val")
+    for loc, stems in LOCATIONS.items():
+        if stem in stems:
+            return loc
+    raise DataError(f"{name}: not a file of a known ETH/UCY location ({', '.join(LOCATIONS)})")
+
+
+def holdout_splits(data_dir: str | Path, scene: str, holdout: str) -> tuple[Windows, Windows]:
+    """Cross-location validation inside fold ``scene``: (train, val) where train is the fold's
+    training windows of every location but ``holdout`` and val is all of ``holdout``'s windows
+    (the fold's train and val files of that location), a place the training never sees.
+
+    The fold's own validation split comes from its training locations, so it cannot tell whether
+    a choice generalises to a new place; this can, without touching the fold's test scene.
+    """
+    check_holdout(data_dir, scene, holdout)
+    train, val = load_split(data_dir, scene, "train"), load_split(data_dir, scene, "val")
+
+    def where(w: Windows, inside: bool) -> Windows:
+        locs = np.array([file_location(f) == holdout for f in w.files])
+        return w.subset(np.flatnonzero(locs[w.source] == inside))
+
+    return where(train, False), Windows.concat([where(train, True), where(val, True)])
+
+
+def check_holdout(data_dir: str | Path, scene: str, holdout: str) -> str:
+    """Return ``holdout`` if fold ``scene`` trains on files of that location, else a one-line error."""
+    if holdout not in LOCATIONS:
+        raise DataError(f"unknown location {holdout!r} to hold out; valid: {', '.join(LOCATIONS)}")
+    if not any(file_location(f.name) == holdout for f in split_dir(Path(data_dir), scene, "train").glob("*.txt")):
+        raise DataError(f"fold {scene} has no training files from {holdout!r} to hold out (it is the test location)")
+    return holdout
+
+
 def clear_cache() -> int:
     """Delete the processed-window cache; returns the number of files removed."""
     n = 0

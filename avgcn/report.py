@@ -173,7 +173,8 @@ def model_note(label: str, entry: dict) -> str:
         return ""
     tc = metas[0]["train_config"]
     recipe = tc.get("extra", {}).get("recipe", "custom")
-    opts = ", ".join(f"{k} {tc[k]}" for k in ("lr", "epochs", "variety_k", "rotate", "residual_decoder", "shared_noise") if k in tc)
+    opts = ", ".join(f"{k} {tc[k]}" for k in ("lr", "epochs", "variety_k", "rotate", "residual_decoder", "shared_noise", "frame")
+                     if k in tc)
     gaze = metas[0].get("gaze_source", "")
     if gaze == "proxy":
         gaze = "proxy (computed from trajectories, NOT human gaze)"

@@ -15,7 +15,7 @@ import torch
 
 from avgcn.checkpoint import CheckpointError, first_line, load_checkpoint, save_checkpoint
 from avgcn.config import NUM_SAMPLES
-from avgcn.data import Batch, Windows, iter_batches, load_split
+from avgcn.data import Batch, Windows, holdout_splits, iter_batches, load_split
 from avgcn.gaze import gaze_source, gt_log_attention, kl_attention
 from avgcn.metrics import Totals, best_of_k_window, single
 from avgcn.models.attention import AttentionConfig, AttentionNet, next_motion_target
@@ -52,6 +52,8 @@ class PredictorTrainConfig:
     rotate: bool = False  # random rotation augmentation of whole windows
     residual_decoder: bool = False  # decoder predicts the change of displacement (see PredictorConfig)
     shared_noise: bool = False  # one eps per window, shared by its pedestrians (see PredictorConfig)
+    frame: str = "world"  # world | canonical: the predictor's coordinate frame (models/frame.py)
+    holdout: str = ""  # a training location held out as validation (data.holdout_splits); "" = the val split
     val_samples: int = NUM_SAMPLES
     seed: int = 0
     max_batches: int | None = None
@@ -68,7 +70,9 @@ def rotate_batch(batch: Batch, gen: torch.Generator) -> Batch:
     return Batch((r @ batch.obs[..., None])[..., 0], (r @ batch.fut[..., None])[..., 0], batch.mask, batch.windows)
 
 
-def _load_splits(data_dir: str | Path, scene: str) -> tuple[Windows, Windows]:
+def _load_splits(data_dir: str | Path, scene: str, holdout: str = "") -> tuple[Windows, Windows]:
+    if holdout:
+        return holdout_splits(data_dir, scene, holdout)
     return load_split(data_dir, scene, "train"), load_split(data_dir, scene, "val")
 
 
@@ -256,7 +260,7 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
                     quiet: bool = False) -> dict:
     """Train the predictor of fold ``cfg.scene`` and variant ``cfg.variant``; best on validation ADE."""
     out = Path(out)
-    train, val = _load_splits(data_dir, cfg.scene)
+    train, val = _load_splits(data_dir, cfg.scene, cfg.holdout)
     torch.manual_seed(cfg.seed)
     att_meta = None
     att = None
@@ -265,7 +269,8 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
             raise CheckpointError(f"variant {cfg.variant} needs --attention CHECKPOINT (train one with `avgcn train attention`)")
         att, att_meta = load_attention(cfg.attention_checkpoint)
     model = GCNPredictor(PredictorConfig(variant=cfg.variant, field_angle=cfg.field_angle,
-                                         residual_decoder=cfg.residual_decoder, shared_noise=cfg.shared_noise), att)
+                                         residual_decoder=cfg.residual_decoder, shared_noise=cfg.shared_noise,
+                                         frame=cfg.frame), att)
     params = [p for p in model.parameters() if p.requires_grad]
     opt = torch.optim.Adam(params, lr=cfg.lr)
     rng = np.random.default_rng(cfg.seed)
@@ -339,13 +344,13 @@ class _Null:
 RECIPES: dict[str, dict] = {
     # the paper's recipe as written: Adam 1e-4, 200 epochs, plain L2 + alpha KL
     "as-written": {"lr": 1e-4, "epochs": 200, "variety_k": 1, "rotate": False, "residual_decoder": False,
-                   "shared_noise": False},
+                   "shared_noise": False, "frame": "world"},
     # the project's default: shorter schedule, best-of-20 variety loss per window (Social-GAN; 20 as
     # the evaluation's samples), one noise vector per window (so that a window's sample is one joint
     # future, which the per-window best-of-20 rewards), residual decoder (learns constant velocity in
     # tens of steps instead of thousands); no rotation (worse on validation, results/recipe_ablation.md)
     "fast": {"lr": 1e-3, "epochs": 60, "variety_k": 20, "rotate": False, "residual_decoder": True,
-             "shared_noise": True},
+             "shared_noise": True, "frame": "world"},
 }
 ATTENTION_RECIPES: dict[str, dict] = {
     "as-written": {"lr": 1e-3, "epochs": 100},
@@ -360,7 +365,7 @@ def describe_recipe(recipe: str) -> str:
     opts = [f"Adam {r['lr']:g}", f"{r['epochs']} epochs", loss,
             "one noise vector per window" if r["shared_noise"] else "noise per pedestrian",
             "residual decoder" if r["residual_decoder"] else "plain decoder",
-            "rotation" if r["rotate"] else "no rotation"]
+            "rotation" if r["rotate"] else "no rotation", f"{r['frame']} frame"]
     return f"predictors: {', '.join(opts)}; attention: Adam {a['lr']:g}, {a['epochs']} epochs"
 
 

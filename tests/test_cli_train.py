@@ -159,3 +159,18 @@ def test_eval_reads_a_checkpoint_folder(data_dir, tmp_path):
     missing = run("eval", "-m", "avgcn", "--variant", "vgcn", "--scene", "univ", "--checkpoint", str(folder),
                   "--data", str(data_dir))
     assert_one_line_error(missing, "univ-vgcn.pt")
+
+
+def test_frame_and_holdout(data_dir, tmp_path):
+    out = tmp_path / "p.pt"
+    result = run("train", "predictor", *FAST, "--variant", "vgcn", "--data", str(data_dir), "--out", str(out),
+                 "--frame", "canonical", "--holdout", "hotel")
+    assert result.exit_code == 0, result.output
+    assert "frame canonical" in result.stdout and "held-out location hotel" in result.stdout
+    ck = load_checkpoint(out, "predictor")
+    assert ck["config"]["frame"] == "canonical" and ck["meta"]["train_config"]["holdout"] == "hotel"
+    before = out.read_bytes()
+    bad = run("train", "predictor", "--scene", "eth", "--epochs", "1", "--variant", "vgcn", "--data", str(data_dir),
+              "--out", str(out), "--holdout", "eth")  # eth is the fold's test location: nothing to hold out
+    assert_one_line_error(bad, "fold eth has no training files from 'eth'")
+    assert out.read_bytes() == before

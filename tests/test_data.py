@@ -143,3 +143,31 @@ def test_clear_cache(tmp_path, monkeypatch):
     toy_file(tmp_path / "data" / "eth" / "test" / "toy.txt")
     load_split(tmp_path / "data", "eth", "test")
     assert data.clear_cache() == 1 and data.clear_cache() == 0
+
+
+@pytest.mark.parametrize("name, loc", [("eth/train/crowds_zara03_train.txt", "zara"), ("x/students001_val.txt", "univ"),
+                                       ("biwi_hotel.txt", "hotel"), ("uni_examples_train.txt", "univ")])
+def test_file_location(name, loc):
+    assert data.file_location(name) == loc
+
+
+def test_holdout_splits_train_without_the_location_and_validate_on_all_of_it(data_dir):
+    train, held = data.holdout_splits(data_dir, "zara1", "hotel")
+    full_train, full_val = load_split(data_dir, "zara1", "train"), load_split(data_dir, "zara1", "val")
+
+    def locs(w):
+        return {data.file_location(w.files[s]) for s in w.source}
+
+    def count(w, loc):
+        return sum(data.file_location(w.files[s]) == loc for s in w.source)
+
+    assert locs(held) == {"hotel"} and "hotel" not in locs(train)
+    assert held.num_windows == count(full_train, "hotel") + count(full_val, "hotel") > 0
+    assert train.num_windows == full_train.num_windows - count(full_train, "hotel")
+
+
+def test_holdout_errors(data_dir):
+    with pytest.raises(DataError, match="fold eth has no training files from 'eth'"):
+        data.holdout_splits(data_dir, "eth", "eth")
+    with pytest.raises(DataError, match="unknown location 'mall'"):
+        data.holdout_splits(data_dir, "eth", "mall")

@@ -23,6 +23,7 @@ from torch import nn
 from avgcn.config import FIELD_ANGLE_DEG, PRED_LEN, VARIANTS
 from avgcn.data import Batch
 from avgcn.models.attention import AttentionNet
+from avgcn.models.frame import FRAMES, canonical_rotation, from_frame, to_frame
 from avgcn.models.visual_field import apply_visual_field, uniform_rows, visual_field_mask
 
 DECODE_ROWS = 4096  # (sample, pedestrian) rows decoded together: 2x faster than all at once on univ
@@ -43,6 +44,7 @@ class PredictorConfig:
     lstm_de: int = 32
     shared_noise: bool = False  # option: one eps per window, shared by its pedestrians (see sample_z)
     residual_decoder: bool = False  # option: MLP_dec gives the change of x_rel (x_rel^t = x_rel^{t-1} + MLP_dec)
+    frame: str = "world"  # option: "canonical" rotates each window's motion onto +x first (models/frame.py)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -59,6 +61,7 @@ class Encoded:
     attention: torch.Tensor | None  # (B, N, N) attention before the visual field, if learned
     visual_field: torch.Tensor | None  # (B, N, N) visual-field mask, if used
     mask: torch.Tensor | None = None  # (B, N) real pedestrians (only they draw samples of z)
+    rot: torch.Tensor | None = None  # (B, 2, 2) world -> canonical frame, if the canonical frame is used
 
 
 def gcn_layer(adj: torch.Tensor, h: torch.Tensor, lin: nn.Linear) -> torch.Tensor:
@@ -74,6 +77,8 @@ class GCNPredictor(nn.Module):
         self.cfg = cfg = cfg or PredictorConfig()
         if cfg.variant not in VARIANTS:
             raise ValueError(f"unknown variant {cfg.variant!r}; valid: {', '.join(VARIANTS)}")
+        if cfg.frame not in FRAMES:
+            raise ValueError(f"unknown frame {cfg.frame!r}; valid: {', '.join(FRAMES)}")
         self.mlp_mot = nn.Linear(2, cfg.mlp_mot)
         self.lstm_en = nn.LSTM(cfg.mlp_mot, cfg.lstm_en, batch_first=True)
         self.mlp_cont = nn.Linear(2, cfg.mlp_cont)
@@ -107,19 +112,27 @@ class GCNPredictor(nn.Module):
         return adj, att, vis
 
     def encode(self, batch: Batch) -> Encoded:
-        """Observed windows -> distribution of z per pedestrian (uses observed frames only)."""
+        """Observed windows -> distribution of z per pedestrian (uses observed frames only).
+
+        The adjacency comes from the world frame (the attention network was trained in it; the
+        visual field does not depend on the frame); the features from the predictor's frame.
+        """
         m = batch.mask
-        rel = batch.obs_rel[m]  # (P, T_obs, 2) real pedestrians only
+        rot = canonical_rotation(batch.obs_rel, m) if self.cfg.frame == "canonical" else None
+        obs_rel = batch.obs_rel if rot is None else to_frame(rot, batch.obs_rel)  # (B, N, T_obs, 2)
+        rel = obs_rel[m]  # (P, T_obs, 2) real pedestrians only
         _, (h, _) = self.lstm_en(torch.relu(self.mlp_mot(rel)))
         e = h.new_zeros(*m.shape, h.shape[-1])
         e[m] = h[-1]  # (B, N, 32)
         adj, att, vis = self.adjacency(batch)
         pos = batch.obs[..., -1, :]  # (B, N, 2)
         p_rel = pos[:, None, :, :] - pos[:, :, None, :]  # (B, N_i, N_j, 2): x_j - x_i
+        if rot is not None:
+            p_rel = to_frame(rot, p_rel)
         p = (torch.relu(self.mlp_cont(p_rel)) * adj[..., None]).sum(2)  # (B, N, 16)
         c = torch.cat([e, p], dim=-1)  # (B, N, 48)
         v = gcn_layer(adj, torch.relu(gcn_layer(adj, c, self.gcn_si1)), self.gcn_si2)  # (B, N, 8)
-        return Encoded(e, self.mlp_mean(v), self.mlp_var(v), adj, att, vis, m)
+        return Encoded(e, self.mlp_mean(v), self.mlp_var(v), adj, att, vis, m, rot)
 
     def decode(self, z: torch.Tensor, enc: Encoded, batch: Batch, pred_len: int = PRED_LEN) -> torch.Tensor:
         """z (K, B, N, z) -> absolute future positions (K, B, N, pred_len, 2)."""
@@ -127,11 +140,17 @@ class GCNPredictor(nn.Module):
         k, p = z.shape[0], int(m.sum())
         zf = z[:, m].reshape(k * p, -1)  # (K*P, z) real pedestrians only
         x_last = batch.obs_rel[m][:, -1].repeat(k, 1)  # (K*P, 2) last observed displacement
+        rot = None if enc.rot is None else enc.rot[:, None].expand(*m.shape, 2, 2)[m].repeat(k, 1, 1)  # (K*P, 2, 2)
+        if rot is not None:
+            x_last = to_frame(rot, x_last)
         h0 = enc.e[m].repeat(k, 1)  # (K*P, 32) h_de starts from e_i
         # rows are independent: roll them out DECODE_ROWS at a time, so the LSTM state stays in cache
         chunks = zip(zf.split(DECODE_ROWS), x_last.split(DECODE_ROWS), h0.split(DECODE_ROWS))
+        out = torch.cat([self.roll_out(*rows, pred_len) for rows in chunks])  # (K*P, pred_len, 2)
+        if rot is not None:
+            out = from_frame(rot, out)  # back to the world frame
         rel = z.new_zeros(k, *m.shape, pred_len, 2)
-        rel[:, m] = torch.cat([self.roll_out(*rows, pred_len) for rows in chunks]).reshape(k, p, pred_len, 2)
+        rel[:, m] = out.reshape(k, p, pred_len, 2)
         return batch.obs[..., -1:, :] + rel.cumsum(dim=-2)
 
     def roll_out(self, z: torch.Tensor, x_prev: torch.Tensor, h: torch.Tensor, pred_len: int) -> torch.Tensor:
