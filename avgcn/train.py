@@ -380,16 +380,20 @@ def recipe_settings(recipe: str, table: dict[str, dict], **given) -> dict:
 def train_fold(scene: str, data_dir: str | Path, out_dir: str | Path, recipe: str = "fast",
                variants: tuple[str, ...] = ("gcn", "agcn", "vgcn", "avgcn"), gaze: str = "proxy",
                seed: int = 0, resume: bool = False, epochs: int | None = None,
-               max_batches: int | None = None, quiet: bool = False) -> dict[str, dict]:
+               max_batches: int | None = None, quiet: bool = False,
+               attention_dir: str | Path | None = None) -> dict[str, dict]:
     """Attention network, then every predictor variant, of one fold; returns each best metadata.
 
     ``epochs`` overrides the recipe's epochs of every training; ``max_batches`` limits each epoch.
+    With ``attention_dir`` the predictors use the attention network already trained there.
     """
     out_dir = Path(out_dir)
-    att_path = out_dir / f"{scene}-attention.pt"
+    att_path = Path(attention_dir or out_dir) / f"{scene}-attention.pt"
     results = {}
     schedule = {"epochs": epochs, "max_batches": max_batches}
-    if any(v in ("agcn", "avgcn") for v in variants):
+    if attention_dir is not None and not att_path.is_file():
+        raise CheckpointError(f"{att_path}: no attention network to reuse")
+    if attention_dir is None and any(v in ("agcn", "avgcn") for v in variants):
         if not (resume and att_path.exists() and not last_path(att_path).exists()):
             acfg = AttentionTrainConfig(scene, gaze=gaze, seed=seed,
                                         **recipe_settings(recipe, ATTENTION_RECIPES, **schedule))

@@ -111,6 +111,14 @@ def test_train_fold(data_dir, tmp_path):
     tc = res["agcn"]["train_config"]
     assert {k: tc[k] for k in RECIPES["fast"]} == {**RECIPES["fast"], "epochs": 1} and tc["extra"] == {"recipe": "fast"}
     assert tc["val_samples"] == NUM_SAMPLES
+    # predictors only, reusing that attention network: nothing else is written beside them
+    again = tmp_path / "again"
+    res = train_fold(SCENE, data_dir, again, "fast", ("avgcn",), epochs=1, max_batches=1, quiet=True,
+                     attention_dir=tmp_path)
+    assert set(res) == {"avgcn"} and sorted(p.name for p in again.glob("*.pt")) == ["univ-avgcn.pt"]
+    assert res["avgcn"]["train_config"]["attention_checkpoint"] == str(tmp_path / "univ-attention.pt")
+    with pytest.raises(CheckpointError, match="no attention network to reuse"):
+        train_fold(SCENE, data_dir, again, "fast", ("avgcn",), epochs=1, attention_dir=again / "none")
 
 
 def test_describe_recipe_follows_the_table(monkeypatch):
