@@ -348,9 +348,10 @@ RECIPES: dict[str, dict] = {
     # the project's default: shorter schedule, best-of-20 variety loss per window (Social-GAN; 20 as
     # the evaluation's samples), one noise vector per window (so that a window's sample is one joint
     # future, which the per-window best-of-20 rewards), residual decoder (learns constant velocity in
-    # tens of steps instead of thousands); no rotation (worse on validation, results/recipe_ablation.md)
+    # tens of steps instead of thousands); no rotation (worse on validation, results/recipe_ablation.md);
+    # canonical frame (better on held-out locations, results/cross_location_selection.md)
     "fast": {"lr": 1e-3, "epochs": 60, "variety_k": 20, "rotate": False, "residual_decoder": True,
-             "shared_noise": True, "frame": "world"},
+             "shared_noise": True, "frame": "canonical"},
 }
 ATTENTION_RECIPES: dict[str, dict] = {
     "as-written": {"lr": 1e-3, "epochs": 100},
