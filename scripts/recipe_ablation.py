@@ -3,9 +3,10 @@
     python scripts/recipe_ablation.py --data ../shared/datasets/eth_ucy [--scene zara1] [--variant vgcn]
 
 Trains the variant on one fold with: the as-written recipe (Adam 1e-4, 200 epochs, L2 + alpha KL),
-the 'fast' recipe (read from the committed checkpoint when it was trained so), 'fast' without
-each of its options, with rotation, and the recipe of the first checkpoints (v0.1); reports the best validation
-best-of-20 ADE/FDE (and mean-prediction ADE/FDE), epoch reached and seconds per epoch.
+the 'fast' recipe (read from the committed checkpoint when it was trained so), 'fast' in the world
+frame, that without each of its options, with rotation, and the recipe of the first checkpoints
+(v0.1); reports the best validation best-of-20 ADE/FDE (and mean-prediction ADE/FDE), epoch
+reached and seconds per epoch.
 """
 from __future__ import annotations
 
@@ -26,22 +27,24 @@ p.add_argument("--data", required=True)
 p.add_argument("--scene", default="zara1")
 p.add_argument("--variant", default="vgcn")
 p.add_argument("--configs", nargs="+",
-               default=["fast", "fast-independent-noise", "fast-k8", "fast-no-variety", "fast-no-residual", "fast+rotate",
+               default=["fast", "fast-world", "fast-world-independent-noise", "fast-world-no-variety", "fast-world+rotate",
                         "fast-v0.1", "as-written"])
 p.add_argument("--out", default="results/recipe_ablation")
 args = p.parse_args()
 torch.set_num_threads(1)
 
+WORLD = {**RECIPES["fast"], "frame": "world"}  # 'fast' before the canonical frame (results/cross_location_selection.md)
 CONFIGS = {
     "as-written": RECIPES["as-written"],
     "fast": RECIPES["fast"],
-    "fast-independent-noise": {**RECIPES["fast"], "shared_noise": False},
-    "fast-k8": {**RECIPES["fast"], "variety_k": 8},
-    "fast-no-variety": {**RECIPES["fast"], "variety_k": 1},
-    "fast-no-residual": {**RECIPES["fast"], "residual_decoder": False},
-    "fast+rotate": {**RECIPES["fast"], "rotate": True},
+    "fast-world": WORLD,
+    "fast-world-independent-noise": {**WORLD, "shared_noise": False},
+    "fast-world-k8": {**WORLD, "variety_k": 8},
+    "fast-world-no-variety": {**WORLD, "variety_k": 1},
+    "fast-world-no-residual": {**WORLD, "residual_decoder": False},
+    "fast-world+rotate": {**WORLD, "rotate": True},
     # the recipe of the first committed checkpoints (v0.1.0)
-    "fast-v0.1": {**RECIPES["fast"], "epochs": 30, "variety_k": 8, "rotate": True, "shared_noise": False},
+    "fast-v0.1": {**WORLD, "epochs": 30, "variety_k": 8, "rotate": True, "shared_noise": False},
 }
 out = Path(args.out)
 out.parent.mkdir(parents=True, exist_ok=True)
