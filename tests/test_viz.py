@@ -219,6 +219,9 @@ def test_properties(rrd, windows, checkpoint):
 
     assert run["package_version"] == [avgcn.__version__]
     assert props["/__properties/model_avgcn"]["field_angle"] == [120.0]
+    frame = AvgcnPredictor.from_checkpoint(SCENE, "avgcn", str(checkpoint)).model.cfg.frame
+    assert props["/__properties/model_avgcn"]["frame"] == [frame]
+    assert f"coordinate frame: {frame}" in summary_text(rrd)
 
 
 def test_rrd_verify(rrd):

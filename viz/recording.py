@@ -385,7 +385,8 @@ def summary_markdown(sw: SceneWindows, runs: list[ModelRun], settings: Settings,
         field = f"{info['field_angle']:g} degrees" if "field_angle" in info else "not used"
         parts.append(f"**{run.label}** ({style.MODEL_PALETTE[i][0]}): model {info['model']}, variant "
                      f"{info['variant']}  \ncheckpoint `{info['checkpoint']}`  \nsha256 `{info['checkpoint_sha256']}`"
-                     f"  \nvisual field: {field}  \ngaze source: {gaze_note(info['gaze_source'])}")
+                     f"  \nvisual field: {field}  \ngaze source: {gaze_note(info['gaze_source'])}"
+                     + (f"  \ncoordinate frame: {info['frame']}" if "frame" in info else ""))
     parts += ["## Metrics over the shown windows", metrics_table(runs, settings.samples)]
     if len(runs) > 1:
         parts.append(ranking(sw, runs))

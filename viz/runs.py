@@ -138,7 +138,7 @@ class ModelRun:
     """One model's outputs on a SceneWindows; pedestrian rows follow ``windows.start``."""
 
     label: str
-    info: dict  # model, variant, checkpoint, checkpoint_sha256, gaze_source, field_angle
+    info: dict  # model, variant, checkpoint, checkpoint_sha256, gaze_source, field_angle, frame
     samples: np.ndarray  # (P, K, PRED_LEN, 2)
     mean: np.ndarray | None  # (P, PRED_LEN, 2)
     adjacency: list[np.ndarray] | None  # per window (N, N): rows of attention the model used
@@ -192,7 +192,8 @@ def describe(predictor) -> dict:
     checkpoint = str(meta.get("checkpoint", "n/a"))
     sha = meta.get("sha256") or (sha256_file(checkpoint) if Path(checkpoint).is_file() else "n/a")
     if cfg is not None:  # an AVGCN predictor
-        info = {"model": "avgcn", "variant": cfg.variant, "gaze_source": str(meta.get("gaze_source", "n/a"))}
+        info = {"model": "avgcn", "variant": cfg.variant, "gaze_source": str(meta.get("gaze_source", "n/a")),
+                "frame": cfg.frame}
         if cfg.variant in ("vgcn", "avgcn"):
             info["field_angle"] = float(cfg.field_angle)
     else:  # Social-GAN (its meta names the pooling type and checkpoint set) or another predictor
