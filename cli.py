@@ -23,7 +23,7 @@ from avgcn.data import (DATA_ENV, LOCATIONS, DataError, bench_cache, check_holdo
                         split_dir, windows_cache_dir)
 from avgcn.evaluate import ModelError
 from avgcn.gaze import gaze_label, gaze_source
-from avgcn.models.frame import FRAMES
+from avgcn.models.frame import FRAME_RULES
 
 # Typer's own usage errors are click exceptions; found through the MRO so that both the click
 # Typer vendors (typer >= 0.2x) and the click package it used before do
@@ -211,7 +211,7 @@ class Noise(str, Enum):
     independent = "independent"
 
 
-Frame = Enum("Frame", {f: f for f in FRAMES}, type=str)
+Frame = Enum("Frame", {f: f for f in FRAME_RULES}, type=str)
 Location = Enum("Location", {loc: loc for loc in LOCATIONS}, type=str)
 
 
@@ -333,8 +333,9 @@ def train_predictor_cmd(
         show_default=False, help="Noise of z: shared (one vector per window, for all its pedestrians) or "
         "independent (one per pedestrian); default: the recipe's.")] = None,
     frame: Annotated[Optional[Frame], typer.Option(
-        show_default=False, help="Coordinate frame of the predictor: world, or canonical (each window rotated "
-        "so that its main axis of motion lies along +x, the prediction rotated back); default: the recipe's.")] = None,
+        show_default=False, help="Coordinate frame of the predictor: world; canonical (each window rotated "
+        "so that its main axis of motion lies along +x, the prediction rotated back); auto (canonical where the "
+        "fold's test location is absent from its training files: eth, hotel; world elsewhere); default: the recipe's.")] = None,
     holdout: Annotated[Optional[Location], typer.Option(
         show_default=False, help="Cross-location validation: train without this location's files and validate "
         "on all of them (model selection without the test scene; default: the fold's val split).")] = None,
@@ -377,7 +378,8 @@ def train_predictor_cmd(
                                      holdout=holdout.value if holdout else "", extra={"recipe": recipe_name}, **settings)
     typer.echo(f"predictor {variant}, fold {scene}; {att_text}; recipe {recipe_name}: lr {cfg.lr:g}, "
                f"epochs {cfg.epochs}, variety_k {cfg.variety_k}, rotate {cfg.rotate}, "
-               f"residual decoder {cfg.residual_decoder}, shared noise {cfg.shared_noise}, frame {cfg.frame}, "
+               f"residual decoder {cfg.residual_decoder}, shared noise {cfg.shared_noise}, "
+               f"frame {train.resolve_frame(cfg.frame, data_dir, scene)}{' (auto)' if cfg.frame == 'auto' else ''}, "
                f"alpha {cfg.alpha:g}" + (f"; validation: held-out location {cfg.holdout}" if cfg.holdout else ""))
     best = train.train_predictor(cfg, data_dir, out, resume=resume)
     typer.echo(_trained(variant, out, best))

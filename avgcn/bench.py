@@ -247,6 +247,15 @@ def epoch_work(kind: str, data_dir: Path, batch_size: int = 64, seed: int = 0) -
     return [m.shape[0] * m.shape[1] ** 2 if kind == "attention" else int(m.sum()) for m in (b.mask for b in batches)]
 
 
+def bench_recipe(kind: str) -> dict:
+    """The settings of recipe ``kind`` that the bench trains with: frame ``auto`` is timed as the
+    canonical frame, the slower of the two it picks."""
+    from avgcn import train
+
+    settings = train.recipe_settings(kind, train.RECIPES)
+    return {**settings, "frame": "canonical"} if settings.get("frame") == "auto" else settings
+
+
 def train_epoch(kind: str, data_dir: Path, tmp: Path, share: float = 1.0) -> tuple[float, float, int, int]:
     """One training epoch (``attention``, or the predictor with recipe ``fast`` or ``as-written``)
     on TRAIN_SCENE, or its first batches that make ``share`` of its work: the seconds of the
@@ -263,7 +272,7 @@ def train_epoch(kind: str, data_dir: Path, tmp: Path, share: float = 1.0) -> tup
         cfg = train.AttentionTrainConfig(TRAIN_SCENE, epochs=1, max_batches=max_batches)
         meta = train.train_attention(cfg, data_dir, tmp / "attention.pt", quiet=True)
     else:
-        settings = {**train.recipe_settings(kind, train.RECIPES), "epochs": 1}
+        settings = {**bench_recipe(kind), "epochs": 1}
         att = attention_stand_in(tmp / "attention-stand-in.pt")
         cfg = train.PredictorTrainConfig(TRAIN_SCENE, attention_checkpoint=str(att), max_batches=max_batches,
                                          val_samples=1, **settings)
@@ -274,8 +283,6 @@ def train_epoch(kind: str, data_dir: Path, tmp: Path, share: float = 1.0) -> tup
 def bench_training(data_dir: Path, repeat: int = 3, share: float = 1.0) -> dict:
     """Seconds per epoch; with ``share`` < 1 the time of the first batches that make that share of
     the epoch's work, divided by their share."""
-    from avgcn import train
-
     kinds = ("attention", "fast", "as-written")
     runs = {kind: Runs() for kind in kinds}
     with tempfile.TemporaryDirectory(prefix="avgcn-bench-") as tmp:
@@ -286,7 +293,7 @@ def bench_training(data_dir: Path, repeat: int = 3, share: float = 1.0) -> dict:
     rows = [{"model": "attention" if kind == "attention" else "predictor avgcn",
              "recipe": "both" if kind == "attention" else kind,
              "settings": ("fast and as-written differ in epochs only" if kind == "attention" else
-                          ", ".join(f"{k} {v}" for k, v in train.RECIPES[kind].items() if k != "epochs")),
+                          ", ".join(f"{k} {v}" for k, v in bench_recipe(kind).items() if k != "epochs")),
              **runs[kind].summary(), "batches": full, "timed_batches": timed} for kind in kinds]
     return {"scene": TRAIN_SCENE, "extrapolated": timed < full, "rows": rows}
 

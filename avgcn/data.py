@@ -304,6 +304,15 @@ def holdout_splits(data_dir: str | Path, scene: str, holdout: str) -> tuple[Wind
     return where(train, False), Windows.concat([where(train, True), where(val, True)])
 
 
+def seen_test_location(data_dir: str | Path, scene: str) -> bool:
+    """Whether fold ``scene`` trains on files recorded where its test files were (univ: uni_examples;
+    zara1/zara2: the other zara recordings) or its test scene is a new place (eth, hotel)."""
+    d = Path(data_dir)
+    locations = {split: {file_location(f.name) for f in split_dir(d, scene, split).glob("*.txt")}
+                 for split in ("train", "test")}
+    return bool(locations["train"] & locations["test"])
+
+
 def check_holdout(data_dir: str | Path, scene: str, holdout: str) -> str:
     """Return ``holdout`` if fold ``scene`` trains on files of that location, else a one-line error."""
     if holdout not in LOCATIONS:

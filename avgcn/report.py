@@ -167,18 +167,25 @@ def eval_table(report: dict) -> str:
 
 
 def model_note(label: str, entry: dict) -> str:
-    """One line on how a trained model was made: recipe, its options and the gaze source."""
-    metas = [e["meta"] for e in entry.values() if isinstance(e, dict) and "train_config" in e.get("meta", {})]
+    """One line on how a trained model was made: recipe, its options, frame per scene and the gaze source."""
+    metas = {scene: e["meta"] for scene, e in entry.items()
+             if isinstance(e, dict) and "train_config" in e.get("meta", {})}
     if not metas:
         return ""
-    tc = metas[0]["train_config"]
+    first = next(iter(metas.values()))
+    tc = first["train_config"]
     recipe = tc.get("extra", {}).get("recipe", "custom")
-    opts = ", ".join(f"{k} {tc[k]}" for k in ("lr", "epochs", "variety_k", "rotate", "residual_decoder", "shared_noise", "frame")
+    opts = ", ".join(f"{k} {tc[k]}" for k in ("lr", "epochs", "variety_k", "rotate", "residual_decoder", "shared_noise")
                      if k in tc)
-    gaze = metas[0].get("gaze_source", "")
+    frames: dict[str, list[str]] = {}  # the frame each checkpoint used (auto resolves per fold)
+    for scene, meta in metas.items():
+        frames.setdefault(meta.get("frame") or meta["train_config"].get("frame", "world"), []).append(scene)
+    frame = ("frame " + ", ".join(f"{f} ({', '.join(s)})" for f, s in frames.items()) if len(frames) > 1
+             else f"frame {next(iter(frames))}")
+    gaze = first.get("gaze_source", "")
     if gaze == "proxy":
         gaze = "proxy (computed from trajectories, NOT human gaze)"
-    return f"{label}: recipe {recipe} ({opts}); gaze source {gaze}"
+    return f"{label}: recipe {recipe} ({opts}, {frame}); gaze source {gaze}"
 
 
 def to_json(report: dict) -> str:

@@ -15,7 +15,7 @@ import torch
 
 from avgcn.checkpoint import CheckpointError, first_line, load_checkpoint, save_checkpoint
 from avgcn.config import NUM_SAMPLES
-from avgcn.data import Batch, Windows, holdout_splits, iter_batches, load_split
+from avgcn.data import Batch, Windows, holdout_splits, iter_batches, load_split, seen_test_location
 from avgcn.gaze import gaze_source, gt_log_attention, kl_attention
 from avgcn.metrics import Totals, best_of_k_window, single
 from avgcn.models.attention import AttentionConfig, AttentionNet, next_motion_target
@@ -52,7 +52,7 @@ class PredictorTrainConfig:
     rotate: bool = False  # random rotation augmentation of whole windows
     residual_decoder: bool = False  # decoder predicts the change of displacement (see PredictorConfig)
     shared_noise: bool = False  # one eps per window, shared by its pedestrians (see PredictorConfig)
-    frame: str = "world"  # world | canonical: the predictor's coordinate frame (models/frame.py)
+    frame: str = "world"  # world | canonical | auto: the predictor's coordinate frame (resolve_frame)
     holdout: str = ""  # a training location held out as validation (data.holdout_splits); "" = the val split
     val_samples: int = NUM_SAMPLES
     seed: int = 0
@@ -68,6 +68,15 @@ def rotate_batch(batch: Batch, gen: torch.Generator) -> Batch:
     rot = torch.stack([torch.stack([c, -s], -1), torch.stack([s, c], -1)], -2)  # (B, 2, 2)
     r = rot[:, None, None]  # (B, 1, 1, 2, 2)
     return Batch((r @ batch.obs[..., None])[..., 0], (r @ batch.fut[..., None])[..., 0], batch.mask, batch.windows)
+
+
+def resolve_frame(frame: str, data_dir: str | Path, scene: str) -> str:
+    """The coordinate frame of fold ``scene``'s predictor. ``auto``: world where the fold trains on
+    recordings of its test location (its absolute directions, walkways and doors, are information),
+    canonical where the test scene is a new place (they are a bias); decided from the file names."""
+    if frame != "auto":
+        return frame
+    return "world" if seen_test_location(data_dir, scene) else "canonical"
 
 
 def _load_splits(data_dir: str | Path, scene: str, holdout: str = "") -> tuple[Windows, Windows]:
@@ -270,7 +279,7 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
         att, att_meta = load_attention(cfg.attention_checkpoint)
     model = GCNPredictor(PredictorConfig(variant=cfg.variant, field_angle=cfg.field_angle,
                                          residual_decoder=cfg.residual_decoder, shared_noise=cfg.shared_noise,
-                                         frame=cfg.frame), att)
+                                         frame=resolve_frame(cfg.frame, data_dir, cfg.scene)), att)
     params = [p for p in model.parameters() if p.requires_grad]
     opt = torch.optim.Adam(params, lr=cfg.lr)
     rng = np.random.default_rng(cfg.seed)
@@ -283,7 +292,8 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
         rng.bit_generator.state = state["rng"]
         gen.set_state(state["torch_rng"])
         start, best = state["meta"]["epoch"], state["best"]
-    meta_base = {"variant": cfg.variant, "train_config": asdict(cfg), "data_sha256": train.data_sha256,
+    meta_base = {"variant": cfg.variant, "train_config": asdict(cfg), "frame": model.cfg.frame,
+                 "data_sha256": train.data_sha256,
                  "val_sha256": val.data_sha256,
                  "gaze_source": att_meta["gaze_source"] if att_meta else "n/a (no attention network)",
                  "attention_meta": att_meta or {}}
@@ -349,9 +359,10 @@ RECIPES: dict[str, dict] = {
     # the evaluation's samples), one noise vector per window (so that a window's sample is one joint
     # future, which the per-window best-of-20 rewards), residual decoder (learns constant velocity in
     # tens of steps instead of thousands); no rotation (worse on validation, results/recipe_ablation.md);
-    # canonical frame (better on held-out locations, results/cross_location_selection.md)
+    # frame auto: canonical where the test scene is a new place (better on held-out locations,
+    # results/cross_location_selection.md), world where the fold trains on its place (better on the val splits)
     "fast": {"lr": 1e-3, "epochs": 60, "variety_k": 20, "rotate": False, "residual_decoder": True,
-             "shared_noise": True, "frame": "canonical"},
+             "shared_noise": True, "frame": "auto"},
 }
 ATTENTION_RECIPES: dict[str, dict] = {
     "as-written": {"lr": 1e-3, "epochs": 100},
@@ -366,7 +377,8 @@ def describe_recipe(recipe: str) -> str:
     opts = [f"Adam {r['lr']:g}", f"{r['epochs']} epochs", loss,
             "one noise vector per window" if r["shared_noise"] else "noise per pedestrian",
             "residual decoder" if r["residual_decoder"] else "plain decoder",
-            "rotation" if r["rotate"] else "no rotation", f"{r['frame']} frame"]
+            "rotation" if r["rotate"] else "no rotation",
+            "canonical frame for a new test place, else world" if r["frame"] == "auto" else f"{r['frame']} frame"]
     return f"predictors: {', '.join(opts)}; attention: Adam {a['lr']:g}, {a['epochs']} epochs"
 
 

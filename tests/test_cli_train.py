@@ -174,3 +174,14 @@ def test_frame_and_holdout(data_dir, tmp_path):
               "--out", str(out), "--holdout", "eth")  # eth is the fold's test location: nothing to hold out
     assert_one_line_error(bad, "fold eth has no training files from 'eth'")
     assert out.read_bytes() == before
+
+
+def test_frame_auto_resolves_per_fold(data_dir, tmp_path):
+    out = tmp_path / "p.pt"
+    result = run("train", "predictor", *FAST, "--variant", "gcn", "--data", str(data_dir), "--out", str(out),
+                 "--frame", "auto")  # univ trains on uni_examples, recorded where its test files were
+    assert result.exit_code == 0, result.output
+    assert "frame world (auto)" in result.stdout
+    ck = load_checkpoint(out, "predictor")
+    assert ck["config"]["frame"] == "world" and ck["meta"]["frame"] == "world"
+    assert ck["meta"]["train_config"]["frame"] == "auto"

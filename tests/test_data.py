@@ -171,3 +171,8 @@ def test_holdout_errors(data_dir):
         data.holdout_splits(data_dir, "eth", "eth")
     with pytest.raises(DataError, match="unknown location 'mall'"):
         data.holdout_splits(data_dir, "eth", "mall")
+
+
+@pytest.mark.parametrize("scene, seen", [("eth", False), ("hotel", False), ("univ", True), ("zara1", True), ("zara2", True)])
+def test_seen_test_location(data_dir, scene, seen):
+    assert data.seen_test_location(data_dir, scene) is seen

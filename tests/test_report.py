@@ -45,3 +45,17 @@ def test_parse_scenes_and_options():
     assert report.parse_options(["n-layers=2", "name=x"]) == {"n_layers": 2, "name": "x"}
     with pytest.raises(ModelError, match="KEY=VALUE"):
         report.parse_options(["oops"])
+
+
+def test_model_note_names_the_frame_of_each_fold():
+    def entry(frame_meta: dict) -> dict:
+        return {"ade": 0.1, "meta": {"train_config": {"lr": 1e-3, "extra": {"recipe": "fast"}, **frame_meta.pop("tc", {})},
+                                     "gaze_source": "proxy", **frame_meta}}
+
+    # resolved frame in meta (auto), a frame in the training settings, none at all (world)
+    mixed = {"eth": entry({"frame": "canonical", "tc": {"frame": "auto"}}), "hotel": entry({"tc": {"frame": "canonical"}}),
+             "univ": entry({}), "average": {"ade": 0.1}}
+    note = report.model_note("avgcn", mixed)
+    assert "frame canonical (eth, hotel), world (univ)" in note and "recipe fast" in note and "NOT human gaze" in note
+    same = report.model_note("avgcn", {"eth": entry({}), "univ": entry({})})
+    assert "frame world)" in same and "(eth" not in same

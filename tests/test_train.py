@@ -8,7 +8,7 @@ from avgcn.checkpoint import CheckpointError, load_checkpoint
 from avgcn.config import NUM_SAMPLES
 from avgcn.data import load_split
 from avgcn.train import (RECIPES, AttentionTrainConfig, PredictorTrainConfig, describe_recipe, last_path, load_attention, load_predictor,
-                         motion_mae, train_attention, train_fold, train_predictor, validate)
+                         motion_mae, resolve_frame, train_attention, train_fold, train_predictor, validate)
 
 SCENE = "univ"  # the smallest validation split
 
@@ -126,3 +126,8 @@ def test_describe_recipe_follows_the_table(monkeypatch):
     monkeypatch.setitem(RECIPES, "fast", {**RECIPES["fast"], "epochs": 7, "rotate": True, "shared_noise": False})
     text = describe_recipe("fast")
     assert "7 epochs" in text and "rotation" in text and "no rotation" not in text and "noise per pedestrian" in text
+
+
+def test_resolve_frame(data_dir):
+    assert [resolve_frame("auto", data_dir, s) for s in ("eth", "hotel", "univ")] == ["canonical", "canonical", "world"]
+    assert resolve_frame("canonical", data_dir, "univ") == "canonical" and resolve_frame("world", data_dir, "eth") == "world"

@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import torch
 
-FRAMES = ("world", "canonical")
+FRAMES = ("world", "canonical")  # what a model uses
+FRAME_RULES = (*FRAMES, "auto")  # what a training may ask for; auto: see avgcn.train.resolve_frame
 
 
 def canonical_rotation(obs_rel: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
