@@ -3,10 +3,10 @@
     python scripts/recipe_ablation.py --data ../shared/datasets/eth_ucy [--scene zara1] [--variant vgcn]
 
 Trains the variant on one fold with: the as-written recipe (Adam 1e-4, 200 epochs, L2 + alpha KL),
-the 'fast' recipe (read from the committed checkpoint when it was trained so), 'fast' in the world
-frame, that without each of its options, with rotation, and the recipe of the first checkpoints
-(v0.1); reports the best validation best-of-20 ADE/FDE (and mean-prediction ADE/FDE), epoch
-reached and seconds per epoch.
+the 'fast' recipe and 'fast' in the world frame (each read from the committed checkpoint when it
+was trained so: on zara1, a known place, 'fast' picks the world frame), that without each of its
+options, with rotation, and the recipe of the first checkpoints (v0.1); reports the best validation best-of-20 ADE/FDE (and mean-prediction ADE/FDE), epoch
+reached and seconds per epoch. Rows already in the JSON file with the same settings are kept.
 """
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ import torch
 
 from avgcn.checkpoint import default_checkpoint
 from avgcn.report import text_table
-from avgcn.train import RECIPES, PredictorTrainConfig, load_predictor, train_predictor
+from avgcn.train import RECIPES, PredictorTrainConfig, load_predictor, resolve_frame, train_predictor
 
 p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
 p.add_argument("--data", required=True)
@@ -52,13 +52,23 @@ doc = json.loads(out.with_suffix(".json").read_text()) if out.with_suffix(".json
 DEFAULTS = {f.name: f.default for f in fields(PredictorTrainConfig) if f.default is not MISSING}
 doc = {n: d for n, d in doc.items()  # keep the rows of unchanged settings (a missing setting is its default)
        if n in CONFIGS and {**DEFAULTS, **d["options"]} == {**DEFAULTS, **CONFIGS[n]}}
+
+
+def same_settings(tc: dict, options: dict) -> bool:
+    """Whether a training of settings ``tc`` is one of ``options`` (frame ``auto`` resolved on the fold)."""
+    a, b = {**DEFAULTS, **tc}, {**DEFAULTS, **options}
+    a["frame"], b["frame"] = (resolve_frame(x["frame"], args.data, args.scene) for x in (a, b))
+    return all(a.get(k) == b[k] for k in b if k in options or k == "frame")
+
+
 with tempfile.TemporaryDirectory() as tmp:
     committed = default_checkpoint(args.scene, args.variant)
     committed_meta = load_predictor(committed)[1] if committed.exists() else {"train_config": {}}
     for name in args.configs:
-        tc = committed_meta["train_config"]
-        if name == "fast" and all(tc.get(k) == v for k, v in CONFIGS["fast"].items()):
-            best = committed_meta  # the committed checkpoint was trained with this recipe
+        if name in doc:
+            continue  # measured with these settings already
+        if committed.exists() and same_settings(committed_meta["train_config"], CONFIGS[name]):
+            best = committed_meta  # the committed checkpoint was trained with these settings
         else:
             cfg = PredictorTrainConfig(args.scene, variant=args.variant, **CONFIGS[name])
             best = train_predictor(cfg, args.data, Path(tmp) / f"{name}.pt")
