@@ -32,7 +32,8 @@ def canonical_rotation(obs_rel: torch.Tensor, mask: torch.Tensor) -> torch.Tenso
 def to_frame(rot: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
     """Rotate vectors x (B, ..., 2) by rot (B, 2, 2)."""
     r = rot.reshape(rot.shape[0], *([1] * (x.dim() - 2)), 2, 2)
-    return (r @ x[..., None])[..., 0]
+    # written out: a broadcast matmul of (B, N, N) 2x2 products is several times slower
+    return x[..., :1] * r[..., :, 0] + x[..., 1:] * r[..., :, 1]
 
 
 def from_frame(rot: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
