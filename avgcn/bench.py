@@ -256,11 +256,12 @@ def bench_recipe(kind: str) -> dict:
     return {**settings, "frame": "canonical"} if settings.get("frame") == "auto" else settings
 
 
-def train_epoch(kind: str, data_dir: Path, tmp: Path, share: float = 1.0) -> tuple[float, float, int, int]:
-    """One training epoch (``attention``, or the predictor with recipe ``fast`` or ``as-written``)
-    on TRAIN_SCENE, or its first batches that make ``share`` of its work: the seconds of the
-    training pass as the trainer reports them, the share of the work they cover, the batches
-    timed and the batches of a whole epoch."""
+def train_epoch(kind: str, data_dir: Path, tmp: Path, share: float = 1.0,
+                frame: str | None = None) -> tuple[float, float, int, int]:
+    """One training epoch (``attention``, or the predictor with recipe ``fast`` or ``as-written``,
+    in ``frame`` if given) on TRAIN_SCENE, or its first batches that make ``share`` of its work:
+    the seconds of the training pass as the trainer reports them, the share of the work they
+    cover, the batches timed and the batches of a whole epoch."""
     from avgcn import train
 
     defaults = train.AttentionTrainConfig if kind == "attention" else train.PredictorTrainConfig
@@ -272,7 +273,7 @@ def train_epoch(kind: str, data_dir: Path, tmp: Path, share: float = 1.0) -> tup
         cfg = train.AttentionTrainConfig(TRAIN_SCENE, epochs=1, max_batches=max_batches)
         meta = train.train_attention(cfg, data_dir, tmp / "attention.pt", quiet=True)
     else:
-        settings = {**bench_recipe(kind), "epochs": 1}
+        settings = {**bench_recipe(kind), "epochs": 1, **({"frame": frame} if frame else {})}
         att = attention_stand_in(tmp / "attention-stand-in.pt")
         cfg = train.PredictorTrainConfig(TRAIN_SCENE, attention_checkpoint=str(att), max_batches=max_batches,
                                          val_samples=1, **settings)
