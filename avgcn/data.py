@@ -304,20 +304,22 @@ def holdout_splits(data_dir: str | Path, scene: str, holdout: str) -> tuple[Wind
     return where(train, False), Windows.concat([where(train, True), where(val, True)])
 
 
+def split_locations(data_dir: str | Path, scene: str, split: str) -> set[str]:
+    """The recording locations of the files of ``scene/split``."""
+    return {file_location(f.name) for f in split_dir(Path(data_dir), scene, split).glob("*.txt")}
+
+
 def seen_test_location(data_dir: str | Path, scene: str) -> bool:
     """Whether fold ``scene`` trains on files recorded where its test files were (univ: uni_examples;
     zara1/zara2: the other zara recordings) or its test scene is a new place (eth, hotel)."""
-    d = Path(data_dir)
-    locations = {split: {file_location(f.name) for f in split_dir(d, scene, split).glob("*.txt")}
-                 for split in ("train", "test")}
-    return bool(locations["train"] & locations["test"])
+    return bool(split_locations(data_dir, scene, "train") & split_locations(data_dir, scene, "test"))
 
 
 def check_holdout(data_dir: str | Path, scene: str, holdout: str) -> str:
     """Return ``holdout`` if fold ``scene`` trains on files of that location, else a one-line error."""
     if holdout not in LOCATIONS:
         raise DataError(f"unknown location {holdout!r} to hold out; valid: {', '.join(LOCATIONS)}")
-    if not any(file_location(f.name) == holdout for f in split_dir(Path(data_dir), scene, "train").glob("*.txt")):
+    if holdout not in split_locations(data_dir, scene, "train"):
         raise DataError(f"fold {scene} has no training files from {holdout!r} to hold out (it is the test location)")
     return holdout
 
