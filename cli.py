@@ -212,7 +212,6 @@ class Noise(str, Enum):
 
 
 Frame = Enum("Frame", {f: f for f in FRAME_RULES}, type=str)
-Location = Enum("Location", {loc: loc for loc in LOCATIONS}, type=str)
 
 
 TrainSceneOpt = Annotated[str, typer.Option("--scene", "-s", help="Fold, named by its test scene: eth, hotel, univ, zara1, zara2.")]
@@ -336,9 +335,11 @@ def train_predictor_cmd(
         show_default=False, help="Coordinate frame of the predictor: world; canonical (each window rotated "
         "so that its main axis of motion lies along +x, the prediction rotated back); auto (canonical where the "
         "fold's test location is absent from its training files: eth, hotel; world elsewhere); default: the recipe's.")] = None,
-    holdout: Annotated[Optional[Location], typer.Option(
-        show_default=False, help="Cross-location validation: train without this location's files and validate "
-        "on all of them (model selection without the test scene; default: the fold's val split).")] = None,
+    holdout: Annotated[Optional[str], typer.Option(
+        show_default=False, help="Cross-location validation: train without these files and validate on all of "
+        "them (model selection without the test scene; default: the fold's val split). Comma-separated "
+        f"locations ({', '.join(LOCATIONS)}: a new place) or recordings (e.g. students001,students003: a known "
+        "place seen anew).")] = None,
     field_angle: Annotated[float, typer.Option(min=0.0, max=360.0, help="Visual field in degrees (vgcn, avgcn).")] = FIELD_ANGLE_DEG,
     alpha: Annotated[float, typer.Option(min=0.0, help="Weight of KL(z || N(0, I)) (paper: 0.001).")] = 1e-3,
     seed: TrainSeedOpt = 0,
@@ -358,7 +359,7 @@ def train_predictor_cmd(
     if variant not in VARIANTS:
         raise ModelError(f"unknown variant {variant!r}; valid variants: {', '.join(VARIANTS)}")
     if holdout:
-        check_holdout(data_dir, scene, holdout.value)
+        check_holdout(data_dir, scene, holdout)
     out = _default_out(out, f"{scene}-{variant}.pt")
     _check_resume(out, resume)
     recipe_name = _recipe(recipe, as_written)
@@ -375,12 +376,12 @@ def train_predictor_cmd(
         att_text = f"attention {attention}; gaze: {gaze_label(att_meta.get('gaze_source', 'unknown'))}"
     cfg = train.PredictorTrainConfig(scene, variant=variant, field_angle=field_angle, alpha=alpha, seed=seed,
                                      max_batches=max_batches, attention_checkpoint=str(attention or ""),
-                                     holdout=holdout.value if holdout else "", extra={"recipe": recipe_name}, **settings)
+                                     holdout=holdout or "", extra={"recipe": recipe_name}, **settings)
     typer.echo(f"predictor {variant}, fold {scene}; {att_text}; recipe {recipe_name}: lr {cfg.lr:g}, "
                f"epochs {cfg.epochs}, variety_k {cfg.variety_k}, rotate {cfg.rotate}, "
                f"residual decoder {cfg.residual_decoder}, shared noise {cfg.shared_noise}, "
                f"frame {train.resolve_frame(cfg.frame, data_dir, scene)}{' (auto)' if cfg.frame == 'auto' else ''}, "
-               f"alpha {cfg.alpha:g}" + (f"; validation: held-out location {cfg.holdout}" if cfg.holdout else ""))
+               f"alpha {cfg.alpha:g}" + (f"; validation: held out {cfg.holdout}" if cfg.holdout else ""))
     best = train.train_predictor(cfg, data_dir, out, resume=resume)
     typer.echo(_trained(variant, out, best))
 

@@ -277,29 +277,40 @@ LOCATIONS: dict[str, tuple[str, ...]] = {
 }
 
 
+def recording(name: str) -> str:
+    """The recording a split file holds (``.../crowds_zara02_train.txt`` -> ``crowds_zara02``)."""
+    return Path(name).stem.removesuffix("_train").removesuffix("_val")
+
+
 def file_location(name: str) -> str:
     """The recording location of a split file (``.../crowds_zara02_train.txt`` -> ``zara``)."""
-    stem = Path(name).stem.removesuffix("_train").removesuffix("_val")
     for loc, stems in LOCATIONS.items():
-        if stem in stems:
+        if recording(name) in stems:
             return loc
     raise DataError(f"{name}: not a file of a known ETH/UCY location ({', '.join(LOCATIONS)})")
 
 
+def held_out(name: str, holdout: str) -> bool:
+    """Whether file ``name`` is held out by ``holdout``: comma-separated locations or recordings."""
+    return any(part in (file_location(name), recording(name)) for part in holdout.split(","))
+
+
 def holdout_splits(data_dir: str | Path, scene: str, holdout: str) -> tuple[Windows, Windows]:
     """Cross-location validation inside fold ``scene``: (train, val) where train is the fold's
-    training windows of every location but ``holdout`` and val is all of ``holdout``'s windows
-    (the fold's train and val files of that location), a place the training never sees.
+    training windows of every file but those ``holdout`` names and val is all of theirs (the fold's
+    train and val files of them), recordings the training never sees.
 
-    The fold's own validation split comes from its training locations, so it cannot tell whether
-    a choice generalises to a new place; this can, without touching the fold's test scene.
+    ``holdout`` is comma-separated locations (eth, hotel, univ, zara: a new place, as eth and hotel
+    are to their folds) or recordings (e.g. ``students001,students003``: a known place seen anew,
+    as univ's test files are to its fold, which trains on ``uni_examples``). The fold's own val
+    split comes from its training recordings; this measures generalisation without its test scene.
     """
     check_holdout(data_dir, scene, holdout)
     train, val = load_split(data_dir, scene, "train"), load_split(data_dir, scene, "val")
 
     def where(w: Windows, inside: bool) -> Windows:
-        locs = np.array([file_location(f) == holdout for f in w.files])
-        return w.subset(np.flatnonzero(locs[w.source] == inside))
+        held = np.array([held_out(f, holdout) for f in w.files])
+        return w.subset(np.flatnonzero(held[w.source] == inside))
 
     return where(train, False), Windows.concat([where(train, True), where(val, True)])
 
@@ -316,11 +327,15 @@ def seen_test_location(data_dir: str | Path, scene: str) -> bool:
 
 
 def check_holdout(data_dir: str | Path, scene: str, holdout: str) -> str:
-    """Return ``holdout`` if fold ``scene`` trains on files of that location, else a one-line error."""
-    if holdout not in LOCATIONS:
-        raise DataError(f"unknown location {holdout!r} to hold out; valid: {', '.join(LOCATIONS)}")
-    if holdout not in split_locations(data_dir, scene, "train"):
-        raise DataError(f"fold {scene} has no training files from {holdout!r} to hold out (it is the test location)")
+    """Return ``holdout`` if each of its parts names training files of fold ``scene``, else a one-line error."""
+    names = [f.name for f in split_dir(Path(data_dir), scene, "train").glob("*.txt")]
+    recordings = sorted({stem for stems in LOCATIONS.values() for stem in stems})
+    for part in holdout.split(","):
+        if part not in LOCATIONS and part not in recordings:
+            raise DataError(f"unknown location or recording {part!r} to hold out; valid: "
+                            f"{', '.join([*LOCATIONS, *recordings])}")
+        if not any(held_out(n, part) for n in names):
+            raise DataError(f"fold {scene} has no training files from {part!r} to hold out (it is the test location)")
     return holdout
 
 

@@ -8,8 +8,10 @@ training location out of a fold (``avgcn train predictor --holdout LOC``): it tr
 others and is validated on all of that location's windows. The fold's test scene is never read.
 
 Options compared (variant vgcn: no attention network, which saw every training location):
-the 'fast' recipe in the world frame, with random rotation, and in the canonical frame. Each
-finished run is written to the JSON file at once; a rerun skips it (resumable).
+the 'fast' recipe in the world frame, with random rotation, and in the canonical frame. A second
+table holds out recordings of a place whose other recordings stay in training (the situation of
+the univ, zara1 and zara2 folds), world against canonical frame. Each finished run is written
+to the JSON file at once; a rerun skips it (resumable).
 """
 from __future__ import annotations
 
@@ -33,6 +35,10 @@ CONFIGS = {
 }
 # (fold, held-out location): every location is held out once, from a fold that trains on it
 PAIRS = [("zara1", "eth"), ("zara1", "hotel"), ("zara1", "univ"), ("eth", "zara")]
+# (fold, held-out recordings) of a place whose other recordings stay in training, as the test files
+# of univ (uni_examples trained on) and zara1/zara2 (the other zara recordings) are to their folds
+KNOWN_PAIRS = [("eth", "students001,students003"), ("eth", "crowds_zara01")]
+KNOWN_CONFIGS = ["world", "canonical"]
 
 
 def run(job: tuple[str, str, str, int, str, str]) -> tuple[str, dict]:
@@ -58,25 +64,30 @@ def main() -> None:
     if doc.get("epochs") != args.epochs or doc.get("base") != BASE:
         doc = {"epochs": args.epochs, "base": BASE, "runs": {}}
     with tempfile.TemporaryDirectory() as tmp:
-        jobs = [(f, h, c, args.epochs, args.data, tmp) for f, h in PAIRS for c in args.configs
-                if f"{f}/{h}/{c}" not in doc["runs"]]
+        jobs = [(f, h, c, args.epochs, args.data, tmp)
+                for pairs, configs in ((PAIRS, args.configs), (KNOWN_PAIRS, [c for c in KNOWN_CONFIGS if c in args.configs]))
+                for f, h in pairs for c in configs if f"{f}/{h}/{c}" not in doc["runs"]]
         with mp.get_context("spawn").Pool(args.jobs) as pool:
             for key, res in pool.imap_unordered(run, jobs):
                 doc["runs"][key] = res
                 out.write_text(json.dumps(doc, indent=2))
                 print(key, f"{res['val_ade']:.3f}/{res['val_fde']:.3f}", flush=True)
-    names = [c for c in CONFIGS if all(f"{f}/{h}/{c}" in doc["runs"] for f, h in PAIRS)]
-    rows = []
-    for name in names:
-        r = [doc["runs"][f"{f}/{h}/{name}"] for f, h in PAIRS]
-        rows.append([name, *(f"{x['val_ade']:.3f}/{x['val_fde']:.3f}" for x in r),
-                     f"{statistics.mean(x['val_ade'] for x in r):.3f}/{statistics.mean(x['val_fde'] for x in r):.3f}"])
-    table = text_table(["options", *(f"{h} (fold {f})" for f, h in PAIRS), "mean"], rows)
-    title = (f"vgcn, 'fast' recipe, {args.epochs} epochs: best-of-20 ADE/FDE (m) on the held-out location "
-             "(trained without it; best epoch on it)")
-    print(title + "\n" + table)
+    tables = []
+    for pairs, what in ((PAIRS, "a new place: the held-out location (trained without it)"),
+                        (KNOWN_PAIRS, "a known place seen anew: the held-out recordings (their place's others trained on)")):
+        names = [c for c in CONFIGS if all(f"{f}/{h}/{c}" in doc["runs"] for f, h in pairs)]
+        rows = []
+        for name in names:
+            r = [doc["runs"][f"{f}/{h}/{name}"] for f, h in pairs]
+            rows.append([name, *(f"{x['val_ade']:.3f}/{x['val_fde']:.3f}" for x in r),
+                         f"{statistics.mean(x['val_ade'] for x in r):.3f}/{statistics.mean(x['val_fde'] for x in r):.3f}"])
+        table = text_table(["options", *(f"{h} (fold {f})" for f, h in pairs), "mean"], rows)
+        tables.append(f"vgcn, 'fast' recipe, {args.epochs} epochs: best-of-20 ADE/FDE (m) on {what}; best epoch on it"
+                      f"\n\n```\n{table}\n```")
+    text = "\n\n".join(tables)
+    print(text)
     out.with_suffix(".md").write_text(f"`python scripts/cross_location_selection.py --data DATA --epochs {args.epochs}`\n\n"
-                                      f"{title}\n\n```\n{table}\n```\n")
+                                      f"{text}\n")
 
 
 if __name__ == "__main__":

@@ -166,7 +166,7 @@ def test_frame_and_holdout(data_dir, tmp_path):
     result = run("train", "predictor", *FAST, "--variant", "vgcn", "--data", str(data_dir), "--out", str(out),
                  "--frame", "canonical", "--holdout", "hotel")
     assert result.exit_code == 0, result.output
-    assert "frame canonical" in result.stdout and "held-out location hotel" in result.stdout
+    assert "frame canonical" in result.stdout and "held out hotel" in result.stdout
     ck = load_checkpoint(out, "predictor")
     assert ck["config"]["frame"] == "canonical" and ck["meta"]["train_config"]["holdout"] == "hotel"
     before = out.read_bytes()

@@ -169,10 +169,19 @@ def test_holdout_splits_train_without_the_location_and_validate_on_all_of_it(dat
 def test_holdout_errors(data_dir):
     with pytest.raises(DataError, match="fold eth has no training files from 'eth'"):
         data.holdout_splits(data_dir, "eth", "eth")
-    with pytest.raises(DataError, match="unknown location 'mall'"):
+    with pytest.raises(DataError, match="unknown location or recording 'mall'"):
         data.holdout_splits(data_dir, "eth", "mall")
 
 
 @pytest.mark.parametrize("scene, seen", [("eth", False), ("hotel", False), ("univ", True), ("zara1", True), ("zara2", True)])
 def test_seen_test_location(data_dir, scene, seen):
     assert data.seen_test_location(data_dir, scene) is seen
+
+
+def test_holdout_recordings_keep_the_rest_of_their_place(data_dir):
+    train, held = data.holdout_splits(data_dir, "eth", "students001,students003")
+    assert {data.recording(held.files[s]) for s in held.source} == {"students001", "students003"}
+    kept = {data.recording(train.files[s]) for s in train.source}
+    assert "uni_examples" in kept and not kept & {"students001", "students003"}
+    with pytest.raises(DataError, match="fold univ has no training files from 'students001'"):
+        data.holdout_splits(data_dir, "univ", "students001")
