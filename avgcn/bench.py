@@ -249,7 +249,7 @@ def epoch_work(kind: str, data_dir: Path, batch_size: int = 64, seed: int = 0) -
 
 def bench_recipe(kind: str) -> dict:
     """The settings of recipe ``kind`` that the bench trains with: frame ``auto`` is timed as the
-    canonical frame, the slower of the two it picks."""
+    canonical frame, the one of the two it picks that does the extra rotations."""
     from avgcn import train
 
     settings = train.recipe_settings(kind, train.RECIPES)

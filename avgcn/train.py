@@ -53,7 +53,7 @@ class PredictorTrainConfig:
     residual_decoder: bool = False  # decoder predicts the change of displacement (see PredictorConfig)
     shared_noise: bool = False  # one eps per window, shared by its pedestrians (see PredictorConfig)
     frame: str = "world"  # world | canonical | auto: the predictor's coordinate frame (resolve_frame)
-    holdout: str = ""  # a training location held out as validation (data.holdout_splits); "" = the val split
+    holdout: str = ""  # training locations or recordings held out as validation (data.holdout_splits); "" = val split
     val_samples: int = NUM_SAMPLES
     seed: int = 0
     max_batches: int | None = None
