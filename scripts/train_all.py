@@ -2,6 +2,7 @@
 
     python scripts/train_all.py --data ../shared/datasets/eth_ucy --scenes eth hotel [--resume]
     python scripts/train_all.py --data DATA --out staging --attention-dir avgcn/checkpoints  # predictors only
+    python scripts/train_all.py --data DATA --out avgcn/checkpoints/seed1 --seed 1 --variants gcn vgcn
 
 One CPU thread per process (two processes share a 2-core machine well).
 """
@@ -25,12 +26,13 @@ p.add_argument("--recipe", default="fast")
 p.add_argument("--out", default=str(PACKAGE_CHECKPOINTS))
 p.add_argument("--resume", action="store_true")
 p.add_argument("--attention-dir", default=None, help="reuse the attention networks there (train predictors only)")
+p.add_argument("--seed", type=int, default=0, help="training seed (weights init, batch order, noise)")
 p.add_argument("--threads", type=int, default=1)
 args = p.parse_args()
 torch.set_num_threads(args.threads)
 for scene in args.scenes:
     t0 = time.perf_counter()
     res = train_fold(scene, args.data, args.out, args.recipe, tuple(args.variants), resume=args.resume,
-                     attention_dir=args.attention_dir)
+                     attention_dir=args.attention_dir, seed=args.seed)
     summary = {k: {m: v.get(m) for m in ("epoch", "val_ade", "val_fde", "val_loss", "val_motion_mae")} for k, v in res.items()}
     print(json.dumps({"scene": scene, "seconds": time.perf_counter() - t0, "best": summary}), flush=True)
