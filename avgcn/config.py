@@ -4,7 +4,7 @@ from __future__ import annotations
 OBS_LEN = 8  # observed steps (3.2 s)
 PRED_LEN = 12  # predicted steps (4.8 s)
 SEQ_LEN = OBS_LEN + PRED_LEN
-DT = 0.4  # seconds per step (2.5 fps; see README for the ETH resampling caveat)
+DT = 0.4  # seconds per step (2.5 fps; see docs/usage.md for the ETH resampling caveat)
 MIN_PEDS = 2  # a window is kept only with at least this many fully present pedestrians
 DECIMALS = 4  # coordinates are rounded like the Social-GAN loader
 NUM_SAMPLES = 20  # best-of-K

@@ -16,7 +16,7 @@ run() {  # run NAME CMD...: the JSON document in NAME.json, its table (and the c
 run table2_3 avgcn eval --model avgcn --variant all --scene all --samples 20 --seed 0 --data "$data"
 # the same over evaluation seeds 0-4: how much the sampling alone moves the numbers
 run table2_3_seeds5 avgcn eval --model avgcn --variant all --scene all --samples 20 --seed 0 --seeds 5 --data "$data"
-# AVGCN in the canonical frame on every fold (the first choice, before --frame auto; README)
+# AVGCN in the canonical frame on every fold (the first choice, before --frame auto; docs/results.md)
 run table2_3_canonical avgcn eval --model avgcn --variant avgcn --scene all --samples 20 --seed 0 \
   --checkpoint results/checkpoints-canonical --data "$data"
 # every model side by side: constant velocity, both Social-GAN sets, AVGCN

@@ -1,7 +1,7 @@
 """Speed of the dashboard: a whole scene (``--all``) recorded, inference included.
 
 ``python -m viz.bench [SCENE] [--checkpoint PATH] [--compare] [--data DIR]`` (or ``avgcn viz bench``)
-prints windows/s and bytes/window; the README's Dashboard section quotes it for zara1.
+prints windows/s and bytes/window; docs/dashboard.md quotes it for zara1.
 """
 from __future__ import annotations
 
