@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import subprocess
 from pathlib import Path
 
@@ -16,7 +17,7 @@ import torch
 from rerun.chunk import RrdReader
 from typer.testing import CliRunner
 
-from avgcn.checkpoint import sha256_file
+from avgcn.checkpoint import default_checkpoint, sha256_file
 from avgcn.config import NUM_SAMPLES, OBS_LEN, PRED_LEN, STATIONARY_SPEED
 from avgcn.data import cache_at, load_split, make_batch
 from avgcn.evaluate import AvgcnPredictor
@@ -89,6 +90,45 @@ def content(path: Path) -> dict[str, list]:
         batch = chunk.to_record_batch().to_pydict()
         out.setdefault(chunk.entity_path, []).append({k: v for k, v in batch.items() if k not in skip})
     return out
+
+
+def all_strings(path: Path) -> list[str]:
+    """Every string value in every store of a .rrd (recording and blueprint), entity paths included."""
+    reader = RrdReader(str(path))
+    out: list[str] = []
+
+    def walk(value):
+        if isinstance(value, str):
+            out.append(value)
+        elif isinstance(value, dict):
+            for k, v in value.items():
+                walk(k), walk(v)
+        elif isinstance(value, (list, tuple)):
+            for v in value:
+                walk(v)
+        elif isinstance(value, bytes):
+            out.append(value.decode("utf-8", "replace"))
+
+    for store in reader.recordings() + reader.blueprints():
+        for chunk in reader.stream(store=store).to_chunks():
+            out.append(chunk.entity_path)
+            walk(chunk.to_record_batch().to_pydict())
+    return out
+
+
+ABSOLUTE = re.compile(r"(?<![\w.+~-])(/[A-Za-z0-9_.-]+)/")
+
+
+def absolute_paths(strings: list[str]) -> list[str]:
+    """The strings naming a file by an absolute path: '/x/...' whose first folder exists here (entity
+    paths such as /scene/world do not), a Windows drive path, or this machine's home or cwd."""
+    top = {f"/{name}" for name in os.listdir("/")}
+    found = []
+    for s in strings:
+        if any(m.group(1) in top for m in ABSOLUTE.finditer(s)) or re.search(r"\b[A-Za-z]:[\\/]", s) \
+                or str(Path.cwd()) in s or str(Path.home()) in s:
+            found.append(s)
+    return found
 
 
 def summary_text(path: Path) -> str:
@@ -222,6 +262,26 @@ def test_properties(rrd, windows, checkpoint):
     frame = AvgcnPredictor.from_checkpoint(SCENE, "avgcn", str(checkpoint)).model.cfg.frame
     assert props["/__properties/model_avgcn"]["frame"] == [frame]
     assert f"coordinate frame: {frame}" in summary_text(rrd)
+
+
+def test_no_absolute_path_in_any_string(rrd, checkpoint, data_dir):
+    strings = all_strings(rrd)
+    assert len(strings) > 100 and any("/scene/world" in s for s in strings)  # entity paths and blueprint read
+    assert absolute_paths(strings) == []
+    assert absolute_paths([f"x `{checkpoint}` y", str(data_dir.resolve())]) != []  # the check can fail
+    text = summary_text(rrd)
+    assert f"`{checkpoint.parent.name}/{checkpoint.name}`" in text and f"`{data_dir.resolve().name}`" in text
+    assert sha256_file(checkpoint) in text
+
+
+def test_portable_names(data_dir, tmp_path):
+    from viz.runs import portable_name
+
+    assert portable_name(default_checkpoint("zara1", "avgcn")) == "avgcn/checkpoints/zara1-avgcn.pt"
+    assert portable_name(data_dir / "zara1" / "test" / "crowds_zara01.txt", data_dir) == \
+        f"{data_dir.resolve().name}/zara1/test/crowds_zara01.txt"
+    assert portable_name(tmp_path / "sgan-models" / "zara1_12_model.pt") == "sgan-models/zara1_12_model.pt"
+    assert portable_name("relative/x.pt") == "relative/x.pt"
 
 
 def test_rrd_verify(rrd):
@@ -401,6 +461,7 @@ def test_compare_recording(checkpoint, data_dir, sgan_dir, windows, tmp_path, _s
             assert len(row) == NUM_SAMPLES and all(len(s) == PRED_LEN for s in row)
         assert f"/metrics/ade/{model}/best_of_20" in paths
     assert f"{DATA}/observed" in paths  # one copy of the shared data
+    assert absolute_paths(all_strings(out)) == []  # the Social-GAN file by a portable name too
     assert "/scene/world/sgan-models/attention/circles" not in paths  # Social-GAN has no attention
     props = {c.entity_path: c.to_record_batch().to_pylist()[0]
              for c in RrdReader(str(out)).stream().filter(content="/__properties/**").to_chunks()}

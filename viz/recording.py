@@ -75,6 +75,12 @@ def ped_name(pid: float) -> str:
     return f"{pid:g}"
 
 
+def data_name(sw: SceneWindows, file: str = "") -> str:
+    """The data folder (or a file in it) by a portable name: ``eth_ucy``, ``eth_ucy/zara1/test/x.txt``."""
+    root = Path(sw.data_dir).name if sw.data_dir else "data"
+    return f"{root}/{file}" if file else root
+
+
 def window_times(sw: SceneWindows, step: int, win: np.ndarray | None = None) -> list[rr.TimeColumn]:
     """Both timelines at step ``step`` of every window (or of the windows ``win``), one row each."""
     win = np.arange(sw.num_windows) if win is None else win
@@ -378,7 +384,7 @@ def summary_markdown(sw: SceneWindows, runs: list[ModelRun], settings: Settings,
     parts = [f"# {sw.scene}: {' vs '.join(r.label for r in runs)}",
              f"**Scene** {sw.scene}, test split ({sw.total} windows); shown: {scope}.  \n"
              f"**Seed** {settings.seed}, **samples** {settings.samples} per pedestrian, "
-             f"**data** `{sw.data_dir}` (sha256 `{data_sha256[:16]}...`), **avgcn** {avgcn.__version__}.",
+             f"**data** `{data_name(sw)}` (sha256 `{data_sha256[:16]}...`), **avgcn** {avgcn.__version__}.",
              "## Models"]
     for i, run in enumerate(runs):
         info = run.info
@@ -411,7 +417,7 @@ def log_notes(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRun], s
         rows = "\n".join(f"| {run.label} | {p['ade'][k]:.3f} | {p['fde'][k]:.3f} | {fmt(p.get('mean_ade', [None] * (k + 1))[k])} "
                          f"| {fmt(p.get('mean_fde', [None] * (k + 1))[k])} |" for run, p in zip(runs, per))
         texts.append(f"### window {sw.index[k]} of {sw.total}\nframes {frames[0]:g}-{frames[-1]:g} "
-                     f"(t_obs {frames[OBS_LEN - 1]:g}) of `{sw.windows.files[sw.windows.source[k]]}`; "
+                     f"(t_obs {frames[OBS_LEN - 1]:g}) of `{data_name(sw, sw.windows.files[sw.windows.source[k]])}`; "
                      f"{sw.windows.sizes[k]} pedestrians: {ids}\n\n| model | ADE | FDE | mean ADE | mean FDE |\n"
                      f"|---|---:|---:|---:|---:|\n{rows}")
     rec.log("/notes/window", rr.TextDocument.from_fields(media_type=rr.MediaType.MARKDOWN), static=True)

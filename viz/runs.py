@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+import avgcn
 from avgcn.config import OBS_LEN, PRED_LEN, SEQ_LEN
 from avgcn.data import DataError, Windows, make_batch
 from avgcn.metrics import best_of_k_window, single
@@ -183,17 +184,40 @@ class ModelRun:
                         pick(self.mean_fde_sum), self.sizes[positions])
 
 
-def describe(predictor) -> dict:
-    """What a recording says about a predictor: model, variant, checkpoint and its sha256, gaze source."""
+def portable_name(path: str | Path, data_dir: str | Path | None = None) -> str:
+    """A file's name that means the same on another machine (recordings never carry absolute paths):
+    relative to the package (``avgcn/checkpoints/zara1-avgcn.pt``) or to the data folder, named by the
+    folder (``eth_ucy/zara1/test/crowds_zara01.txt``); otherwise its folder and name
+    (``sgan-models/zara1_12_model.pt``). The sha256 beside it identifies the content."""
+    path = Path(path)
+    if not path.is_absolute():
+        return path.as_posix()
+    resolved = path.resolve()
+    roots = [Path(avgcn.__file__).resolve().parent] + ([Path(data_dir).resolve()] if data_dir else [])
+    for root in roots:
+        if resolved.is_relative_to(root):
+            return (Path(root.name) / resolved.relative_to(root)).as_posix()
+    return (Path(resolved.parent.name) / resolved.name).as_posix()
+
+
+def portable_gaze(source: str, data_dir: str | Path | None = None) -> str:
+    """The gaze source with a gaze file's path made portable (``file:PATH``)."""
+    return f"file:{portable_name(source[5:], data_dir)}" if source.startswith("file:") else source
+
+
+def describe(predictor, data_dir: str | Path | None = None) -> dict:
+    """What a recording says about a predictor: model, variant, checkpoint (portable name) and its
+    sha256, gaze source."""
     from avgcn.checkpoint import sha256_file
 
     meta = dict(getattr(predictor, "meta", None) or {})
     cfg = getattr(getattr(predictor, "model", None), "cfg", None)
-    checkpoint = str(meta.get("checkpoint", "n/a"))
-    sha = meta.get("sha256") or (sha256_file(checkpoint) if Path(checkpoint).is_file() else "n/a")
+    path = meta.get("checkpoint")
+    sha = meta.get("sha256") or (sha256_file(path) if path and Path(path).is_file() else "n/a")
+    checkpoint = portable_name(path, data_dir) if path else "n/a"
     if cfg is not None:  # an AVGCN predictor
-        info = {"model": "avgcn", "variant": cfg.variant, "gaze_source": str(meta.get("gaze_source", "n/a")),
-                "frame": cfg.frame}
+        info = {"model": "avgcn", "variant": cfg.variant,
+                "gaze_source": portable_gaze(str(meta.get("gaze_source", "n/a")), data_dir), "frame": cfg.frame}
         if cfg.variant in ("vgcn", "avgcn"):
             info["field_angle"] = float(cfg.field_angle)
     else:  # Social-GAN (its meta names the pooling type and checkpoint set) or another predictor
@@ -248,7 +272,7 @@ def run_model(label: str, predictor, sw: SceneWindows, num_samples: int, seed: i
     total = {k: np.concatenate(v) if v else None for k, v in sums.items()}
     if not has_mean:
         total["mean_ade"] = total["mean_fde"] = None
-    return ModelRun(label, describe(predictor), np.concatenate(samples), np.concatenate(means) if has_mean else None,
+    return ModelRun(label, describe(predictor, sw.data_dir or None), np.concatenate(samples), np.concatenate(means) if has_mean else None,
                     adjacency if has_adj else None, total["ade"], total["fde"], total["mean_ade"], total["mean_fde"],
                     win.sizes.copy())
 
