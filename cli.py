@@ -21,7 +21,8 @@ from avgcn.checkpoint import PACKAGE_CHECKPOINTS, CheckpointError
 from avgcn.config import FIELD_ANGLE_DEG, NUM_SAMPLES, VARIANTS
 from avgcn.data import (DATA_ENV, LOCATIONS, DataError, bench_cache, check_holdout, clear_cache, resolve_data_dir,
                         split_dir, windows_cache_dir)
-from avgcn.evaluate import ModelError
+from avgcn.models.attention import load_attention
+from avgcn.predictors import ModelError
 from avgcn.gaze import gaze_label, gaze_source
 from avgcn.models.frame import FRAME_RULES
 
@@ -372,7 +373,7 @@ def train_predictor_cmd(
         if not attention.is_file():
             raise ModelError(f"variant {variant} needs an attention checkpoint: {attention} not found; train "
                              f"one with `avgcn train attention --scene {scene}` or pass --attention PATH")
-        _, att_meta = train.load_attention(attention)
+        _, att_meta = load_attention(attention)
         att_text = f"attention {attention}; gaze: {gaze_label(att_meta.get('gaze_source', 'unknown'))}"
     cfg = train.PredictorTrainConfig(scene, variant=variant, field_angle=field_angle, alpha=alpha, seed=seed,
                                      max_batches=max_batches, attention_checkpoint=str(attention or ""),
@@ -501,8 +502,10 @@ def bench_cmd(
     counts. Folds without a trained AVGCN checkpoint are timed with untrained weights (said so).
     """
     from avgcn import bench
+    from viz.bench import bench_recording
 
-    result = bench.run_bench(resolve_data_dir(data), sgan_dir, quick=quick, repeat=repeat, threads=threads)
+    result = bench.run_bench(resolve_data_dir(data), sgan_dir, quick=quick, repeat=repeat, threads=threads,
+                             recording=bench_recording)
     typer.echo(report.to_json(result) if fmt is Format.json else bench.bench_table(result))
 
 

@@ -8,7 +8,8 @@ Parts (each a function returning plain values; :func:`run_bench` runs the chosen
 - ``table2``: the full Table 2 evaluation (5 folds x 20 samples, variant avgcn), data cache warm;
 - ``training``: seconds per epoch (the training pass; validation excluded) of the attention network
   and of the AVGCN predictor with the ``fast`` and ``as-written`` recipes, on zara1;
-- ``recording``: ``viz scene --all`` on zara1 (viz.bench);
+- ``recording``: ``viz scene --all`` on zara1, timed by the dashboard's ``viz.bench.bench_recording``
+  (the library never imports the dashboard: ``avgcn bench`` passes it in as ``run_bench(recording=...)``);
 - ``memory``: peak resident memory of each item above, each in a fresh subprocess;
 - ``parameters``: parameter counts of every model.
 
@@ -44,21 +45,23 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from avgcn.checkpoint import default_checkpoint, save_checkpoint
-from avgcn.config import NUM_SAMPLES, SCENES, VARIANTS
+from avgcn.checkpoint import save_checkpoint
+from avgcn.config import ATTENTION_VARIANTS, EVAL_BATCH_WINDOWS, NUM_SAMPLES, SCENES, VARIANTS
 from avgcn.data import iter_batches, load_split
-from avgcn.evaluate import EVAL_BATCH_WINDOWS, AvgcnPredictor, ModelError, evaluate
+from avgcn.evaluate import evaluate
 from avgcn.models.attention import AttentionNet
-from avgcn.models.predictor import GCNPredictor, PredictorConfig
+from avgcn.models.predictor import AvgcnPredictor, GCNPredictor, PredictorConfig
+from avgcn.predictors import ModelError
 from avgcn.models.sgan import SGAN_SETS, sgan_predictor
 
 PARTS = ("parameters", "inference", "table2", "training", "recording", "memory")
 INFERENCE_SCENES = ("eth", "univ")
 MODELS = ("avgcn", *SGAN_SETS)
-TRAIN_SCENE = RECORD_SCENE = "zara1"
+TRAIN_SCENE = "zara1"
 QUICK_TRAIN_SHARE = 0.25  # --quick: a training epoch's first batches that make this share of its work
 QUICK_TABLE2_EVERY = 4  # --quick: Table 2 on every 4th test window of each fold (time extrapolated)
 MIN_RUN_S = 0.5  # a timed inference run repeats the pass over a small scene until it lasts this long
+Recording = Callable[[Path, int], dict]  # (data folder, repeat) -> the recording part's figures
 TARGETS = {  # on the 2-core development machine
     "table2_s": 30.0,  # full Table 2 evaluation of AVGCN, seconds
     "avgcn_over_sgan_p": 2.0,  # AVGCN inference time per window / Social-GAN with pooling
@@ -144,7 +147,7 @@ def bench_parameters(sgan_dir: str | Path | None) -> dict:
     attention network), and the released Social-GAN generators (eth fold; all folds are alike)."""
     out = {"attention": count(AttentionNet())}
     for v in VARIANTS:
-        att = AttentionNet() if v in ("agcn", "avgcn") else None
+        att = AttentionNet() if v in ATTENTION_VARIANTS else None
         model = GCNPredictor(PredictorConfig(variant=v), att)
         out[f"predictor {v}"] = count(model, trainable_only=True)
         if att is not None:
@@ -299,39 +302,13 @@ def bench_training(data_dir: Path, repeat: int = 3, share: float = 1.0) -> dict:
     return {"scene": TRAIN_SCENE, "extrapolated": timed < full, "rows": rows}
 
 
-# ----------------------------------------------------------------------------- recording
-
-
-def bench_recording(data_dir: Path, repeat: int = 1) -> dict:
-    """``viz scene zara1 --all`` timed by ``viz.bench`` (inference included)."""
-    try:
-        from viz.bench import bench as viz_bench
-    except ImportError as e:
-        return {"available": False, "reason": f"viz.bench not importable ({e})"}
-    path = default_checkpoint(RECORD_SCENE, "avgcn")
-    with tempfile.TemporaryDirectory(prefix="avgcn-bench-") as tmp:
-        source = f"checkpoint {path.name}"
-        if not path.is_file():
-            path, source = Path(tmp) / "untrained.pt", "untrained (no checkpoint)"
-            model = untrained_avgcn()
-            save_checkpoint(path, "predictor", model.cfg.as_dict(), model.state_dict(), {"note": "bench stand-in"})
-        runs, writing = Runs(), []
-        for _ in range(repeat):
-            res = runs.time(lambda: viz_bench(RECORD_SCENE, checkpoint=path, data=data_dir))
-            writing.append(res.record_seconds)
-    s = runs.summary()
-    return {"available": True, "scene": RECORD_SCENE, "source": source, "windows": res.windows,
-            **s, "windows_per_s": res.windows / s["median_s"], "bytes": res.bytes,
-            "bytes_per_window": res.bytes / res.windows, "write_s": statistics.median(writing)}
-
-
 # ----------------------------------------------------------------------------- memory
 
 
-def memory_items(quick: bool) -> list[str]:
+def memory_items(quick: bool, recording: bool = True) -> list[str]:
     scenes = INFERENCE_SCENES[:1] if quick else INFERENCE_SCENES
     return ([f"inference:{s}:{m}" for s in scenes for m in MODELS] + ["table2"]
-            + [f"training:{k}" for k in ("attention", "fast", "as-written")] + ["recording"])
+            + [f"training:{k}" for k in ("attention", "fast", "as-written")] + (["recording"] if recording else []))
 
 
 def proc_status_mib(key: str) -> float | None:
@@ -343,12 +320,24 @@ def proc_status_mib(key: str) -> float | None:
     return next((int(line.split()[1]) / 1024 for line in lines if line.startswith(key + ":")), None)
 
 
-def measure_memory(item: str, data_dir: Path, sgan_dir: str | Path | None, quick: bool = False) -> dict:
-    """Run ``item`` once in this (fresh) process: resident set after setup, and its peak during the item, MiB.
+def peak_memory(run: Callable[[], object]) -> dict:
+    """Run ``run`` once in this (fresh) process: resident set before it (after the setup), and the
+    peak during it, MiB.
 
     The peak is VmHWM, reset after setup through /proc/self/clear_refs. Not ``ru_maxrss``: Linux
     carries it over fork and exec, so a child started by a large process reports the parent's peak.
     """
+    before = proc_status_mib("VmRSS")
+    if before is None:
+        raise OSError("peak memory needs Linux /proc/self/status")
+    Path("/proc/self/clear_refs").write_text("5")  # VmHWM := VmRSS
+    run()
+    peak = proc_status_mib("VmHWM")
+    return {"setup_mib": before, "peak_mib": peak, "item_mib": peak - before}
+
+
+def measure_memory(item: str, data_dir: Path, sgan_dir: str | Path | None, quick: bool = False) -> dict:
+    """:func:`peak_memory` of ``item`` (``inference:SCENE:MODEL``, ``table2``, ``training:KIND``)."""
     kind, _, rest = item.partition(":")
     with tempfile.TemporaryDirectory(prefix="avgcn-bench-") as tmp:
         if kind == "inference":
@@ -362,25 +351,19 @@ def measure_memory(item: str, data_dir: Path, sgan_dir: str | Path | None, quick
             run = lambda: table2(data_dir)  # noqa: E731
         elif kind == "training":
             run = lambda: train_epoch(rest, data_dir, Path(tmp), QUICK_TRAIN_SHARE if quick else 1.0)  # noqa: E731
-        elif kind == "recording":
-            import viz.bench  # noqa: F401
-            run = lambda: bench_recording(data_dir)  # noqa: E731
         else:
             raise ValueError(f"unknown memory item {item!r}")
-        before = proc_status_mib("VmRSS")
-        if before is None:
-            raise OSError("peak memory needs Linux /proc/self/status")
-        Path("/proc/self/clear_refs").write_text("5")  # VmHWM := VmRSS
-        run()
-        peak = proc_status_mib("VmHWM")
-        return {"setup_mib": before, "peak_mib": peak, "item_mib": peak - before}
+        return peak_memory(run)
 
 
-def bench_memory(data_dir: Path, sgan_dir: str | Path | None, threads: int | None, quick: bool = False) -> dict:
-    """Each memory item in its own subprocess (sequentially)."""
+def bench_memory(data_dir: Path, sgan_dir: str | Path | None, threads: int | None, quick: bool = False,
+                 recording: Recording | None = None) -> dict:
+    """Each memory item in its own subprocess (sequentially): ``python -m avgcn.bench --memory ITEM``,
+    and for ``recording`` the module that defines ``recording`` (its ``main`` takes the same options)."""
     out = {}
-    for item in memory_items(quick):
-        cmd = [sys.executable, "-m", "avgcn.bench", "--memory", item, "--data", str(data_dir)]
+    for item in memory_items(quick, recording is not None):
+        module = recording.__module__ if item == "recording" else "avgcn.bench"
+        cmd = [sys.executable, "-m", module, "--memory", item, "--data", str(data_dir)]
         cmd += ["--sgan-dir", str(sgan_dir)] if sgan_dir else []
         cmd += ["--threads", str(threads)] if threads else []
         cmd += ["--quick"] if quick else []
@@ -423,8 +406,11 @@ def targets(result: dict) -> list[dict]:
 
 def run_bench(data_dir: str | Path, sgan_dir: str | Path | None = None, quick: bool = False,
               repeat: int | None = None, parts: Sequence[str] = PARTS, threads: int | None = 1,
-              scenes: Sequence[str] | None = None) -> dict:
+              scenes: Sequence[str] | None = None, recording: Recording | None = None) -> dict:
     """Run the chosen ``parts`` (see PARTS) and return one JSON-ready document.
+
+    ``recording``: what times the dashboard's recording (``viz.bench.bench_recording``); without it
+    the part says it is not available.
 
     ``quick``: one run each (unless ``repeat``), inference on eth only, Table 2 on every
     QUICK_TABLE2_EVERY-th window and training epochs on QUICK_TRAIN_SHARE of their work (both
@@ -449,9 +435,10 @@ def run_bench(data_dir: str | Path, sgan_dir: str | Path | None = None, quick: b
         if "training" in parts:
             result["training"] = bench_training(data_dir, repeat, QUICK_TRAIN_SHARE if quick else 1.0)
         if "recording" in parts:
-            result["recording"] = bench_recording(data_dir, repeat if not quick else 1)
+            result["recording"] = (recording(data_dir, repeat if not quick else 1) if recording is not None else
+                                   {"available": False, "reason": "no recorder given (run_bench(recording=...))"})
     if "memory" in parts:
-        result["memory"] = (bench_memory(data_dir, sgan_dir, threads) if not quick
+        result["memory"] = (bench_memory(data_dir, sgan_dir, threads, recording=recording) if not quick
                             else {"skipped": "not measured with --quick"})
     result["targets"] = targets(result)
     result["machine"]["load_average_end"] = [round(x, 2) for x in os.getloadavg()]

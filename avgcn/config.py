@@ -9,8 +9,13 @@ MIN_PEDS = 2  # a window is kept only with at least this many fully present pede
 DECIMALS = 4  # coordinates are rounded like the Social-GAN loader
 NUM_SAMPLES = 20  # best-of-K
 FIELD_ANGLE_DEG = 120.0  # visual field of a pedestrian (paper II.C.2)
+BETA = 0.5  # weight of the KL to the gaze attention in the attention loss (paper II.C.1)
+ALPHA = 1e-3  # weight of KL(z || N(0, I)) in the predictor's loss (paper II.B)
 STATIONARY_SPEED = 0.1  # m/s below which a pedestrian has no defined heading
 
 SCENES = ("eth", "hotel", "univ", "zara1", "zara2")
 SPLITS = ("train", "val", "test")
 VARIANTS = ("gcn", "agcn", "vgcn", "avgcn")
+ATTENTION_VARIANTS = ("agcn", "avgcn")  # variants that need a trained attention network
+FIELD_VARIANTS = ("vgcn", "avgcn")  # variants that use the visual field (its angle matters)
+EVAL_BATCH_WINDOWS = 128  # windows per batch when a model runs over windows (sorted by size: little padding)

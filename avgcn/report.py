@@ -1,7 +1,7 @@
 """What the CLI prints: evaluation reports (table and JSON document) and data-check tables.
 
 The CLI only parses options and prints; everything here takes plain values, so a new model
-plugs in through :func:`avgcn.evaluate.make_predictor` without CLI changes.
+plugs in through :func:`avgcn.predictors.make_predictor` without CLI changes.
 """
 from __future__ import annotations
 
@@ -14,7 +14,8 @@ import numpy as np
 
 from avgcn.config import SCENES, SPLITS
 from avgcn.data import DataError, check_scene, load_split
-from avgcn.evaluate import ModelError, evaluate, expand_models, make_predictor
+from avgcn.evaluate import evaluate
+from avgcn.predictors import ModelError, expand_models, make_predictor
 from avgcn.progress import Progress
 from avgcn.reference import PAPER
 from avgcn.release import IDENTICAL, compare_with_release

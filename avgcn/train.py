@@ -13,13 +13,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from avgcn.checkpoint import CheckpointError, first_line, load_checkpoint, save_checkpoint
-from avgcn.config import NUM_SAMPLES
+from avgcn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from avgcn.config import ALPHA, ATTENTION_VARIANTS, BETA, EVAL_BATCH_WINDOWS, FIELD_ANGLE_DEG, NUM_SAMPLES, VARIANTS
 from avgcn.data import Batch, Windows, holdout_splits, iter_batches, load_split, seen_test_location
 from avgcn.gaze import gaze_source, gt_log_attention, kl_attention
 from avgcn.metrics import Totals, best_of_k_window, single
-from avgcn.models.attention import AttentionConfig, AttentionNet, next_motion_target
-from avgcn.models.predictor import GCNPredictor, PredictorConfig, kl_standard_normal
+from avgcn.models.attention import AttentionConfig, AttentionNet, load_attention, next_motion_target
+from avgcn.models.predictor import AvgcnPredictor, GCNPredictor, PredictorConfig, kl_standard_normal
+from avgcn.predictors import predict_windows
 from avgcn.progress import Progress
 
 
@@ -29,7 +30,7 @@ class AttentionTrainConfig:
 
     scene: str
     gaze: str = "proxy"  # none | proxy | file:PATH
-    beta: float = 0.5
+    beta: float = BETA
     epochs: int = 100
     lr: float = 1e-3
     batch_size: int = 64
@@ -43,11 +44,11 @@ class PredictorTrainConfig:
 
     scene: str
     variant: str = "avgcn"
-    field_angle: float = 120.0
+    field_angle: float = FIELD_ANGLE_DEG
     epochs: int = 200
     lr: float = 1e-4
     batch_size: int = 64
-    alpha: float = 1e-3
+    alpha: float = ALPHA
     variety_k: int = 1  # >1: best-of-k (variety) L2 per window, as in Social-GAN
     rotate: bool = False  # random rotation augmentation of whole windows
     residual_decoder: bool = False  # decoder predicts the change of displacement (see PredictorConfig)
@@ -132,7 +133,7 @@ def attention_losses(net: AttentionNet, batch: Batch, windows: Windows, gaze, be
 
 
 @torch.no_grad()
-def motion_mae(net: AttentionNet, windows: Windows, batch_size: int = 128) -> float:
+def motion_mae(net: AttentionNet, windows: Windows, batch_size: int = EVAL_BATCH_WINDOWS) -> float:
     """Table 1 metric: mean absolute error of the one-step motion estimate [dx, dy, vx, vy]."""
     tot, n = 0.0, 0
     for batch in iter_batches(windows, batch_size, by_size=True):
@@ -146,7 +147,7 @@ def motion_mae(net: AttentionNet, windows: Windows, batch_size: int = 128) -> fl
 @torch.no_grad()
 def attention_val_loss(net: AttentionNet, windows: Windows, gaze, beta: float) -> float:
     losses = [float(attention_losses(net, b, windows, gaze, beta)[0]) * b.mask.shape[0]
-              for b in iter_batches(windows, 128, by_size=True)]
+              for b in iter_batches(windows, EVAL_BATCH_WINDOWS, by_size=True)]
     return sum(losses) / windows.num_windows
 
 
@@ -199,19 +200,6 @@ def train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: str | 
     return best
 
 
-def load_attention(path: str | Path) -> tuple[AttentionNet, dict]:
-    """An AttentionNet and its metadata from a checkpoint."""
-    ck = load_checkpoint(path, "attention")
-    cfg = ck["config"]
-    try:
-        net = AttentionNet(AttentionConfig(mlp_att=tuple(cfg["mlp_att"]), gcn_att=cfg["gcn_att"]))
-        net.load_state_dict(ck["state_dict"])
-    except (KeyError, TypeError, ValueError, RuntimeError) as e:
-        raise CheckpointError(f"{path}: weights do not fit the model ({first_line(e)})") from None
-    net.eval()
-    return net, ck["meta"]
-
-
 # ----------------------------------------------------------------------------- predictor
 
 
@@ -244,25 +232,11 @@ def predictor_loss(model: GCNPredictor, batch: Batch, alpha: float, k: int, gen:
 @torch.no_grad()
 def validate(model: GCNPredictor, windows: Windows, num_samples: int, seed: int = 0) -> dict:
     """Best-of-K and mean-prediction ADE/FDE on ``windows``."""
-    gen = torch.Generator().manual_seed(seed)
     best, mean = Totals(), Totals()
-    for batch in iter_batches(windows, 128, by_size=True):
-        enc = model.encode(batch)
-        samples = model.decode(model.sample_z(enc, num_samples, gen), enc, batch)
-        best.add(*best_of_k_window(samples, batch.fut, batch.mask), batch.mask)
-        mean.add(*single(model.decode(enc.mu_z[None], enc, batch)[0], batch.fut, batch.mask), batch.mask)
+    for batch, pred in predict_windows(AvgcnPredictor(model, {}, ""), windows, num_samples, seed):
+        best.add(*best_of_k_window(pred.samples, batch.fut, batch.mask), batch.mask)
+        mean.add(*single(pred.mean, batch.fut, batch.mask), batch.mask)
     return {"ade": best.ade, "fde": best.fde, "mean_ade": mean.ade, "mean_fde": mean.fde}
-
-
-def build_predictor(cfg: dict, attention_state: dict | None) -> GCNPredictor:
-    """A GCNPredictor from a config dict (and the attention network's state, if its variant has one)."""
-    pc = PredictorConfig(**{**cfg, "gcn_si": tuple(cfg["gcn_si"])})
-    att = None
-    if pc.variant in ("agcn", "avgcn"):
-        att = AttentionNet()
-        if attention_state is not None:
-            att.load_state_dict(attention_state)
-    return GCNPredictor(pc, att)
 
 
 def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | Path, resume: bool = False,
@@ -273,7 +247,7 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
     torch.manual_seed(cfg.seed)
     att_meta = None
     att = None
-    if cfg.variant in ("agcn", "avgcn"):
+    if cfg.variant in ATTENTION_VARIANTS:
         if not cfg.attention_checkpoint:
             raise CheckpointError(f"variant {cfg.variant} needs --attention CHECKPOINT (train one with `avgcn train attention`)")
         att, att_meta = load_attention(cfg.attention_checkpoint)
@@ -329,18 +303,6 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
     return best
 
 
-def load_predictor(path: str | Path) -> tuple[GCNPredictor, dict]:
-    """A GCNPredictor (with its attention network) and its metadata from a checkpoint."""
-    ck = load_checkpoint(path, "predictor")
-    try:
-        model = build_predictor(ck["config"], None)
-        model.load_state_dict(ck["state_dict"])
-    except (KeyError, TypeError, ValueError, RuntimeError) as e:
-        raise CheckpointError(f"{path}: weights do not fit the model ({first_line(e)})") from None
-    model.eval()
-    return model, ck["meta"]
-
-
 class _Null:
     def write(self, s: str) -> None:
         pass
@@ -391,7 +353,7 @@ def recipe_settings(recipe: str, table: dict[str, dict], **given) -> dict:
 
 
 def train_fold(scene: str, data_dir: str | Path, out_dir: str | Path, recipe: str = "fast",
-               variants: tuple[str, ...] = ("gcn", "agcn", "vgcn", "avgcn"), gaze: str = "proxy",
+               variants: tuple[str, ...] = VARIANTS, gaze: str = "proxy",
                seed: int = 0, resume: bool = False, epochs: int | None = None,
                max_batches: int | None = None, quiet: bool = False,
                attention_dir: str | Path | None = None) -> dict[str, dict]:
@@ -406,7 +368,7 @@ def train_fold(scene: str, data_dir: str | Path, out_dir: str | Path, recipe: st
     schedule = {"epochs": epochs, "max_batches": max_batches}
     if attention_dir is not None and not att_path.is_file():
         raise CheckpointError(f"{att_path}: no attention network to reuse")
-    if attention_dir is None and any(v in ("agcn", "avgcn") for v in variants):
+    if attention_dir is None and any(v in ATTENTION_VARIANTS for v in variants):
         if not (resume and att_path.exists() and not last_path(att_path).exists()):
             acfg = AttentionTrainConfig(scene, gaze=gaze, seed=seed,
                                         **recipe_settings(recipe, ATTENTION_RECIPES, **schedule))
@@ -415,7 +377,7 @@ def train_fold(scene: str, data_dir: str | Path, out_dir: str | Path, recipe: st
     for v in variants:
         out = out_dir / f"{scene}-{v}.pt"
         pcfg = PredictorTrainConfig(scene, variant=v, seed=seed, extra={"recipe": recipe},
-                                    attention_checkpoint=str(att_path) if v in ("agcn", "avgcn") else "",
+                                    attention_checkpoint=str(att_path) if v in ATTENTION_VARIANTS else "",
                                     **recipe_settings(recipe, RECIPES, **schedule))
         results[v] = train_predictor(pcfg, data_dir, out, quiet=quiet, resume=resume and last_path(out).exists())
     return results

@@ -19,8 +19,9 @@ from pathlib import Path
 import torch
 
 from avgcn.checkpoint import default_checkpoint
+from avgcn.models.predictor import load_predictor
 from avgcn.report import text_table
-from avgcn.train import RECIPES, PredictorTrainConfig, load_predictor, resolve_frame, train_predictor
+from avgcn.train import RECIPES, PredictorTrainConfig, resolve_frame, train_predictor
 
 p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
 p.add_argument("--data", required=True)

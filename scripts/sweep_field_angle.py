@@ -22,8 +22,9 @@ import torch
 from avgcn.checkpoint import default_checkpoint
 from avgcn.config import SCENES
 from avgcn.data import load_split
+from avgcn.models.predictor import load_predictor
 from avgcn.report import text_table
-from avgcn.train import RECIPES, PredictorTrainConfig, load_predictor, train_predictor, validate
+from avgcn.train import RECIPES, PredictorTrainConfig, train_predictor, validate
 
 p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
 p.add_argument("--data", required=True)

@@ -17,9 +17,10 @@ import torch
 from avgcn.checkpoint import PACKAGE_CHECKPOINTS, default_checkpoint
 from avgcn.config import SCENES
 from avgcn.data import load_split
+from avgcn.models.attention import load_attention
 from avgcn.reference import PAPER_TABLE1
 from avgcn.report import text_table
-from avgcn.train import ATTENTION_RECIPES, AttentionTrainConfig, load_attention, motion_mae, train_attention
+from avgcn.train import ATTENTION_RECIPES, AttentionTrainConfig, motion_mae, train_attention
 
 p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
 p.add_argument("--data", required=True)

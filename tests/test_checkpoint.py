@@ -12,10 +12,11 @@ import avgcn
 import avgcn.checkpoint as checkpoint
 from avgcn.checkpoint import FORMAT_VERSION, CheckpointError, load_checkpoint, save_checkpoint
 from avgcn.data import make_batch
-from avgcn.evaluate import AvgcnPredictor, ModelError
+from avgcn.models.predictor import AvgcnPredictor, load_predictor
+from avgcn.predictors import ModelError
 from avgcn.models.attention import AttentionNet
 from avgcn.models.predictor import GCNPredictor, PredictorConfig
-from avgcn.train import load_attention, load_predictor
+from avgcn.models.attention import load_attention
 from tests.synthetic import random_windows
 
 

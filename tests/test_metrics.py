@@ -6,7 +6,8 @@ import pytest
 import torch
 
 from avgcn.data import Windows
-from avgcn.evaluate import ConstantVelocity, evaluate
+from avgcn.evaluate import evaluate
+from avgcn.models.baseline import ConstantVelocity
 from avgcn.metrics import Totals, best_of_k_pedestrian, best_of_k_window, single
 from avgcn.models.baseline import constant_velocity
 

@@ -8,7 +8,8 @@ import torch
 
 import avgcn.report as report
 from avgcn.data import DataError
-from avgcn.evaluate import ConstantVelocity, ModelError, Prediction
+from avgcn.models.baseline import ConstantVelocity
+from avgcn.predictors import ModelError, Prediction
 
 
 class Noisy(ConstantVelocity):

@@ -10,7 +10,8 @@ import pytest
 import torch
 
 from avgcn.data import Batch, load_split, make_batch
-from avgcn.evaluate import ModelError, evaluate, expand_models, make_predictor
+from avgcn.evaluate import evaluate
+from avgcn.predictors import ModelError, expand_models, make_predictor
 from avgcn.models.sgan import (MODEL_ZOO, REPRODUCTION_TOLERANCE, SGAN_SETS, SganPredictor, draw_noise,
                                load_generator)
 

@@ -7,8 +7,9 @@ import torch
 from avgcn.checkpoint import CheckpointError, load_checkpoint
 from avgcn.config import NUM_SAMPLES
 from avgcn.data import load_split
-from avgcn.train import (RECIPES, AttentionTrainConfig, PredictorTrainConfig, describe_recipe, last_path, load_attention, load_predictor,
-                         motion_mae, resolve_frame, train_attention, train_fold, train_predictor, validate)
+from avgcn.models.attention import load_attention
+from avgcn.models.predictor import load_predictor
+from avgcn.train import (RECIPES, AttentionTrainConfig, PredictorTrainConfig, describe_recipe, last_path, motion_mae, resolve_frame, train_attention, train_fold, train_predictor, validate)
 
 SCENE = "univ"  # the smallest validation split
 

@@ -20,7 +20,7 @@ from typer.testing import CliRunner
 from avgcn.checkpoint import default_checkpoint, sha256_file
 from avgcn.config import NUM_SAMPLES, OBS_LEN, PRED_LEN, STATIONARY_SPEED
 from avgcn.data import cache_at, load_split, make_batch
-from avgcn.evaluate import AvgcnPredictor
+from avgcn.models.predictor import AvgcnPredictor
 from cli import app
 from viz import style
 from viz.commands import Selection, compare_sgan, viz_scene

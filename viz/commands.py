@@ -11,7 +11,7 @@ from pathlib import Path
 
 from avgcn.config import NUM_SAMPLES
 from avgcn.data import check_scene, load_split, resolve_data_dir
-from avgcn.evaluate import make_predictor
+from avgcn.predictors import make_predictor
 from viz import DEFAULT_VIEWER_URL
 from viz.recording import Settings, temp_output, write_recording
 from viz.runs import (DEFAULT_RULE, SceneWindows, VizError, all_windows, default_selection,

@@ -14,11 +14,10 @@ import numpy as np
 import torch
 
 import avgcn
-from avgcn.config import OBS_LEN, PRED_LEN, SEQ_LEN
-from avgcn.data import DataError, Windows, make_batch
+from avgcn.config import FIELD_VARIANTS, OBS_LEN, PRED_LEN, SEQ_LEN
+from avgcn.data import DataError, Windows
 from avgcn.metrics import best_of_k_window, single
-
-BATCH_WINDOWS = 64  # windows per inference batch
+from avgcn.predictors import predict_windows
 
 
 class VizError(DataError):
@@ -218,7 +217,7 @@ def describe(predictor, data_dir: str | Path | None = None) -> dict:
     if cfg is not None:  # an AVGCN predictor
         info = {"model": "avgcn", "variant": cfg.variant,
                 "gaze_source": portable_gaze(str(meta.get("gaze_source", "n/a")), data_dir), "frame": cfg.frame}
-        if cfg.variant in ("vgcn", "avgcn"):
+        if cfg.variant in FIELD_VARIANTS:
             info["field_angle"] = float(cfg.field_angle)
     else:  # Social-GAN (its meta names the pooling type and checkpoint set) or another predictor
         info = {"model": "social-gan" if "pooling_type" in meta else predictor.name,
@@ -239,42 +238,39 @@ def one_thread():
         torch.set_num_threads(before)
 
 
-@torch.no_grad()
 def run_model(label: str, predictor, sw: SceneWindows, num_samples: int, seed: int) -> ModelRun:
-    """Run ``predictor`` on every window of ``sw`` (batches of windows in order; one generator seeded once)."""
-    gen = torch.Generator().manual_seed(seed)
+    """Run ``predictor`` on every window of ``sw`` as the evaluation does (``predict_windows``: the same
+    batches and generator, so the same samples); the outputs are put back in window order."""
     win = sw.windows
-    samples, means, adjacency, sums = [], [], [], {k: [] for k in ("ade", "fde", "mean_ade", "mean_fde")}
+    samples = np.zeros((win.num_peds, num_samples, PRED_LEN, 2), np.float32)
+    means = np.zeros((win.num_peds, PRED_LEN, 2), np.float32)
+    sums = {k: np.zeros(win.num_windows) for k in ("ade", "fde", "mean_ade", "mean_fde")}
+    adjacency: list[np.ndarray | None] = [None] * win.num_windows
     has_mean = has_adj = True
     with one_thread():
-        for s in range(0, win.num_windows, BATCH_WINDOWS):
-            batch = make_batch(win, np.arange(s, min(s + BATCH_WINDOWS, win.num_windows)))
-            pred = predictor.predict(batch, num_samples, gen)
+        for batch, pred in predict_windows(predictor, win, num_samples, seed):
             if pred.samples.shape[0] != num_samples:
                 raise VizError(f"{label} gave {pred.samples.shape[0]} samples, expected {num_samples}")
-            samples.append(pred.samples.permute(1, 2, 0, 3, 4)[batch.mask].float().numpy())  # (P_b, K, 12, 2)
+            w = batch.windows
+            rows = np.concatenate([np.arange(win.start[i], win.start[i + 1]) for i in w])  # batch.mask order
+            samples[rows] = pred.samples.permute(1, 2, 0, 3, 4)[batch.mask].float().numpy()  # (P_b, K, 12, 2)
             ade, fde = best_of_k_window(pred.samples, batch.fut, batch.mask)
-            sums["ade"].append(ade.double().numpy())
-            sums["fde"].append(fde.double().numpy())
+            sums["ade"][w], sums["fde"][w] = ade.double().numpy(), fde.double().numpy()
             if pred.mean is None:
                 has_mean = False
             else:
-                means.append(pred.mean[batch.mask].float().numpy())
+                means[rows] = pred.mean[batch.mask].float().numpy()
                 m_ade, m_fde = single(pred.mean, batch.fut, batch.mask)
-                sums["mean_ade"].append(m_ade.double().numpy())
-                sums["mean_fde"].append(m_fde.double().numpy())
+                sums["mean_ade"][w], sums["mean_fde"][w] = m_ade.double().numpy(), m_fde.double().numpy()
             adj = pred.extras.get("adjacency")
             if adj is None:
                 has_adj = False
             else:
-                n = batch.mask.sum(1).tolist()
-                adjacency += [adj[b, :k, :k].float().numpy() for b, k in enumerate(n)]
-    total = {k: np.concatenate(v) if v else None for k, v in sums.items()}
-    if not has_mean:
-        total["mean_ade"] = total["mean_fde"] = None
-    return ModelRun(label, describe(predictor, sw.data_dir or None), np.concatenate(samples), np.concatenate(means) if has_mean else None,
-                    adjacency if has_adj else None, total["ade"], total["fde"], total["mean_ade"], total["mean_fde"],
-                    win.sizes.copy())
+                for b, (i, k) in enumerate(zip(w, batch.mask.sum(1).tolist())):
+                    adjacency[i] = adj[b, :k, :k].float().numpy()
+    mean_sums = (sums["mean_ade"], sums["mean_fde"]) if has_mean else (None, None)
+    return ModelRun(label, describe(predictor, sw.data_dir or None), samples, means if has_mean else None,
+                    adjacency if has_adj else None, sums["ade"], sums["fde"], *mean_sums, win.sizes.copy())
 
 
 # ----------------------------------------------------------------------------- default selection

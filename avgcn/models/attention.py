@@ -9,10 +9,12 @@ layer's embeddings pooled with a_i predicts i's next motion [dx, dy, vx, vy].
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import torch
 from torch import nn
 
+from avgcn.checkpoint import CheckpointError, first_line, load_checkpoint
 from avgcn.config import DT
 
 NEG = -1e9  # a finite "minus infinity" for masking (keeps gradients finite)
@@ -95,3 +97,16 @@ def next_motion_target(obs: torch.Tensor, fut: torch.Tensor) -> torch.Tensor:
     """
     d = fut[..., 0, :] - obs[..., -1, :]
     return torch.cat([d, d / DT], dim=-1)
+
+
+def load_attention(path: str | Path) -> tuple[AttentionNet, dict]:
+    """An AttentionNet and its metadata from a checkpoint."""
+    ck = load_checkpoint(path, "attention")
+    cfg = ck["config"]
+    try:
+        net = AttentionNet(AttentionConfig(mlp_att=tuple(cfg["mlp_att"]), gcn_att=cfg["gcn_att"]))
+        net.load_state_dict(ck["state_dict"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as e:
+        raise CheckpointError(f"{path}: weights do not fit the model ({first_line(e)})") from None
+    net.eval()
+    return net, ck["meta"]

@@ -4,6 +4,8 @@ from __future__ import annotations
 import torch
 
 from avgcn.config import PRED_LEN
+from avgcn.data import Batch
+from avgcn.models.base import Prediction
 
 
 def constant_velocity(obs: torch.Tensor, pred_len: int = PRED_LEN) -> torch.Tensor:
@@ -11,3 +13,13 @@ def constant_velocity(obs: torch.Tensor, pred_len: int = PRED_LEN) -> torch.Tens
     v = obs[..., -1:, :] - obs[..., -2:-1, :]  # (..., 1, 2)
     steps = torch.arange(1, pred_len + 1, dtype=obs.dtype, device=obs.device)[:, None]
     return obs[..., -1:, :] + steps * v
+
+
+class ConstantVelocity:
+    """The constant-velocity baseline as a (deterministic) predictor."""
+
+    name = "cv"
+
+    def predict(self, batch: Batch, num_samples: int, generator: torch.Generator) -> Prediction:
+        mean = constant_velocity(batch.obs)
+        return Prediction(samples=mean[None], mean=mean)

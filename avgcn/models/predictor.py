@@ -16,13 +16,16 @@ attention, ``vgcn`` the visual field only, ``avgcn`` the attention then the visu
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import torch
 from torch import nn
 
-from avgcn.config import FIELD_ANGLE_DEG, PRED_LEN, VARIANTS
+from avgcn.checkpoint import CheckpointError, default_checkpoint, first_line, load_checkpoint
+from avgcn.config import ATTENTION_VARIANTS, FIELD_ANGLE_DEG, FIELD_VARIANTS, PRED_LEN, VARIANTS
 from avgcn.data import Batch
 from avgcn.models.attention import AttentionNet
+from avgcn.models.base import ModelError, Prediction
 from avgcn.models.frame import FRAMES, canonical_rotation, from_frame, to_frame
 from avgcn.models.visual_field import apply_visual_field, uniform_rows, visual_field_mask
 
@@ -92,8 +95,8 @@ class GCNPredictor(nn.Module):
             raise ValueError("lstm_de must equal lstm_en: the decoder starts from the encoder's state")
         self.lstm_de = nn.LSTMCell(cfg.z_dim + cfg.mlp_enc, cfg.lstm_de)
         self.mlp_dec = nn.Linear(cfg.lstm_de, 2)
-        self.attention_net = attention_net if cfg.variant in ("agcn", "avgcn") else None
-        if self.attention_net is None and cfg.variant in ("agcn", "avgcn"):
+        self.attention_net = attention_net if cfg.variant in ATTENTION_VARIANTS else None
+        if self.attention_net is None and cfg.variant in ATTENTION_VARIANTS:
             raise ValueError(f"variant {cfg.variant} needs a trained attention network")
         if self.attention_net is not None:
             self.attention_net.requires_grad_(False)
@@ -102,10 +105,10 @@ class GCNPredictor(nn.Module):
         """Rows a_i for the variant: (adjacency, attention or None, visual-field mask or None)."""
         v = self.cfg.variant
         att = vis = None
-        if v in ("agcn", "avgcn"):
+        if v in ATTENTION_VARIANTS:
             with torch.no_grad():
                 att = self.attention_net(batch.obs, batch.mask)[0]  # (B, N, N)
-        if v in ("vgcn", "avgcn"):
+        if v in FIELD_VARIANTS:
             vis = visual_field_mask(batch.obs, batch.mask, self.cfg.field_angle)
         base = att if att is not None else uniform_rows(batch.mask)
         adj = apply_visual_field(base, vis) if vis is not None else base
@@ -192,3 +195,65 @@ class GCNPredictor(nn.Module):
 def kl_standard_normal(mu: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:
     """KL(N(mu, diag exp(logvar)) || N(0, I)) summed over the last axis."""
     return 0.5 * (mu.pow(2) + logvar.exp() - 1 - logvar).sum(-1)
+
+
+# ----------------------------------------------------------------------------- checkpoints
+
+
+def build_predictor(cfg: dict, attention_state: dict | None) -> GCNPredictor:
+    """A GCNPredictor from a config dict (and the attention network's state, if its variant has one)."""
+    pc = PredictorConfig(**{**cfg, "gcn_si": tuple(cfg["gcn_si"])})
+    att = None
+    if pc.variant in ATTENTION_VARIANTS:
+        att = AttentionNet()
+        if attention_state is not None:
+            att.load_state_dict(attention_state)
+    return GCNPredictor(pc, att)
+
+
+def load_predictor(path: str | Path) -> tuple[GCNPredictor, dict]:
+    """A GCNPredictor (with its attention network) and its metadata from a checkpoint."""
+    ck = load_checkpoint(path, "predictor")
+    try:
+        model = build_predictor(ck["config"], None)
+        model.load_state_dict(ck["state_dict"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as e:
+        raise CheckpointError(f"{path}: weights do not fit the model ({first_line(e)})") from None
+    model.eval()
+    return model, ck["meta"]
+
+
+class AvgcnPredictor:
+    """A trained GCN predictor (any variant) as a predictor: K samples of z, and z = mu_z for the mean."""
+
+    def __init__(self, model: GCNPredictor, meta: dict, checkpoint: str) -> None:
+        self.model, self.meta = model, {**meta, "checkpoint": checkpoint}
+        self.name = model.cfg.variant
+
+    @classmethod
+    def from_checkpoint(cls, scene: str, variant: str, checkpoint: str | None = None) -> AvgcnPredictor:
+        """The committed checkpoint of the fold (or ``checkpoint``); one-line ModelError if unusable."""
+        if variant not in VARIANTS:
+            raise ModelError(f"unknown variant {variant!r}; valid variants: {', '.join(VARIANTS)}, all")
+        path = Path(checkpoint) if checkpoint else default_checkpoint(scene, variant)
+        named_file = path.is_file() and checkpoint is not None  # a file the user named may hold any variant
+        if path.is_dir():  # a folder laid out as the package's: SCENE-VARIANT.pt
+            path = path / default_checkpoint(scene, variant).name
+        try:
+            model, meta = load_predictor(path)
+        except CheckpointError as e:
+            raise ModelError(str(e)) from None
+        if model.cfg.variant != variant and not named_file:
+            raise ModelError(f"{path}: holds variant {model.cfg.variant}, expected {variant}")
+        return cls(model, meta, str(path))
+
+    def predict(self, batch: Batch, num_samples: int, generator: torch.Generator) -> Prediction:
+        enc = self.model.encode(batch)
+        samples = self.model.decode(self.model.sample_z(enc, num_samples, generator), enc, batch)
+        mean = self.model.decode(enc.mu_z[None], enc, batch)[0]
+        extras = {"adjacency": enc.adjacency}
+        if enc.attention is not None:
+            extras["attention"] = enc.attention
+        if enc.visual_field is not None:
+            extras["visual_field"] = enc.visual_field
+        return Prediction(samples, mean, extras)

@@ -28,7 +28,7 @@ from torch import nn
 from avgcn.checkpoint import sha256_file
 from avgcn.config import OBS_LEN, PRED_LEN, SCENES
 from avgcn.data import Batch, relative, user_cache_dir
-from avgcn.evaluate import ModelError, Prediction
+from avgcn.models.base import ModelError, Prediction
 from avgcn.reference import PAPER
 
 SGAN_DIR_ENV = "AVGCN_SGAN_DIR"
@@ -320,7 +320,7 @@ def sgan_predictor(model: str, scene: str, sgan_dir: str | Path | None = None, s
             raise ModelError(f"unknown Social-GAN set {model!r}; valid: sgan, {', '.join(SGAN_SETS)}")
         if len(names) > 1:
             raise ModelError(f"model 'sgan' means {' and '.join(names)} here: choose one with sgan_set "
-                             "or expand the model list with avgcn.evaluate.expand_models")
+                             "or expand the model list with avgcn.predictors.expand_models")
         sets = find_sets(sgan_dir)
         if names[0] not in sets:
             raise ModelError(f"no {names[0]}/ folder among the Social-GAN checkpoints "

@@ -1,0 +1,63 @@
+"""Predictors by name, and the one loop that runs a predictor over windows.
+
+Everything that uses a model imports it from here: :class:`Prediction`, the :class:`Predictor`
+protocol and :class:`ModelError` (defined in ``avgcn.models.base``, which the models depend on),
+the registry :func:`make_predictor` (a model name -> a predictor of one fold), and
+:func:`predict_windows`, the iteration that ``evaluate.evaluate``, ``train.validate`` and the
+dashboard's ``viz.runs.run_model`` share (same batches, same generator, so the same samples).
+"""
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import torch
+
+from avgcn.config import EVAL_BATCH_WINDOWS, VARIANTS
+from avgcn.data import Batch, Windows, iter_batches
+from avgcn.models.base import ModelError, Prediction, Predictor
+from avgcn.models.baseline import ConstantVelocity
+from avgcn.models.predictor import AvgcnPredictor
+from avgcn.models.sgan import sgan_model_names, sgan_predictor
+
+__all__ = ["ModelError", "Prediction", "Predictor", "make_predictor", "expand_models", "predict_windows", "MODELS"]
+
+MODELS = ("cv", "sgan", "avgcn")  # the names make_predictor takes (sgan: its checkpoint sets too; avgcn:VARIANT)
+
+
+def make_predictor(model: str, scene: str, **options) -> Predictor:
+    """Build the predictor named ``model`` for the fold whose test scene is ``scene``.
+
+    ``options`` carries model-specific settings from the CLI (``variant``, ``checkpoint``,
+    ``sgan_dir``, ...); each model takes what it needs.
+    """
+    if model == "cv":
+        return ConstantVelocity()
+    if model.startswith("sgan"):
+        # a released Social-GAN generator: ``model`` is sgan, sgan-models or sgan-p-models; options
+        # sgan_dir (else $AVGCN_SGAN_DIR), sgan_set, sgan_checkpoint (one file)
+        return sgan_predictor(model, scene, **options)
+    if model == "avgcn" or model.startswith("avgcn:"):
+        variant = model.partition(":")[2] or options.get("variant") or "avgcn"
+        return AvgcnPredictor.from_checkpoint(scene, variant, options.get("checkpoint"))
+    raise ModelError(f"unknown model {model!r}; valid models: {', '.join(MODELS)}")
+
+
+def expand_models(models: list[str], **options) -> list[str]:
+    """``models`` with ``sgan`` replaced by the checkpoint sets it stands for, so that each name
+    gives one predictor: both ``sgan-models`` and ``sgan-p-models`` when the Social-GAN folder
+    holds both (unless ``sgan_set`` picks one); unchanged when ``sgan_checkpoint`` names a file."""
+    if options.get("variant") == "all":
+        models = [name for m in models for name in ([f"avgcn:{v}" for v in VARIANTS] if m == "avgcn" else [m])]
+    if "sgan" not in models:
+        return list(models)
+    return [name for m in models for name in (sgan_model_names(**options) if m == "sgan" else [m])]
+
+
+@torch.no_grad()
+def predict_windows(predictor: Predictor, windows: Windows, num_samples: int, seed: int = 0,
+                    batch_size: int = EVAL_BATCH_WINDOWS) -> Iterator[tuple[Batch, Prediction]]:
+    """(batch, prediction) for every batch of ``windows``: batches of ``batch_size`` windows sorted
+    by size (``batch.windows`` says which), one generator seeded once with ``seed``."""
+    gen = torch.Generator().manual_seed(seed)
+    for batch in iter_batches(windows, batch_size, by_size=True):
+        yield batch, predictor.predict(batch, num_samples, gen)

@@ -1,0 +1,39 @@
+"""The layers point one way: data <- models <- evaluation/training <- dashboard/CLI."""
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def imports(path: Path) -> set[str]:
+    """Modules a file imports (top level and inside functions)."""
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            out.add(node.module)
+    return out
+
+
+def test_library_never_imports_the_dashboard():
+    bad = {str(p.relative_to(ROOT)): sorted(m for m in imports(p) if m.split(".")[0] == "viz")
+           for p in (ROOT / "avgcn").rglob("*.py")}
+    assert not {k: v for k, v in bad.items() if v}
+
+
+def test_models_import_no_evaluation_training_or_registry():
+    above = ("avgcn.evaluate", "avgcn.train", "avgcn.predictors", "avgcn.report", "avgcn.bench")
+    bad = {p.name: sorted(m for m in imports(p) if m.startswith(above)) for p in (ROOT / "avgcn" / "models").glob("*.py")}
+    assert not {k: v for k, v in bad.items() if v}
+
+
+def test_loading_a_checkpoint_does_not_import_training():
+    code = ("import sys; from avgcn.predictors import make_predictor; make_predictor('avgcn', 'zara1'); "
+            "print('avgcn.train' in sys.modules)")
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "False"
