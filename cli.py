@@ -17,12 +17,14 @@ import typer
 from typer.core import TyperGroup
 
 from avgcn import __version__, release, report, train
-from avgcn.checkpoint import PACKAGE_CHECKPOINTS, CheckpointError
-from avgcn.config import FIELD_ANGLE_DEG, NUM_SAMPLES, VARIANTS
-from avgcn.data import (DATA_ENV, LOCATIONS, DataError, bench_cache, check_holdout, clear_cache, resolve_data_dir,
-                        split_dir, windows_cache_dir)
+from avgcn.checkpoint import CheckpointError
+from avgcn.config import ALPHA, BETA, CACHE_ENV, DATA_ENV, FIELD_ANGLE_DEG, NUM_SAMPLES, SGAN_DIR_ENV, VARIANTS
+from avgcn.data import (LOCATIONS, DataError, bench_cache, check_data_folder, clear_cache, locate_data_dir,
+                        resolve_data_dir, windows_cache_dir)
 from avgcn.models.attention import load_attention
 from avgcn.predictors import ModelError
+from avgcn.models.sgan import find_sets
+from avgcn.userconfig import ConfigError, keep
 from avgcn.gaze import gaze_label, gaze_source
 from avgcn.models.frame import FRAME_RULES
 
@@ -74,8 +76,13 @@ app.add_typer(data_app, name="data")
 
 DataOpt = Annotated[Optional[Path], typer.Option(
     "--data", show_default=False,
-    help=f"ETH/UCY folder holding scene/split/*.txt (default: ${DATA_ENV}, else the per-user cache "
-    "where `avgcn data download` puts it).")]
+    help=f"ETH/UCY folder holding scene/split/*.txt (default: ${DATA_ENV}, else the folder kept by `avgcn data "
+    "use`, else the per-user cache where `avgcn data download` puts it).")]
+SganDirOpt = Annotated[Optional[Path], typer.Option(
+    "--sgan-dir", show_default=False,
+    help="Folder with the official Social-GAN generators (sgan-models/, sgan-p-models/, or one of them; "
+    f"default: ${SGAN_DIR_ENV}, else the folder kept by `avgcn data use --sgan-dir`).")]
+ThreadsOpt = Annotated[int, typer.Option(min=1, help="CPU threads for torch.")]
 
 
 class Format(str, Enum):
@@ -90,7 +97,7 @@ def user_errors(command):
     def wrapper(*args, **kwargs):
         try:
             return command(*args, **kwargs)
-        except (DataError, ModelError, CheckpointError, OSError) as e:
+        except (DataError, ModelError, CheckpointError, ConfigError, OSError) as e:
             typer.echo(f"error: {one_line(e) or type(e).__name__}", err=True)
             raise typer.Exit(1) from None
 
@@ -120,9 +127,9 @@ def data_check(data: DataOpt = None) -> None:
     Prints windows and pedestrians per fold and split, then for each file whether it is
     byte-identical (sha256) to the release. Exits 1 if any split is invalid.
     """
-    data_dir = resolve_data_dir(data)
-    text, errors, identical = report.check_data(data_dir)
-    typer.echo(text)
+    where = locate_data_dir(data)
+    text, errors, identical = report.check_data(where.path)
+    typer.echo(f"data: {where.path} (from {where.source})\n{text}")
     for e in errors:
         typer.echo(f"error: {e}", err=True)
     if errors:
@@ -145,7 +152,7 @@ def data_download(
     """Download the Social-GAN data release into the data folder.
 
     Fetches datasets.zip, extracts scene/split/*.txt and verifies every file's sha256. Needs
-    network; offline, point --data or $AVGCN_DATA at a local copy instead.
+    network; offline, point --data (or the data environment variable) at a local copy instead.
     """
     data_dir = resolve_data_dir(data)
     if not force and all(s == release.IDENTICAL for s in release.compare_with_release(data_dir).values()):
@@ -159,14 +166,42 @@ def data_download(
     typer.echo(f"{len(status)} files in {data_dir}, all identical to the Social-GAN release")
 
 
-@data_app.command("clear-cache")
+@data_app.command("use")
+@user_errors
+def data_use(
+    folder: Annotated[Optional[Path], typer.Argument(
+        metavar="[DIR]", show_default=False, help="ETH/UCY folder (scene/split/*.txt) to use from now on.")] = None,
+    sgan_dir: Annotated[Optional[Path], typer.Option(
+        "--sgan-dir", show_default=False,
+        help="Social-GAN checkpoint folder (sgan-models/, sgan-p-models/, or one of them) to use from now on.")] = None,
+) -> None:
+    """Keep the data folder (and/or the Social-GAN folder) for later commands.
+
+    Writes them into the user config file ($XDG_CONFIG_HOME/avgcn/config.json; the config
+    environment variable names another file). --data / --sgan-dir and the environment variables
+    still override it; `avgcn data check` says where the folder came from.
+    """
+    if folder is None and sgan_dir is None:
+        raise DataError("nothing to keep: give a data folder DIR and/or --sgan-dir DIR")
+    lines = []
+    if folder is not None:
+        check_data_folder(folder)
+        lines.append(f"data folder {folder.resolve()} (--data and ${DATA_ENV} override it)")
+        path = keep("data", folder)
+    if sgan_dir is not None:
+        find_sets(sgan_dir)
+        lines.append(f"Social-GAN folder {sgan_dir.resolve()} (--sgan-dir and ${SGAN_DIR_ENV} override it)")
+        path = keep("sgan_dir", sgan_dir)
+    typer.echo("\n".join(f"kept {line} in {path}" for line in lines))
+
+
+@data_app.command("clear-cache", help=f"""Delete the cached window arrays.
+
+    The cache lies in ${CACHE_ENV} or the per-user cache; it is rebuilt from the text files on
+    the next load.
+    """)
 @user_errors
 def data_clear_cache() -> None:
-    """Delete the cached window arrays.
-
-    The cache lies in $AVGCN_CACHE or the per-user cache; it is rebuilt from the text files on
-    the next load.
-    """
     n = clear_cache()
     typer.echo(f"removed {n} cached file(s) from {windows_cache_dir()}")
 
@@ -228,7 +263,6 @@ TrainSeedOpt = Annotated[int, typer.Option(help="Random seed (initial weights, b
 TrainResumeOpt = Annotated[bool, typer.Option(
     "--resume", help="Continue from OUT.last (the latest finished epoch, with optimiser and RNG "
     "state: the result equals an uninterrupted run); same settings, a larger --epochs allowed.")]
-TrainThreadsOpt = Annotated[int, typer.Option(min=1, help="CPU threads for torch.")]
 TrainEpochsOpt = Annotated[Optional[int], typer.Option(min=1, show_default=False, help="Epochs (default: the recipe's).")]
 TrainLrOpt = Annotated[Optional[float], typer.Option(min=0.0, show_default=False, help="Adam learning rate (default: the recipe's).")]
 TrainMaxBatchesOpt = Annotated[Optional[int], typer.Option(min=1, hidden=True, help="At most this many batches per epoch (tests).")]
@@ -239,42 +273,7 @@ TrainOutOpt = Annotated[Optional[Path], typer.Option(
 
 
 def _recipe(recipe: Optional[Recipe], as_written: bool) -> str:
-    if as_written and recipe is Recipe.fast:
-        raise ModelError("--as-written contradicts --recipe fast; give one of them")
-    return "as-written" if as_written else (recipe or Recipe.fast).value
-
-
-def _default_out(out: Optional[Path], name: str) -> Path:
-    """``out`` if given, else ./checkpoints/NAME -- never the package's checkpoints by default."""
-    if out is not None:
-        return out
-    path = Path("checkpoints") / name
-    if path.resolve().parent == PACKAGE_CHECKPOINTS.resolve():
-        raise ModelError(f"the default output {path} is the package's committed checkpoints; "
-                         "pass --out explicitly to replace them")
-    return path
-
-
-def _fold_data(data: Optional[Path], scene: str) -> Path:
-    """The data folder, checked to hold the fold's train and val splits (before any output)."""
-    data_dir = resolve_data_dir(data)
-    for split in ("train", "val"):
-        split_dir(data_dir, scene, split)
-    return data_dir
-
-
-def _check_resume(out: Path, resume: bool) -> None:
-    if resume and not train.last_path(out).is_file():
-        raise CheckpointError(f"{train.last_path(out)}: nothing to resume from (train without --resume first)")
-
-
-def _trained(kind: str, out: Path, best: dict) -> str:
-    """One summary line of a finished training: best epoch, its validation metrics, the files."""
-    if "epoch" not in best:
-        raise ModelError(f"{kind}: no epoch gave a finite validation score; {out} not written")
-    scores = " ".join(f"{k} {v:.4f}" for k, v in best.items() if k.startswith("val_") and isinstance(v, float))
-    total = best["train_config"]["epochs"]
-    return f"{kind}: best epoch {best['epoch']}/{total}: {scores}; wrote {out} and {train.last_path(out)} (--resume)"
+    return train.choose_recipe(recipe.value if recipe else None, as_written)
 
 
 @train_app.command("attention")
@@ -282,7 +281,7 @@ def _trained(kind: str, out: Path, best: dict) -> str:
 def train_attention_cmd(
     scene: TrainSceneOpt,
     gaze: TrainGazeOpt = "proxy",
-    beta: Annotated[float, typer.Option(min=0.0, help="Weight of the KL to the gaze attention (paper: 0.5).")] = 0.5,
+    beta: Annotated[float, typer.Option(min=0.0, help=f"Weight of the KL to the gaze attention (paper: {BETA:g}).")] = BETA,
     recipe: TrainRecipeOpt = None,
     as_written: TrainAsWrittenOpt = False,
     epochs: TrainEpochsOpt = None,
@@ -291,7 +290,7 @@ def train_attention_cmd(
     out: TrainOutOpt = None,
     resume: TrainResumeOpt = False,
     data: DataOpt = None,
-    threads: TrainThreadsOpt = 1,
+    threads: ThreadsOpt = 1,
     max_batches: TrainMaxBatchesOpt = None,
 ) -> None:
     """Train the attention network of a fold (paper II.C.1): next-motion loss + beta KL(a || a_gt).
@@ -300,16 +299,16 @@ def train_attention_cmd(
     --resume reads). The gaze source is printed and stored in the checkpoint.
     """
     torch.set_num_threads(threads)
-    data_dir = _fold_data(data, scene)
+    data_dir = train.fold_data_dir(data, scene)
     gaze_source(gaze)  # a bad gaze source fails before anything else
-    out = _default_out(out, f"{scene}-attention.pt")
-    _check_resume(out, resume)
+    out = train.default_out(out, f"{scene}-attention.pt")
+    train.check_resume(out, resume)
     settings = train.recipe_settings(_recipe(recipe, as_written), train.ATTENTION_RECIPES, epochs=epochs, lr=lr)
     cfg = train.AttentionTrainConfig(scene, gaze=gaze, beta=beta, seed=seed, max_batches=max_batches, **settings)
     typer.echo(f"attention network, fold {scene}; gaze: {gaze_label(gaze)}; "
                f"beta {beta if gaze != 'none' else 0.0}, lr {cfg.lr:g}, epochs {cfg.epochs}")
     best = train.train_attention(cfg, data_dir, out, resume=resume)
-    typer.echo(_trained("attention", out, best))
+    typer.echo(train.trained_summary("attention", out, best))
 
 
 @train_app.command("predictor")
@@ -342,12 +341,12 @@ def train_predictor_cmd(
         f"locations ({', '.join(LOCATIONS)}: a new place) or recordings (e.g. students001,students003: a known "
         "place seen anew).")] = None,
     field_angle: Annotated[float, typer.Option(min=0.0, max=360.0, help="Visual field in degrees (vgcn, avgcn).")] = FIELD_ANGLE_DEG,
-    alpha: Annotated[float, typer.Option(min=0.0, help="Weight of KL(z || N(0, I)) (paper: 0.001).")] = 1e-3,
+    alpha: Annotated[float, typer.Option(min=0.0, help=f"Weight of KL(z || N(0, I)) (paper: {ALPHA:g}).")] = ALPHA,
     seed: TrainSeedOpt = 0,
     out: TrainOutOpt = None,
     resume: TrainResumeOpt = False,
     data: DataOpt = None,
-    threads: TrainThreadsOpt = 1,
+    threads: ThreadsOpt = 1,
     max_batches: TrainMaxBatchesOpt = None,
 ) -> None:
     """Train the GCN predictor of a fold (paper II.B) in one variant (paper Table 3).
@@ -356,23 +355,17 @@ def train_predictor_cmd(
     epoch, what --resume reads). Evaluate it with `avgcn eval -m avgcn --variant V --checkpoint OUT`.
     """
     torch.set_num_threads(threads)
-    data_dir = _fold_data(data, scene)
-    if variant not in VARIANTS:
-        raise ModelError(f"unknown variant {variant!r}; valid variants: {', '.join(VARIANTS)}")
-    if holdout:
-        check_holdout(data_dir, scene, holdout)
-    out = _default_out(out, f"{scene}-{variant}.pt")
-    _check_resume(out, resume)
+    data_dir = train.fold_data_dir(data, scene, holdout or "")
+    train.check_variants([variant])
+    out = train.default_out(out, f"{scene}-{variant}.pt")
+    train.check_resume(out, resume)
     recipe_name = _recipe(recipe, as_written)
     settings = train.recipe_settings(recipe_name, train.RECIPES, epochs=epochs, lr=lr, variety_k=variety_k, rotate=rotate,
                                        shared_noise=None if noise is None else noise == Noise.shared,
                                        frame=None if frame is None else frame.value)
     att_text = "no attention network"
-    if variant in ("agcn", "avgcn"):
-        attention = attention or out.parent / f"{scene}-attention.pt"
-        if not attention.is_file():
-            raise ModelError(f"variant {variant} needs an attention checkpoint: {attention} not found; train "
-                             f"one with `avgcn train attention --scene {scene}` or pass --attention PATH")
+    attention = train.default_attention(variant, scene, out, attention)
+    if attention is not None:
         _, att_meta = load_attention(attention)
         att_text = f"attention {attention}; gaze: {gaze_label(att_meta.get('gaze_source', 'unknown'))}"
     cfg = train.PredictorTrainConfig(scene, variant=variant, field_angle=field_angle, alpha=alpha, seed=seed,
@@ -384,7 +377,7 @@ def train_predictor_cmd(
                f"frame {train.resolve_frame(cfg.frame, data_dir, scene)}{' (auto)' if cfg.frame == 'auto' else ''}, "
                f"alpha {cfg.alpha:g}" + (f"; validation: held out {cfg.holdout}" if cfg.holdout else ""))
     best = train.train_predictor(cfg, data_dir, out, resume=resume)
-    typer.echo(_trained(variant, out, best))
+    typer.echo(train.trained_summary(variant, out, best))
 
 
 @train_app.command("fold")
@@ -405,7 +398,7 @@ def train_fold_cmd(
     resume: Annotated[bool, typer.Option(
         "--resume", help="Continue every training that has a .last file; start the others.")] = False,
     data: DataOpt = None,
-    threads: TrainThreadsOpt = 1,
+    threads: ThreadsOpt = 1,
     max_batches: TrainMaxBatchesOpt = None,
 ) -> None:
     """Train a whole fold: the attention network (if agcn/avgcn are asked for), then each variant.
@@ -414,20 +407,17 @@ def train_fold_cmd(
     """
     torch.set_num_threads(threads)
     scenes = report.parse_scenes(scene)
-    data_dir = [_fold_data(data, s) for s in scenes][0]  # every fold's data is checked first
-    names = report.split_list(variants)
-    bad = [v for v in names if v not in VARIANTS] or ([] if names else ["(none)"])
-    if bad:
-        raise ModelError(f"unknown variant {bad[0]!r}; valid variants: {', '.join(VARIANTS)}")
+    data_dir = [train.fold_data_dir(data, s) for s in scenes][0]  # every fold's data is checked first
+    names = train.check_variants(report.split_list(variants))
     gaze_source(gaze)  # a bad gaze file fails before any training
-    out_dir = out if out is not None else _default_out(None, "x.pt").parent
+    out_dir = out if out is not None else train.default_out(None, "x.pt").parent
     recipe_name = _recipe(recipe, as_written)
     typer.echo(f"recipe {recipe_name}; gaze: {gaze_label(gaze)}; into {out_dir}")
     for s in scenes:
         res = train.train_fold(s, data_dir, out_dir, recipe_name, tuple(names), gaze=gaze,
                                seed=seed, resume=resume, epochs=epochs, max_batches=max_batches)
         for kind, best in res.items():
-            typer.echo(f"{s} " + _trained(kind, out_dir / f"{s}-{kind}.pt", best))
+            typer.echo(f"{s} " + train.trained_summary(kind, out_dir / f"{s}-{kind}.pt", best))
 
 
 # ----------------------------------------------------------------------------- evaluation
@@ -450,15 +440,13 @@ def eval_cmd(
         help=f"AVGCN variant: {', '.join(VARIANTS)}, or all (every variant side by side: the paper's Table 3).")] = "avgcn",
     checkpoint: Annotated[Optional[Path], typer.Option(
         help="Model checkpoint (file or folder) instead of the model's default.", show_default=False)] = None,
-    sgan_dir: Annotated[Optional[Path], typer.Option(
-        envvar="AVGCN_SGAN_DIR", show_default=False,
-        help="Folder with the official Social-GAN generators (sgan-models/, sgan-p-models/).")] = None,
+    sgan_dir: SganDirOpt = None,
     opt: Annotated[Optional[list[str]], typer.Option(
         "--opt", "-o", show_default=False,
         help="Extra model option KEY=VALUE, passed on to the model (repeatable), e.g. -o device=cuda.")] = None,
     fmt: Annotated[Format, typer.Option(
         "--format", help="table: text table; json: one JSON document on stdout.")] = Format.table,
-    threads: TrainThreadsOpt = 1,
+    threads: ThreadsOpt = 1,
 ) -> None:
     """Evaluate models on the test split of each scene (best-of-K ADE/FDE).
 
@@ -487,12 +475,10 @@ def bench_cmd(
     fmt: Annotated[Format, typer.Option(
         "--format", help="table: text tables; json: one JSON document on stdout.")] = Format.table,
     data: DataOpt = None,
-    sgan_dir: Annotated[Optional[Path], typer.Option(
-        envvar="AVGCN_SGAN_DIR", show_default=False,
-        help="Folder with the official Social-GAN generators (sgan-models/, sgan-p-models/).")] = None,
+    sgan_dir: SganDirOpt = None,
     repeat: Annotated[Optional[int], typer.Option(
         min=1, show_default=False, help="Runs per measurement (default 3, 1 with --quick); medians and min-max are shown.")] = None,
-    threads: TrainThreadsOpt = 1,
+    threads: ThreadsOpt = 1,
 ) -> None:
     """Measure speed and memory of AVGCN beside Social-GAN, in one process.
 
@@ -580,9 +566,7 @@ def compare_sgan_cmd(
     scene: SceneArg, url: UrlArg = None,
     sgan_checkpoint: Annotated[Optional[Path], typer.Option(
         show_default=False, help="One Social-GAN generator file instead of the fold's in --sgan-dir.")] = None,
-    sgan_dir: Annotated[Optional[Path], typer.Option(
-        envvar="AVGCN_SGAN_DIR", show_default=False,
-        help="Folder with the official Social-GAN generators (sgan-models/, sgan-p-models/).")] = None,
+    sgan_dir: SganDirOpt = None,
     sgan_set: Annotated[str, typer.Option(help="Checkpoint set: sgan-models or sgan-p-models.")] = "sgan-models",
     window: WindowOpt = None, frames: FramesOpt = None, all_: AllOpt = False, variant: VizVariantOpt = "avgcn",
     checkpoint: VizCheckpointOpt = None, samples: VizSamplesOpt = NUM_SAMPLES, seed: SeedOpt = 0,
@@ -626,8 +610,7 @@ def viz_bench_cmd(
     scene: Annotated[str, typer.Argument(help="Test scene.")] = "zara1",
     checkpoint: VizCheckpointOpt = None,
     compare: Annotated[bool, typer.Option("--compare", help="Also time `compare sgan SCENE --all`.")] = False,
-    sgan_dir: Annotated[Optional[Path], typer.Option(envvar="AVGCN_SGAN_DIR", show_default=False,
-                                                     help="Social-GAN checkpoint folder (for --compare).")] = None,
+    sgan_dir: SganDirOpt = None,
     data: DataOpt = None,
 ) -> None:
     """Time recording a whole scene (--all, inference included): windows/s and bytes/window."""

@@ -19,3 +19,9 @@ VARIANTS = ("gcn", "agcn", "vgcn", "avgcn")
 ATTENTION_VARIANTS = ("agcn", "avgcn")  # variants that need a trained attention network
 FIELD_VARIANTS = ("vgcn", "avgcn")  # variants that use the visual field (its angle matters)
 EVAL_BATCH_WINDOWS = 128  # windows per batch when a model runs over windows (sorted by size: little padding)
+
+# environment variables: their names are written here only
+DATA_ENV = "AVGCN_DATA"  # the ETH/UCY folder (beats the user config, loses to --data)
+SGAN_DIR_ENV = "AVGCN_SGAN_DIR"  # the Social-GAN checkpoints folder (beats the user config, loses to --sgan-dir)
+CACHE_ENV = "AVGCN_CACHE"  # the window cache folder
+CONFIG_ENV = "AVGCN_CONFIG"  # the user config file that `avgcn data use` writes (tests point it at a temp file)

@@ -19,11 +19,10 @@ import numpy as np
 import pandas as pd
 import torch
 
-from avgcn.config import DECIMALS, MIN_PEDS, OBS_LEN, PRED_LEN, SCENES, SEQ_LEN, SPLITS
+from avgcn.config import CACHE_ENV, DATA_ENV, DECIMALS, MIN_PEDS, OBS_LEN, PRED_LEN, SCENES, SEQ_LEN, SPLITS
+from avgcn.userconfig import Location, locate
 
 CACHE_VERSION = 1
-DATA_ENV = "AVGCN_DATA"
-CACHE_ENV = "AVGCN_CACHE"
 
 
 class DataError(ValueError):
@@ -39,13 +38,15 @@ def user_cache_dir() -> Path:
     return Path(base) / "avgcn"
 
 
+def locate_data_dir(option: str | Path | None = None) -> Location:
+    """The data folder and where it came from: the --data option, else $AVGCN_DATA, else the user
+    config (`avgcn data use`), else the per-user cache."""
+    return locate("data", option, DATA_ENV, user_cache_dir() / "datasets")
+
+
 def resolve_data_dir(option: str | Path | None = None) -> Path:
-    """The data folder: the --data option, else $AVGCN_DATA, else the per-user cache."""
-    if option:
-        return Path(option).expanduser()
-    if os.environ.get(DATA_ENV):
-        return Path(os.environ[DATA_ENV]).expanduser()
-    return user_cache_dir() / "datasets"
+    """The data folder (see :func:`locate_data_dir`)."""
+    return locate_data_dir(option).path
 
 
 def windows_cache_dir() -> Path:
@@ -77,6 +78,23 @@ def split_dir(data_dir: Path, scene: str, split: str) -> Path:
     if not files:
         raise DataError(f"split folder {d} holds no .txt files")
     return d
+
+
+def missing_splits(data_dir: str | Path) -> list[str]:
+    """The scene/split folders of the Social-GAN layout that ``data_dir`` lacks (or that hold no .txt)."""
+    return [f"{scene}/{split}" for scene in SCENES for split in SPLITS
+            if not any((Path(data_dir) / scene / split).glob("*.txt"))]
+
+
+def check_data_folder(data_dir: str | Path) -> Path:
+    """``data_dir`` if it holds every scene/split folder, else one line naming all that are missing."""
+    if not Path(data_dir).is_dir():
+        raise DataError(f"data folder {data_dir} does not exist")
+    missing = missing_splits(data_dir)
+    if missing:
+        raise DataError(f"{data_dir} is not an ETH/UCY folder in the Social-GAN layout: no .txt files in "
+                        f"{', '.join(missing)}")
+    return Path(data_dir)
 
 
 # ----------------------------------------------------------------------------- parsing

@@ -221,8 +221,7 @@ def check_data(data_dir: str | Path) -> tuple[str, list[str], bool]:
     for s in status.values():
         counts[s] = counts.get(s, 0) + 1
     width = max(len(k) for k in status)
-    lines = [f"data: {data_dir}", "",
-             text_table(["fold", "split", "files", "windows", "pedestrians", "largest"], rows, left=2), "",
+    lines = ["", text_table(["fold", "split", "files", "windows", "pedestrians", "largest"], rows, left=2), "",
              *(f"{k.ljust(width)}  {v}" for k, v in status.items()), "",
              "files: " + ", ".join(f"{n} {s}" for s, n in counts.items())]
     return "\n".join(lines), errors, all(s == IDENTICAL for s in status.values())

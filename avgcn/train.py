@@ -13,14 +13,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from avgcn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from avgcn.checkpoint import PACKAGE_CHECKPOINTS, CheckpointError, load_checkpoint, save_checkpoint
 from avgcn.config import ALPHA, ATTENTION_VARIANTS, BETA, EVAL_BATCH_WINDOWS, FIELD_ANGLE_DEG, NUM_SAMPLES, VARIANTS
-from avgcn.data import Batch, Windows, holdout_splits, iter_batches, load_split, seen_test_location
+from avgcn.data import (Batch, Windows, check_holdout, holdout_splits, iter_batches, load_split, resolve_data_dir,
+                        seen_test_location, split_dir)
 from avgcn.gaze import gaze_source, gt_log_attention, kl_attention
 from avgcn.metrics import Totals, best_of_k_window, single
 from avgcn.models.attention import AttentionConfig, AttentionNet, load_attention, next_motion_target
 from avgcn.models.predictor import AvgcnPredictor, GCNPredictor, PredictorConfig, kl_standard_normal
-from avgcn.predictors import predict_windows
+from avgcn.predictors import ModelError, predict_windows
 from avgcn.progress import Progress
 
 
@@ -381,3 +382,70 @@ def train_fold(scene: str, data_dir: str | Path, out_dir: str | Path, recipe: st
                                     **recipe_settings(recipe, RECIPES, **schedule))
         results[v] = train_predictor(pcfg, data_dir, out, quiet=quiet, resume=resume and last_path(out).exists())
     return results
+
+
+# ----------------------------------------------------------------------------- rules of the train commands
+# checked before any output is written: the CLI calls these, then the trainings above
+
+
+def choose_recipe(recipe: str | None, as_written: bool) -> str:
+    """The recipe of `--recipe R` / `--as-written` (default fast); contradicting them is an error."""
+    if as_written and recipe == "fast":
+        raise ModelError("--as-written contradicts --recipe fast; give one of them")
+    return "as-written" if as_written else (recipe or "fast")
+
+
+def check_variants(names: list[str]) -> list[str]:
+    """``names`` if each is a predictor variant (and there is one), else a one-line error."""
+    bad = [v for v in names if v not in VARIANTS] or ([] if names else ["(none)"])
+    if bad:
+        raise ModelError(f"unknown variant {bad[0]!r}; valid variants: {', '.join(VARIANTS)}")
+    return names
+
+
+def default_out(out: str | Path | None, name: str) -> Path:
+    """``out`` if given, else ./checkpoints/NAME -- never the package's checkpoints by default."""
+    if out is not None:
+        return Path(out)
+    path = Path("checkpoints") / name
+    if path.resolve().parent == PACKAGE_CHECKPOINTS.resolve():
+        raise ModelError(f"the default output {path} is the package's committed checkpoints; "
+                         "pass --out explicitly to replace them")
+    return path
+
+
+def fold_data_dir(data: str | Path | None, scene: str, holdout: str = "") -> Path:
+    """The data folder, checked to hold fold ``scene``'s train and val splits (and the ``holdout`` files)."""
+    data_dir = resolve_data_dir(data)
+    for split in ("train", "val"):
+        split_dir(data_dir, scene, split)
+    if holdout:
+        check_holdout(data_dir, scene, holdout)
+    return data_dir
+
+
+def check_resume(out: Path, resume: bool) -> None:
+    """With ``resume``, ``OUT.last`` must exist."""
+    if resume and not last_path(out).is_file():
+        raise CheckpointError(f"{last_path(out)}: nothing to resume from (train without --resume first)")
+
+
+def default_attention(variant: str, scene: str, out: Path, attention: str | Path | None) -> Path | None:
+    """The attention checkpoint of a predictor of ``variant``: ``attention``, else SCENE-attention.pt
+    beside ``out`` (where `avgcn train attention` writes it); None for variants without one."""
+    if variant not in ATTENTION_VARIANTS:
+        return None
+    path = Path(attention) if attention else out.parent / f"{scene}-attention.pt"
+    if not path.is_file():
+        raise ModelError(f"variant {variant} needs an attention checkpoint: {path} not found; train "
+                         f"one with `avgcn train attention --scene {scene}` or pass --attention PATH")
+    return path
+
+
+def trained_summary(kind: str, out: Path, best: dict) -> str:
+    """One summary line of a finished training: best epoch, its validation metrics, the files."""
+    if "epoch" not in best:
+        raise ModelError(f"{kind}: no epoch gave a finite validation score; {out} not written")
+    scores = " ".join(f"{k} {v:.4f}" for k, v in best.items() if k.startswith("val_") and isinstance(v, float))
+    total = best["train_config"]["epochs"]
+    return f"{kind}: best epoch {best['epoch']}/{total}: {scores}; wrote {out} and {last_path(out)} (--resume)"

@@ -7,6 +7,8 @@ from pathlib import Path
 import pytest
 import torch
 
+from avgcn.config import CACHE_ENV, CONFIG_ENV
+
 torch.set_num_threads(1)  # the test machine's cores are shared with trainings
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -30,5 +32,13 @@ def _session_cache(tmp_path_factory) -> Path:
 @pytest.fixture(autouse=True)
 def _private_cache(_session_cache, monkeypatch) -> Path:
     """Every test caches windows in a temporary folder, never in the user's cache."""
-    monkeypatch.setenv("AVGCN_CACHE", str(_session_cache))
+    monkeypatch.setenv(CACHE_ENV, str(_session_cache))
     return _session_cache
+
+
+@pytest.fixture(autouse=True)
+def user_config(tmp_path_factory, monkeypatch) -> Path:
+    """Every test reads and writes its own user config file (absent at first), never the user's."""
+    path = tmp_path_factory.mktemp("config") / "config.json"
+    monkeypatch.setenv(CONFIG_ENV, str(path))
+    return path

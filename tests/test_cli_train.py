@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-import cli
+from avgcn import train
 from avgcn.checkpoint import load_checkpoint
 from avgcn.train import RECIPES
 from tests.test_cli import assert_one_line_error, run
@@ -108,7 +108,7 @@ def test_fold(data_dir, tmp_path):
 def test_default_out_never_the_package_folder(data_dir, tmp_path, monkeypatch):
     package = tmp_path / "avgcn"
     (package / "checkpoints").mkdir(parents=True)
-    monkeypatch.setattr(cli, "PACKAGE_CHECKPOINTS", package / "checkpoints")
+    monkeypatch.setattr(train, "PACKAGE_CHECKPOINTS", package / "checkpoints")
     data_dir = data_dir.resolve()
     monkeypatch.chdir(package)
     assert_one_line_error(run("train", "predictor", *FAST, "--variant", "gcn", "--data", str(data_dir)),

@@ -18,7 +18,6 @@ Checkpoints are read with ``torch.load(weights_only=True)``: no pickled code is 
 """
 from __future__ import annotations
 
-import os
 import re
 from pathlib import Path
 
@@ -26,12 +25,12 @@ import torch
 from torch import nn
 
 from avgcn.checkpoint import sha256_file
-from avgcn.config import OBS_LEN, PRED_LEN, SCENES
+from avgcn.config import OBS_LEN, PRED_LEN, SCENES, SGAN_DIR_ENV
 from avgcn.data import Batch, relative, user_cache_dir
 from avgcn.models.base import ModelError, Prediction
 from avgcn.reference import PAPER
+from avgcn.userconfig import Location, locate
 
-SGAN_DIR_ENV = "AVGCN_SGAN_DIR"
 SET_OF_POOLING = {"none": "sgan-models", "pool_net": "sgan-p-models"}  # checkpoint set per pooling type
 SGAN_SETS = tuple(SET_OF_POOLING.values())
 DOWNLOAD_HINT = (
@@ -272,14 +271,20 @@ class SganPredictor:
 # ----------------------------------------------------------------------------- locating checkpoints
 
 
+def locate_sgan_dir(sgan_dir: str | Path | None = None) -> Location:
+    """The Social-GAN checkpoint folder and where it came from: ``sgan_dir`` (--sgan-dir), else
+    $AVGCN_SGAN_DIR, else the user config (`avgcn data use --sgan-dir`), else the per-user cache's ``sgan``."""
+    return locate("sgan_dir", sgan_dir, SGAN_DIR_ENV, user_cache_dir() / "sgan")
+
+
 def find_sets(sgan_dir: str | Path | None = None) -> dict[str, Path]:
     """The checkpoint sets available: {set name: folder}.
 
-    ``sgan_dir`` (else $AVGCN_SGAN_DIR, else the per-user cache's ``sgan``) is either the folder
-    that holds ``sgan-models/`` and/or ``sgan-p-models/`` (also under a ``models/`` subfolder, as
-    the release unzips) or one of those two folders itself.
+    The folder (see :func:`locate_sgan_dir`) is either the one that holds ``sgan-models/`` and/or
+    ``sgan-p-models/`` (also under a ``models/`` subfolder, as the release unzips) or one of those
+    two folders itself.
     """
-    root = Path(sgan_dir or os.environ.get(SGAN_DIR_ENV) or user_cache_dir() / "sgan").expanduser()
+    root = locate_sgan_dir(sgan_dir).path
     if not root.is_dir():
         raise ModelError(f"Social-GAN checkpoint folder {root} does not exist; {DOWNLOAD_HINT}")
     if root.name in SGAN_SETS:

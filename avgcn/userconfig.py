@@ -1,0 +1,80 @@
+"""Locations the user keeps (``avgcn data use``): a small JSON file ``{"data": DIR, "sgan_dir": DIR}``.
+
+The file is $AVGCN_CONFIG, else $XDG_CONFIG_HOME/avgcn/config.json, else ~/.config/avgcn/config.json.
+A location is taken from, in order: the command-line option, the environment variable, this file,
+the per-user cache (where `avgcn data download` puts the data).
+"""
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from avgcn.config import CONFIG_ENV
+
+KEYS = {"data": "data folder", "sgan_dir": "Social-GAN checkpoint folder"}
+
+
+class ConfigError(ValueError):
+    """The user config file cannot be read or written; one line naming it."""
+
+
+@dataclass(frozen=True)
+class Location:
+    """A folder and where it came from (for `avgcn data check`)."""
+
+    path: Path
+    source: str  # e.g. "--data", "$AVGCN_DATA", "user config ~/.config/avgcn/config.json", "default"
+
+
+def config_path() -> Path:
+    """The user config file (it need not exist)."""
+    if os.environ.get(CONFIG_ENV):
+        return Path(os.environ[CONFIG_ENV]).expanduser()
+    base = os.environ.get("XDG_CONFIG_HOME") or Path.home() / ".config"
+    return Path(base) / "avgcn" / "config.json"
+
+
+def read_config() -> dict[str, str]:
+    """The kept locations ({} without a file)."""
+    path = config_path()
+    if not path.is_file():
+        return {}
+    try:
+        conf = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        raise ConfigError(f"{path}: unreadable user config ({e}); fix or delete it") from None
+    if not isinstance(conf, dict):
+        raise ConfigError(f"{path}: user config is not a JSON object; fix or delete it")
+    return {k: v for k, v in conf.items() if k in KEYS and isinstance(v, str)}
+
+
+def keep(key: str, folder: str | Path) -> Path:
+    """Write ``folder`` (made absolute) as location ``key`` into the user config; returns the file."""
+    if key not in KEYS:
+        raise ConfigError(f"unknown location {key!r}; valid: {', '.join(KEYS)}")
+    path = config_path()
+    conf = {**read_config(), key: str(Path(folder).expanduser().resolve())}
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_text(json.dumps(conf, indent=2) + "\n")
+        os.replace(tmp, path)
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot write the user config ({e.strerror or e})") from None
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def locate(key: str, option: str | Path | None, env: str, default: Path) -> Location:
+    """Location ``key``: ``option``, else $``env``, else the user config, else ``default``."""
+    if option:
+        return Location(Path(option).expanduser(), "--" + key.replace("_", "-"))
+    if os.environ.get(env):
+        return Location(Path(os.environ[env]).expanduser(), f"${env}")
+    kept = read_config().get(key)
+    if kept:
+        return Location(Path(kept), f"user config {config_path()} (`avgcn data use`)")
+    return Location(default, "default (per-user cache)")
