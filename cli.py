@@ -148,12 +148,28 @@ def data_download(
         show_default=False)] = None,
     force: Annotated[bool, typer.Option(
         "--force", help="Download even if the folder already holds the identical release.")] = False,
+    scenes: Annotated[bool, typer.Option(
+        "--scenes", help="Instead: fetch the dashboard's scene photos and homographies (OpenTraj, "
+        "ETH-UCY-Trajectory-Visualizer; sha256-checked); --url is then a mirror of raw.githubusercontent.com.")] = False,
+    scenes_dir: Annotated[Optional[Path], typer.Option(
+        "--scenes-dir", show_default=False,
+        help="Where --scenes puts them (default $AVGCN_SCENES, else the per-user cache).")] = None,
 ) -> None:
-    """Download the Social-GAN data release into the data folder.
+    """Download the Social-GAN data release into the data folder (or, with --scenes, the scene photos).
 
     Fetches datasets.zip, extracts scene/split/*.txt and verifies every file's sha256. Needs
     network; offline, point --data (or the data environment variable) at a local copy instead.
     """
+    if scenes:
+        from avgcn import scenes as scene_files
+
+        folder = scene_files.resolve_scenes_dir(scenes_dir)
+        written = scene_files.download_scenes(folder, base_url=url or scene_files.RAW_URL,
+                                              progress=lambda name: typer.echo(f"fetched {name}", err=True))
+        typer.echo(f"{len(scene_files.SHA256)} scene files in {folder} ({len(written)} fetched), sha256 checked")
+        return
+    if scenes_dir is not None:
+        raise DataError("--scenes-dir goes with --scenes")
     data_dir = resolve_data_dir(data)
     if not force and all(s == release.IDENTICAL for s in release.compare_with_release(data_dir).values()):
         typer.echo(f"{data_dir} already holds the Social-GAN release (use --force to fetch again)")
@@ -530,8 +546,24 @@ FocalOpt = Annotated[Optional[float], typer.Option(
 OutOpt = Annotated[Optional[Path], typer.Option(
     "--out", "-O", show_default=False, help="The .rrd to write (default recordings/SCENE-MODEL.rrd; "
     "with --connect, only written when given).")]
+ConesOpt = Annotated[str, typer.Option(
+    "--cones", help="Visual fields drawn (angle only): all, focal (the focal pedestrian's) or none.")]
+SamplesForOpt = Annotated[str, typer.Option(
+    "--samples-for", help="Whose samples are drawn: all, focal (the focal pedestrian's, per step) or neighbours "
+    "(the focal one and those it weighs above uniform).")]
+RelativeOpt = Annotated[bool, typer.Option(
+    "--relative", help="Attention values relative to uniform (w x N; 1.0x = uniform) instead of w.")]
+ScenesOpt = Annotated[Optional[Path], typer.Option(
+    "--scenes", show_default=False, help="Folder of scene photos and homographies (SCENE/reference.png, SCENE/H.txt; "
+    "default $AVGCN_SCENES, else where `avgcn data download --scenes` puts them).")]
 ConnectOpt = Annotated[bool, typer.Option(
     "--connect", help=f"Stream live to a running viewer: --connect [URL] (default {DEFAULT_VIEWER_URL}).")]
+
+
+def _drawing(cones, samples_for, relative, scenes):
+    from viz.commands import Drawing
+
+    return Drawing(cones=cones, samples_for=samples_for, relative=relative, scenes=scenes)
 
 
 def _selection(window, frames, all_, focal):
@@ -541,22 +573,25 @@ def _selection(window, frames, all_, focal):
 
 
 @viz_app.command("scene", help="Record one scene's test windows with an AVGCN checkpoint into a .rrd.\n\n"
-                 "Per window: observed tracks (8), ground truth (12), the samples and the mean prediction, "
-                 "pedestrian ids, attention circles of the focal pedestrian, visual-field cones, velocity arrows, "
-                 "per-window ADE/FDE and a notes panel. Without --window, --frames or --all it records "
+                 "Per window (re-centred, 1 m grid, the scene photo underneath when found): observed tracks (8), "
+                 "ground truth (12), the samples, the best sample and the mean prediction in one colour per "
+                 "pedestrian; from t_obs the focal pedestrian's attention (labels 'id . weight', lines by weight, the "
+                 "network's own weights underneath), proxy gaze stars and visual field; per-window ADE/FDE, a "
+                 "legend and notes. Without --window, --frames or --all it records "
                  + DEFAULT_RULE + ".")
 @user_errors
 def viz_scene_cmd(
     scene: SceneArg, url: UrlArg = None, window: WindowOpt = None, frames: FramesOpt = None, all_: AllOpt = False,
     variant: VizVariantOpt = "avgcn", checkpoint: VizCheckpointOpt = None, samples: VizSamplesOpt = NUM_SAMPLES,
     seed: SeedOpt = 0, focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
+    cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
 ) -> None:
     """Record one scene's test windows with an AVGCN checkpoint into a .rrd (help: see the decorator)."""
     from viz import commands
 
     scene, viewer = commands.connect_target(scene, connect, url)
     result = commands.viz_scene(scene, _selection(window, frames, all_, focal), variant, checkpoint, samples, seed,
-                                out, viewer, data)
+                                out, viewer, data, _drawing(cones, samples_for, relative, scenes))
     typer.echo(result.message())
 
 
@@ -571,6 +606,7 @@ def compare_sgan_cmd(
     window: WindowOpt = None, frames: FramesOpt = None, all_: AllOpt = False, variant: VizVariantOpt = "avgcn",
     checkpoint: VizCheckpointOpt = None, samples: VizSamplesOpt = NUM_SAMPLES, seed: SeedOpt = 0,
     focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
+    cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
 ) -> None:
     """Record AVGCN and Social-GAN side by side on the same windows into one .rrd.
 
@@ -582,7 +618,8 @@ def compare_sgan_cmd(
 
     scene, viewer = commands.connect_target(scene, connect, url)
     result = commands.compare_sgan(scene, _selection(window, frames, all_, focal), variant, checkpoint, sgan_set,
-                                   sgan_dir, sgan_checkpoint, samples, seed, out, viewer, data)
+                                   sgan_dir, sgan_checkpoint, samples, seed, out, viewer, data,
+                                   _drawing(cones, samples_for, relative, scenes))
     typer.echo(result.message())
 
 

@@ -19,13 +19,13 @@ from typer.testing import CliRunner
 
 from avgcn.checkpoint import default_checkpoint, sha256_file
 from avgcn.config import NUM_SAMPLES, OBS_LEN, PRED_LEN, STATIONARY_SPEED
-from avgcn.data import cache_at, load_split, make_batch
+from avgcn.data import DataError, cache_at, load_split, make_batch
 from avgcn.models.predictor import AvgcnPredictor
 from cli import app
 from viz import style
 from viz.commands import Selection, compare_sgan, viz_scene
 from viz.recording import DATA, cones
-from viz.runs import all_windows, default_selection, run_model
+from viz.runs import VizError, all_windows, default_selection, run_model
 from viz.viewer import ViewerUnavailable, headless_viewer, show, view_reports, viewer_binary
 
 SCENE = "eth"
@@ -156,10 +156,14 @@ def test_entity_tree(rrd):
     paths = entities(rrd)
     for word in WORDS:
         assert any(word in p.split("/") or any(word == seg for seg in p.split("/")) for p in paths), word
-    for p in (f"{DATA}/observed", f"{DATA}/ground_truth", f"{DATA}/pedestrians", f"{DATA}/velocity",
-              "/scene/world/avgcn/mean", "/scene/world/avgcn/attention/circles", "/scene/world/avgcn/attention/values",
-              "/scene/world/avgcn/visual_field/outline", "/metrics/ade/avgcn/best_of_20", "/metrics/fde/avgcn/mean",
-              "/notes/summary", "/notes/window"):
+    for p in (f"{DATA}/observed", f"{DATA}/ground_truth", f"{DATA}/ground_truth/steps", f"{DATA}/pedestrians",
+              f"{DATA}/velocity", "/scene/world/avgcn/mean", "/scene/world/avgcn/best",
+              "/scene/world/avgcn/attention/labels", "/scene/world/avgcn/attention/lines",
+              "/scene/world/avgcn/attention/network", "/scene/world/avgcn/attention/focal",
+              "/scene/world/avgcn/attention/proxy_gaze", "/scene/world/avgcn/visual_field/outline",
+              "/scene/world/grid", "/scene/overlay/readout", "/scene/overlay/scale_bar", "/scene/overlay/avgcn/score",
+              "/metrics/ade/avgcn/best_of_20", "/metrics/fde/avgcn/mean", "/notes/summary", "/notes/window",
+              "/notes/attention", "/legend/text"):
         assert p in paths, p
     assert any(p.startswith("/scene/world/avgcn/samples/ped_") for p in paths)
     reader = RrdReader(str(rrd))
@@ -184,60 +188,161 @@ def test_strip_shapes(rrd, windows):
     np.testing.assert_allclose(observed_pts, windows.obs[windows.window_slice(3)], atol=1e-6)
 
 
+def step_rows(path: Path, entity: str) -> dict[int, dict]:
+    """frame -> the row of ``entity`` logged at that frame (as a dict of columns)."""
+    table = rows(path, entity)
+    return {r["frame"]: r for r in table.to_pylist()}
+
+
 def test_attention_is_the_models_output(rrd, windows, checkpoint):
-    circles = rows(rrd, "/scene/world/avgcn/attention/circles")
-    focal = rows(rrd, "/scene/world/avgcn/attention/focal")
-    assert circles.column("frame").to_pylist() == focal.column("frame").to_pylist()
+    labels = step_rows(rrd, "/scene/world/avgcn/attention/labels")
+    focal = step_rows(rrd, "/scene/world/avgcn/attention/focal")
+    lines = step_rows(rrd, "/scene/world/avgcn/attention/lines")
+    network = step_rows(rrd, "/scene/world/avgcn/attention/network")
+    assert labels.keys() == focal.keys()
     predictor = AvgcnPredictor.from_checkpoint(SCENE, "avgcn", str(checkpoint))
-    adjacency = {}
+    outputs = {}
     seen: dict[int, set] = {}
-    for w, f, weights, half in zip(circles.column("window").to_pylist(), focal.column("focal_id").to_pylist(),
-                                   circles.column("weight").to_pylist(), circles.column("Ellipses2D:half_sizes").to_pylist()):
+    for frame, row in labels.items():
+        w, f = row["window"], focal[frame]["focal_id"][0]
         ids = windows.ped_ids[windows.window_slice(w)].tolist()
-        weights = np.array(weights)
-        assert len(weights) == len(ids)
+        weights, net = np.array(row["weight"]), np.array(row["network_weight"])
+        assert len(weights) == len(ids) == len(row["Points2D:labels"])
         assert weights.min() >= 0 and weights.max() <= 1 and weights.sum() == pytest.approx(1, abs=1e-5)
-        np.testing.assert_allclose(np.array(half)[:, 0], weights * style.ATTENTION_RADIUS, atol=1e-6)
-        if w not in adjacency:
+        if w not in outputs:
             with torch.no_grad():
                 pred = predictor.predict(make_batch(windows, [w]), 2, torch.Generator().manual_seed(0))
-            adjacency[w] = pred.extras["adjacency"][0].numpy()
-        np.testing.assert_allclose(weights, adjacency[w][ids.index(f[0])], atol=1e-5)
-        seen.setdefault(w, set()).add(f[0])
+            outputs[w] = pred.extras["adjacency"][0].numpy(), pred.extras["attention"][0].numpy()
+        me = ids.index(f)
+        np.testing.assert_allclose(weights, outputs[w][0][me], atol=1e-5)  # after the visual field
+        np.testing.assert_allclose(net, outputs[w][1][me], atol=1e-5)  # the attention network's own row
+        text = row["Points2D:labels"]
+        assert text[me].startswith(f"FOCAL {f:g} · self {weights[me]:.2f}")
+        for j, pid in enumerate(ids):
+            if j != me and weights[j] >= style.SHOWN_WEIGHT:
+                assert text[j].startswith(f"{pid:g} · {weights[j]:.2f}")
+        # lines: one per neighbour with a visible weight, never the self-weight; width grows with the weight
+        shown = sorted(x for j, x in enumerate(weights) if j != me and x >= style.SHOWN_WEIGHT)
+        assert sorted(lines[frame]["weight"] if frame in lines else []) == pytest.approx(shown, abs=1e-6)
+        if frame in lines and len(lines[frame]["weight"]) > 1:
+            order = np.argsort(lines[frame]["weight"])
+            assert np.all(np.diff(-np.array(lines[frame]["LineStrips2D:radii"])[order]) >= 0)
+        assert len(network.get(frame, {}).get("weight") or []) == sum(
+            1 for j, x in enumerate(net) if j != me and x >= style.SHOWN_WEIGHT)
+        # drawn where the pedestrians are at that step
+        k = frame - min(fr for fr, r in labels.items() if r["window"] == w) + OBS_LEN - 1
+        track = np.concatenate([windows.obs, windows.fut], 1)[windows.window_slice(w)]
+        np.testing.assert_allclose(np.array(row["Points2D:positions"]), track[:, min(k, 19)], atol=1e-5)
+        seen.setdefault(w, set()).add(f)
     assert all(seen[w] == set(windows.ped_ids[windows.window_slice(w)].tolist()) for w in seen)  # each in turn
+
+
+def test_proxy_gaze_stars(rrd, windows):
+    from avgcn.gaze import proxy_gaze
+
+    labels = step_rows(rrd, "/scene/world/avgcn/attention/labels")
+    focal = step_rows(rrd, "/scene/world/avgcn/attention/focal")
+    stars = step_rows(rrd, "/scene/world/avgcn/attention/proxy_gaze")
+    checked = 0
+    for frame, row in labels.items():
+        w, f = row["window"], focal[frame]["focal_id"][0]
+        ids = windows.ped_ids[windows.window_slice(w)].tolist()
+        batch = make_batch(windows, [w])
+        gazed = proxy_gaze(batch.obs, batch.mask).mask[0, ids.index(f)].numpy()
+        assert len(stars.get(frame, {}).get("LineStrips2D:strips") or []) == int(gazed.sum())
+        assert [t.endswith("PROXY") for t in row["Points2D:labels"]] == gazed.tolist()
+        checked += 1
+    assert checked > 0
+    assert "PROXY gaze" in summary_text(rrd) and "NOT human gaze" in summary_text(rrd)
 
 
 def test_cone_angles_are_the_field_angle(rrd, windows, checkpoint):
     field = AvgcnPredictor.from_checkpoint(SCENE, "avgcn", str(checkpoint)).model.cfg.field_angle
-    table = rows(rrd, "/scene/world/avgcn/visual_field/outline")
+    cones_ = step_rows(rrd, "/scene/world/avgcn/visual_field/outline")
+    focal = step_rows(rrd, "/scene/world/avgcn/attention/focal")
+    assert cones_.keys() == focal.keys()  # --cones focal (default): the focal pedestrian's, every step from t_obs
     checked = 0
-    for w, strips, angles in zip(table.column("window").to_pylist(), table.column("LineStrips2D:strips").to_pylist(),
-                                 table.column("angle_deg").to_pylist()):
-        obs = windows.obs[windows.window_slice(w)]
-        vel = (obs[:, -1] - obs[:, -2]) / 0.4
-        for strip, angle, v in zip(strips, angles, vel):
-            strip = np.array(strip)
-            moving = np.linalg.norm(v) >= STATIONARY_SPEED
-            assert angle == pytest.approx(field if moving else 360.0)
-            if moving:
-                a, b = strip[1] - strip[0], strip[-2] - strip[0]
-                between = math.degrees(math.acos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1, 1)))
-                assert between == pytest.approx(field, abs=1e-3)
-                mid = strip[len(strip) // 2] - strip[0]
-                assert mid @ v / np.linalg.norm(mid) / np.linalg.norm(v) == pytest.approx(1.0, abs=1e-5)
-                checked += 1
+    for frame, row in cones_.items():
+        w, f = row["window"], focal[frame]["focal_id"][0]
+        (strip,), (angle,) = row["LineStrips2D:strips"], row["angle_deg"]
+        obs = windows.obs[windows.window_slice(w)][windows.ped_ids[windows.window_slice(w)].tolist().index(f)]
+        v = (obs[-1] - obs[-2]) / 0.4
+        strip = np.array(strip)
+        np.testing.assert_allclose(strip[0], focal[frame]["Ellipses2D:centers"][0], atol=1e-5)  # at the focal one
+        if np.linalg.norm(v) >= STATIONARY_SPEED:
+            assert angle == pytest.approx(field)
+            a, b = strip[1] - strip[0], strip[-2] - strip[0]
+            between = math.degrees(math.acos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1, 1)))
+            assert between == pytest.approx(field, abs=1e-3)
+            mid = strip[len(strip) // 2] - strip[0]
+            assert mid @ v / np.linalg.norm(mid) / np.linalg.norm(v) == pytest.approx(1.0, abs=1e-5)
+            assert np.linalg.norm(mid) > 10  # angle only: the rays leave the view
+            checked += 1
+        else:
+            assert angle == 360.0
     assert checked > 0
 
 
 def test_cones_full_circle_when_stationary():
-    geo = cones(np.zeros((2, 2)), np.array([[1.0, 0.0], [0.0, 0.0]]), 120.0)
+    geo = cones(np.zeros((2, 2)), np.array([[1.0, 0.0], [0.0, 0.0]]), 120.0, 50.0)
     assert geo["angle"].tolist() == [120.0, 360.0]
     assert geo["outline"].shape == (2, style.FIELD_ARC_POINTS + 2, 2)
+    assert np.linalg.norm(geo["outline"][0, 1]) == pytest.approx(50.0)
+    assert np.linalg.norm(geo["outline"][1, 1]) == pytest.approx(style.STATIONARY_RING)
+
+
+def test_one_hue_per_pedestrian_and_best_sample(rrd, windows):
+    observed, truth = rows(rrd, f"{DATA}/observed"), rows(rrd, f"{DATA}/ground_truth")
+    mean, best = rows(rrd, "/scene/world/avgcn/mean"), rows(rrd, "/scene/world/avgcn/best")
+    for i, w in enumerate(observed.column("window").to_pylist()):
+        ids = windows.ped_ids[windows.window_slice(w)]
+        hues = [np.array(t.column("LineStrips2D:colors").to_pylist()[i]) for t in (observed, truth, mean, best)]
+        for colors in hues:
+            assert len(colors) == len(ids)
+        # the same pedestrian: the same hue in every kind (tinted per kind); ids 12 apart share one
+        for colors, kind in zip(hues, ("observed", "ground_truth", "mean", "best")):
+            np.testing.assert_array_equal(np.array([[(c >> s) & 255 for s in (24, 16, 8, 0)] for c in colors]),
+                                          style.ped_colors(ids, kind))
+        assert len({tuple(c) for c in style.ped_rgb(ids)}) == len(set((ids % len(style.PALETTE)).tolist()))
+    for path in [p for p in entities(rrd) if "/samples/ped_" in p]:
+        table = rows(rrd, path)
+        pid = float(path.rsplit("ped_", 1)[1])
+        for w, strips_ in zip(table.column("window").to_pylist(), table.column("LineStrips2D:strips").to_pylist()):
+            ids = windows.ped_ids[windows.window_slice(w)].tolist()
+            fut = windows.fut[windows.window_slice(w)][ids.index(pid)]
+            k = observed.column("window").to_pylist().index(w)
+            best_strip = np.array(best.column("LineStrips2D:strips").to_pylist()[k][ids.index(pid)])
+            ades = [np.linalg.norm(np.array(s_) - fut, axis=1).mean() for s_ in strips_]
+            np.testing.assert_allclose(best_strip, np.array(strips_[int(np.argmin(ades))]), atol=1e-6)
+
+
+def test_framing_fits_every_window(rrd, windows):
+    from viz.recording import VIEW
+
+    world = {r["window"]: r for r in rows(rrd, "/scene/world").to_pylist()}
+    assert sorted(world) == [3, 10, 44]
+    for w, row in world.items():
+        t, s = np.array(row["Transform3D:translation"][0])[:2], np.array(row["Transform3D:scale"][0])[:2]
+        assert s[0] == pytest.approx(-s[1]) and s[0] > 0  # uniform zoom, y up: metres stay metres
+        pts = np.concatenate([windows.obs[windows.window_slice(w)], windows.fut[windows.window_slice(w)]], 1)
+        view = pts.reshape(-1, 2) * s + t
+        assert np.all(np.abs(view[:, 0]) <= VIEW[0] / 2) and np.all(np.abs(view[:, 1]) <= VIEW[1] / 2)
+    bars = rows(rrd, "/scene/overlay/scale_bar")
+    for (strip,), w in zip(bars.column("LineStrips2D:strips").to_pylist(), bars.column("window").to_pylist()):
+        s = np.array(world[w]["Transform3D:scale"][0])[0]
+        assert np.linalg.norm(np.array(strip[1]) - np.array(strip[0])) == pytest.approx(s)  # 1 m at that zoom
+    readout = rows(rrd, "/scene/overlay/readout")
+    texts = [t[0] for t in readout.column("Points2D:labels").to_pylist()]
+    assert len(texts) == readout.num_rows and "t - t_obs = -2.8 s" in texts[0] and "t - t_obs = +0.0 s" in texts[7]
+    assert "t - t_obs = +4.8 s" in texts[19] and texts[0].startswith("window 3 · step 1 of 20")
 
 
 def test_metrics_and_notes(rrd, windows):
     ade = rows(rrd, "/metrics/ade/avgcn/best_of_20")
     assert ade.column("window").to_pylist() == [3, 10, 44]
+    static = [c for c in RrdReader(str(rrd)).stream().filter(content="/metrics/ade/avgcn/best_of_20").to_chunks()
+              if c.is_static]
+    assert any("SeriesPoints:markers" in c.to_record_batch().schema.names for c in static)  # points, not lines
     assert all(v[0] >= 0 for v in ade.column("Scalars:scalars").to_pylist())
     text = summary_text(rrd)
     assert "PROXY gaze" in text and "NOT human gaze" in text and "Seed** 0" in text
@@ -298,6 +403,7 @@ def test_same_seed_same_content_other_seed_other_samples(rrd, checkpoint, data_d
     sample_paths = [p for p in a if "/samples/" in p]
     assert sample_paths and all(a[p] != c[p] for p in sample_paths)
     assert a[f"{DATA}/observed"] == c[f"{DATA}/observed"]
+    assert a["/scene/world/avgcn/attention/labels"] == c["/scene/world/avgcn/attention/labels"]
 
 
 def test_default_windows(checkpoint, data_dir, windows, tmp_path):
@@ -330,6 +436,129 @@ def test_no_partial_file_when_logging_fails(checkpoint, data_dir, tmp_path, monk
     with pytest.raises(OSError):
         record(tmp_path, checkpoint, data_dir)
     no_recording_in(tmp_path)
+
+
+def test_drawing_options(checkpoint, data_dir, windows, tmp_path):
+    from viz.commands import Drawing
+
+    path = record(tmp_path, checkpoint, data_dir, "opts.rrd",
+                  drawing=Drawing(cones="all", samples_for="focal", relative=True))
+    cones_ = rows(path, "/scene/world/avgcn/visual_field/outline")
+    assert [len(r) for r in cones_.column("LineStrips2D:strips").to_pylist()] == [
+        windows.sizes[w] for w in cones_.column("window").to_pylist()]  # everyone's, every step from t_obs
+    shown = step_rows(path, "/scene/world/avgcn/samples/shown")
+    focal = step_rows(path, "/scene/world/avgcn/attention/focal")
+    assert shown.keys() == focal.keys() and not [p for p in entities(path) if "/samples/ped_" in p]
+    assert all(len(r["LineStrips2D:strips"]) == NUM_SAMPLES for r in shown.values())
+    labels = step_rows(path, "/scene/world/avgcn/attention/labels")
+    for row in labels.values():
+        n = len(row["weight"])
+        for text, w in zip(row["Points2D:labels"], row["weight"]):
+            if w >= style.SHOWN_WEIGHT:
+                assert f"{w * n:.1f}x" in text  # relative to uniform
+    path = record(tmp_path, checkpoint, data_dir, "none.rrd", drawing=Drawing(cones="none", samples_for="neighbours"))
+    assert "/scene/world/avgcn/visual_field/outline" not in entities(path)
+    shown = step_rows(path, "/scene/world/avgcn/samples/shown")
+    labels = step_rows(path, "/scene/world/avgcn/attention/labels")
+    for frame, row in labels.items():
+        n, weights = len(row["weight"]), np.array(row["weight"])
+        me = [t.startswith("FOCAL") for t in row["Points2D:labels"]].index(True)
+        expected = 1 + sum(1 for j, w in enumerate(weights) if j != me and w > 1 / n)
+        assert len(shown[frame]["LineStrips2D:strips"]) == NUM_SAMPLES * expected
+    for bad in (Drawing(cones="some"), Drawing(samples_for="everyone")):
+        with pytest.raises(VizError, match="expected one of"):
+            record(tmp_path, checkpoint, data_dir, "bad.rrd", drawing=bad)
+
+
+SCENES = Path(__file__).resolve().parents[2] / "shared" / "datasets" / "eth_ucy_scenes"
+
+
+@pytest.fixture(scope="module")
+def scenes_dir() -> Path:
+    path = Path(os.environ.get("AVGCN_SCENES") or SCENES)
+    if not (path / SCENE / "reference.png").is_file():
+        pytest.skip(f"no scene photos at {path} (set AVGCN_SCENES)")
+    return path
+
+
+def test_photo_under_the_tracks(checkpoint, data_dir, scenes_dir, tmp_path):
+    from viz.commands import Drawing
+
+    path = record(tmp_path, checkpoint, data_dir, "photo.rrd", drawing=Drawing(scenes=scenes_dir))
+    chunks = [c for c in RrdReader(str(path)).stream().filter(content="/scene/world/photo").to_chunks()]
+    assert chunks and all(c.is_static for c in chunks)  # logged once
+    names = set().union(*(c.to_record_batch().schema.names for c in chunks))
+    assert {"EncodedImage:blob", "Transform3D:mat3x3", "Transform3D:translation"} <= names
+    text = summary_text(path)
+    assert "OpenTraj" in text and "Pellegrini" in text and "warped" in text  # eth is a perspective view
+    assert absolute_paths(all_strings(path)) == []
+    props = {c.entity_path: c.to_record_batch().to_pylist()[0]
+             for c in RrdReader(str(path)).stream().filter(content="/__properties/**").to_chunks()}
+    assert sha256_file(scenes_dir / SCENE / "reference.png") in props["/__properties/run"]["photo"][0]
+
+
+def test_photo_layer_keeps_metres(scenes_dir):
+    from avgcn.scenes import load_photo
+    from viz.photo import bilinear, photo_layer
+
+    zara = load_photo(scenes_dir, "zara1")
+    layer = photo_layer(zara, np.array([[0.0, 0.0], [15.0, 12.0]]), (248, 248, 248))
+    assert not layer.warped and layer.pixels is zara.pixels
+    uv = np.array([100.0, 300.0])
+    xyw = zara.H @ np.array([*uv, 1.0])
+    np.testing.assert_allclose(layer.A @ uv + layer.t, xyw[:2] / xyw[2], atol=1e-9)  # H exactly
+    eth = load_photo(scenes_dir, "eth")
+    assert eth.perspective
+    layer = photo_layer(eth, np.array([[-8.0, -2.0], [16.0, 14.0]]), (248, 248, 248))
+    assert layer.warped and max(layer.pixels.shape[:2]) <= 1400
+    inv = np.linalg.inv(eth.H)
+    checked = 0
+    for x, y in [(2.0, 4.0), (6.0, 8.0), (10.0, 2.0), (0.0, 10.0)]:
+        j, i = np.floor((np.array([x, y]) - layer.t) / np.diag(layer.A)).astype(int)  # column, row of (x, y)
+        centre = layer.A @ np.array([j + 0.5, i + 0.5]) + layer.t
+        u, v, w = inv @ np.array([*centre, 1.0])
+        if 0 <= u / w < eth.pixels.shape[1] - 1 and 0 <= v / w < eth.pixels.shape[0] - 1:
+            expected = bilinear(eth.pixels, np.array([u / w]), np.array([v / w]))[0]
+            np.testing.assert_allclose(layer.pixels[i, j], expected, atol=1.0)
+            checked += 1
+    assert checked >= 2
+
+
+def test_no_photo_is_said_once(checkpoint, data_dir, tmp_path):
+    out = tmp_path / "nophoto.rrd"
+    result = viz_cli(SCENE, "--window", "3", "--checkpoint", str(checkpoint), "--out", str(out), "--data", str(data_dir),
+                     "--scenes", str(tmp_path / "empty"))
+    assert result.exit_code == 0, result.output
+    assert result.output.count("no scene images found") == 1
+    assert "/scene/world/photo" not in entities(out) and "none found" in summary_text(out)
+
+
+def test_download_scenes_checks_sha256(scenes_dir, tmp_path):
+    """`data download --scenes` against a local copy laid out like the public repositories (no network)."""
+    import shutil
+
+    from avgcn import scenes
+
+    mirror = tmp_path / "mirror"
+    for name in scenes.SHA256:
+        src = scenes_dir / name
+        dst = mirror / scenes.source_url(name).removeprefix(scenes.RAW_URL + "/")
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(src, dst)
+    out = tmp_path / "scenes"
+    written = scenes.download_scenes(out, base_url=mirror.as_uri())
+    assert sorted(written) == sorted(scenes.SHA256)
+    assert scenes.download_scenes(out, base_url=mirror.as_uri()) == []  # already there
+    assert scenes.load_photo(out, "zara1") is not None
+    bad = mirror / scenes.source_url("eth/H.txt").removeprefix(scenes.RAW_URL + "/")
+    bad.write_text("1 0 0\n0 1 0\n0 0 1\n")
+    (out / "eth" / "H.txt").unlink()
+    with pytest.raises(DataError, match="sha256"):
+        scenes.download_scenes(out, base_url=mirror.as_uri())
+    assert not (out / "eth" / "H.txt").exists() and not list((out / "eth").glob(".*tmp*"))
+    result = runner.invoke(app, ["data", "download", "--scenes", "--scenes-dir", str(tmp_path / "s2"),
+                                 "--url", mirror.as_uri()])
+    assert_one_line_error(result, "sha256")
 
 
 # ----------------------------------------------------------------------------- command line
@@ -471,6 +700,18 @@ def test_compare_recording(checkpoint, data_dir, sgan_dir, windows, tmp_path, _s
     assert props["/__properties/model_avgcn"]["checkpoint_sha256"] == [sha256_file(checkpoint)]
     text = summary_text(out)
     assert "wins most" in text and "loses most" in text and "sgan-models" in text
+    assert text.index("Win/loss") < text.index("**Scene**")  # the table is at the top of the notes
+    a = rows(out, "/metrics/ade/avgcn/best_of_20").column("Scalars:scalars").to_pylist()
+    b = rows(out, "/metrics/ade/sgan-models/best_of_20").column("Scalars:scalars").to_pylist()
+    diff = rows(out, "/metrics/ade_difference/sgan-models")
+    assert diff.column("window").to_pylist() == [3, 10, 44]
+    np.testing.assert_allclose([d[0] for d in diff.column("Scalars:scalars").to_pylist()],
+                               [x[0] - y[0] for x, y in zip(a, b)], atol=1e-6)
+    wins = sum(x[0] < y[0] for x, y in zip(a, b))
+    assert f"| sgan-models | {wins} | {3 - wins} |" in text
+    assert "/scene/world/sgan-models/best" in paths and "/scene/world/sgan-models/labels" in paths
+    score = rows(out, "/scene/overlay/sgan-models/score").column("Points2D:labels").to_pylist()
+    assert len(score) == 3 and all(t[0].startswith("sgan-models: ADE") for t in score)
 
 
 def test_compare_cli(checkpoint, data_dir, sgan_dir, tmp_path):

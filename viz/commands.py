@@ -12,6 +12,7 @@ from pathlib import Path
 from avgcn.config import NUM_SAMPLES
 from avgcn.data import check_scene, load_split, resolve_data_dir
 from avgcn.predictors import make_predictor
+from avgcn.scenes import SCENES_ENV, ScenePhoto, load_photo, resolve_scenes_dir
 from viz import DEFAULT_VIEWER_URL
 from viz.recording import Settings, temp_output, write_recording
 from viz.runs import (DEFAULT_RULE, SceneWindows, VizError, all_windows, default_selection,
@@ -32,6 +33,16 @@ class Selection:
 
 
 @dataclass
+class Drawing:
+    """What to draw: --cones, --samples-for, --relative, --scenes (the photo folder)."""
+
+    cones: str = "focal"
+    samples_for: str = "all"
+    relative: bool = False
+    scenes: str | Path | None = None
+
+
+@dataclass
 class Result:
     """What a command did, for the CLI to print."""
 
@@ -42,10 +53,11 @@ class Result:
     record_seconds: float  # writing the recording only
     connect: str | None = None
     recording_id: str = ""
+    note: str = ""  # said once (e.g. no scene photo found)
 
     def message(self) -> str:
         """Lines to print: where it went and how to open it."""
-        lines = []
+        lines = [f"note: {self.note}"] if self.note else []
         if self.path is not None:
             lines.append(f"wrote {self.path} ({self.windows} windows, {self.bytes / 1e6:.1f} MB, "
                          f"{self.seconds:.1f} s)")
@@ -97,12 +109,26 @@ def describe_selection(sel: Selection, sw: SceneWindows) -> str:
     return DEFAULT_RULE
 
 
+def scene_photo(scene: str, scenes: str | Path | None) -> tuple[ScenePhoto | None, str]:
+    """The scene's photo from --scenes / $AVGCN_SCENES / the download folder, and a note on it."""
+    folder = resolve_scenes_dir(scenes)
+    photo = load_photo(folder, scene)
+    if photo is None:
+        return None, (f"no scene images found for {scene} in {folder} (fetch them with `avgcn data download "
+                      f"--scenes`, or give --scenes DIR / ${SCENES_ENV}); drawn without a photo")
+    how = "warped onto metres through H" if photo.perspective else "placed by the affine H (scale, flip, shift)"
+    return photo, f"{scene}/reference.png under the tracks, {how}; sha256 {photo.sha256[f'{scene}/reference.png'][:16]}..."
+
+
 def record(scene: str, models: list[tuple[str, object]], sel: Selection, samples: int, seed: int,
-           out: Path | None, connect: str | None, data: str | Path | None) -> Result:
+           out: Path | None, connect: str | None, data: str | Path | None, drawing: Drawing | None = None) -> Result:
     """Run every (label, predictor) on the chosen windows and write one recording of them all."""
     t0 = time.perf_counter()
+    drawing = drawing or Drawing()
     if samples < 1:
         raise VizError("--samples must be at least 1")
+    Settings(samples, seed, cones=drawing.cones, samples_for=drawing.samples_for).check()
+    photo, photo_note = scene_photo(scene, drawing.scenes)
     windows, data_dir = load_scene(scene, data)
     sw = choose_windows(scene, windows, data_dir, sel)
     if out is not None:
@@ -115,10 +141,12 @@ def record(scene: str, models: list[tuple[str, object]], sel: Selection, samples
         runs = [r.subset(keep, full.windows) for r in runs_full]
     else:
         runs = [run_model(label, p, sw, samples, seed) for label, p in models]
-    settings = Settings(samples=samples, seed=seed, focal=sel.focal, selection=describe_selection(sel, sw))
+    settings = Settings(samples=samples, seed=seed, focal=sel.focal, selection=describe_selection(sel, sw),
+                        cones=drawing.cones, samples_for=drawing.samples_for, relative=drawing.relative, photo=photo,
+                        photo_note=photo_note if photo is not None else "none found; drawn without a photo")
     written = write_recording(Path(out) if out is not None else None, sw, runs, settings, connect)
     return Result(written["path"], sw.num_windows, written["bytes"], time.perf_counter() - t0,
-                  written["seconds"], connect, written["recording_id"])
+                  written["seconds"], connect, written["recording_id"], "" if photo is not None else photo_note)
 
 
 def avgcn_model(scene: str, variant: str = "avgcn", checkpoint: str | Path | None = None) -> tuple[str, object]:
@@ -144,19 +172,20 @@ def default_out(scene: str, *labels: str) -> Path:
 
 def viz_scene(scene: str, sel: Selection, variant: str = "avgcn", checkpoint: str | Path | None = None,
               samples: int = NUM_SAMPLES, seed: int = 0, out: Path | None = None, connect: str | None = None,
-              data: str | Path | None = None) -> Result:
+              data: str | Path | None = None, drawing: Drawing | None = None) -> Result:
     """`avgcn viz scene`: the dashboard of one AVGCN checkpoint on a scene's test windows."""
     check_scene(scene)
     model = avgcn_model(scene, variant, checkpoint)
     if out is None and connect is None:
         out = default_out(scene, variant)
-    return record(scene, [model], sel, samples, seed, out, connect, data)
+    return record(scene, [model], sel, samples, seed, out, connect, data, drawing)
 
 
 def compare_sgan(scene: str, sel: Selection, variant: str = "avgcn", checkpoint: str | Path | None = None,
                  sgan_set: str = "sgan-models", sgan_dir: str | Path | None = None,
                  sgan_checkpoint: str | Path | None = None, samples: int = NUM_SAMPLES, seed: int = 0,
-                 out: Path | None = None, connect: str | None = None, data: str | Path | None = None) -> Result:
+                 out: Path | None = None, connect: str | None = None, data: str | Path | None = None,
+                 drawing: Drawing | None = None) -> Result:
     """`avgcn compare sgan`: AVGCN and Social-GAN side by side on the same windows (one recording)."""
     check_scene(scene)
     models = [avgcn_model(scene, variant, checkpoint), sgan_model(scene, sgan_set, sgan_dir, sgan_checkpoint)]
@@ -164,7 +193,7 @@ def compare_sgan(scene: str, sel: Selection, variant: str = "avgcn", checkpoint:
         raise VizError(f"both models are labelled {models[0][0]!r}")
     if out is None and connect is None:
         out = default_out(scene, models[0][0], models[1][0])
-    return record(scene, models, sel, samples, seed, out, connect, data)
+    return record(scene, models, sel, samples, seed, out, connect, data, drawing)
 
 
 def screenshot(rrd: Path, png: Path, frame: int | None = None, timeline: str = "frame",

@@ -5,21 +5,30 @@ Everything is sent column-wise (``send_columns``, one call per entity) on two ti
 - ``frame``: the scene plays window after window. Each window takes steps 0..19 (8 observed, 12
   future; crowded windows hold the last frame a few more steps, see ``SceneWindows.steps``).
   The observed tracks appear at step 0 and the pedestrians walk along them; at the last observed
-  step (t_obs = 7) the model's inputs and outputs appear (velocity, visual field, attention,
-  ground truth, samples, mean, metrics); the pedestrians then walk their true futures, and from
-  t_obs on the focal pedestrian of the attention circles changes every step.
+  step (t_obs = 7) the model's outputs appear (ground truth, samples, best sample, mean, metrics);
+  from t_obs on one pedestrian per step is the FOCAL one (each in turn, or ``--focal``): its
+  attention, proxy gaze points and visual field are drawn where the pedestrians are at that step
+  (the values are the model's at t_obs).
 - ``window``: the window's number in the test split (every row carries both).
+
+Each window is re-centred and zoomed to fit its tracks and predictions (a per-window transform of
+``/scene/world``; metres stay metres: the 1 m grid and the photo move with it).
 
 Entity tree (``<m>`` = a model's label; ``<id>`` = a pedestrian id)::
 
-    /scene/world                      static y-up flip (metres)
-    /scene/world/data/{observed, ground_truth, pedestrians, velocity}
-    /scene/world/<m>/samples/ped_<id>  20 strips of 12 points per row
-    /scene/world/<m>/mean             one 12-point strip per pedestrian
-    /scene/world/<m>/attention/{circles, values, focal}
-    /scene/world/<m>/visual_field/{outline, fill}
-    /metrics/{ade, fde}/<m>/{best_of_K, mean}
-    /notes/summary, /notes/window
+    /scene/world                      per window: re-centre, zoom, y-up flip
+    /scene/world/photo                static scene photo (metres), when found
+    /scene/world/grid                 1 m grid of the window
+    /scene/world/data/{observed, ground_truth, ground_truth/steps, pedestrians, velocity}
+    /scene/world/<m>/samples/ped_<id>  20 strips per row (--samples-for all), or samples/shown per step
+    /scene/world/<m>/{best, mean}     one 12-point strip per pedestrian
+    /scene/world/<m>/attention/{labels, lines, network, focal, proxy_gaze}
+    /scene/world/<m>/labels           pedestrian ids from t_obs (models without attention)
+    /scene/world/<m>/visual_field/outline
+    /scene/overlay/{readout, scale_bar}, /scene/overlay/<m>/score   (view coordinates)
+    /legend/...                       static legend view
+    /metrics/{ade, fde}/<m>/{best_of_K, mean}, /metrics/ade_difference/<m>
+    /notes/summary, /notes/window, /notes/attention
 """
 from __future__ import annotations
 
@@ -40,16 +49,27 @@ import rerun.blueprint as rrb
 import torch
 
 import avgcn
-from avgcn.config import OBS_LEN, PRED_LEN, SEQ_LEN, STATIONARY_SPEED
+from avgcn.config import DT, OBS_LEN, PRED_LEN, SEQ_LEN, STATIONARY_SPEED
+from avgcn.data import make_batch
+from avgcn.gaze import proxy_gaze
 from avgcn.models.visual_field import heading
+from avgcn.scenes import CREDIT, ScenePhoto
 from viz import DEFAULT_VIEWER_URL, style
+from viz.photo import photo_layer
 from viz.runs import ModelRun, SceneWindows, VizError
 
 APP_ID = "avgcn_dashboard"
 SCENE = "/scene"
 WORLD = f"{SCENE}/world"
 DATA = f"{WORLD}/data"
+OVERLAY = f"{SCENE}/overlay"
+LEGEND = "/legend"
 T_OBS = OBS_LEN - 1  # step at which the model's inputs and outputs appear
+VIEW = (16.0, 10.0)  # view box (view units) every window is fitted into
+MIN_EXTENT = (7.0, 4.5)  # m: the smallest area a window is shown at
+MARGIN = 0.8  # m around a window's tracks
+CONES = ("all", "focal", "none")
+SAMPLES_FOR = ("all", "focal", "neighbours")
 
 
 @dataclass
@@ -60,6 +80,17 @@ class Settings:
     seed: int
     focal: float | None = None
     selection: str = ""  # how the windows were chosen, in words
+    cones: str = "focal"  # visual fields: of every pedestrian, of the focal one, none
+    samples_for: str = "all"  # whose samples are drawn: all, the focal one, the focal one and its neighbours
+    relative: bool = False  # attention values as w x N (1 = uniform) instead of w
+    photo: ScenePhoto | None = None
+    photo_note: str = ""  # where the photo came from, or that none was found
+
+    def check(self) -> None:
+        if self.cones not in CONES:
+            raise VizError(f"--cones {self.cones!r}: expected one of {', '.join(CONES)}")
+        if self.samples_for not in SAMPLES_FOR:
+            raise VizError(f"--samples-for {self.samples_for!r}: expected one of {', '.join(SAMPLES_FOR)}")
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -68,6 +99,11 @@ class Settings:
 def model_root(label: str) -> str:
     """Entity path of a model's subtree in the scene."""
     return f"{WORLD}/{rr.escape_entity_path_part(label)}"
+
+
+def overlay_root(label: str) -> str:
+    """Entity path of a model's readouts in view coordinates."""
+    return f"{OVERLAY}/{rr.escape_entity_path_part(label)}"
 
 
 def ped_name(pid: float) -> str:
@@ -102,6 +138,8 @@ def step_times(sw: SceneWindows, win: np.ndarray, step: np.ndarray) -> list[rr.T
 def row_peds(sw: SceneWindows, win: np.ndarray) -> np.ndarray:
     """The pedestrian rows of the windows ``win``, concatenated: the instances of rows showing one window each."""
     start = sw.windows.start
+    if not len(win):
+        return np.zeros(0, np.int64)
     return np.concatenate([np.arange(start[w], start[w + 1]) for w in win.tolist()])
 
 
@@ -120,59 +158,24 @@ def send(rec: rr.RecordingStream, path: str, times: list[rr.TimeColumn], lengths
     rec.send_columns(path, indexes=times, columns=[c for cols in columns for c in cols.partition(lengths)])
 
 
-def static_style(rec: rr.RecordingStream, path: str, archetype, kind: str, class_id: int,
-                 show_labels: bool = False) -> None:
-    """Class id, size and draw order of an entity (``kind`` names them in ``style``), logged once
-    (static) so that the rows carry only geometry."""
+def static_style(rec: rr.RecordingStream, path: str, archetype, kind: style.Kind, color=None,
+                 show_labels: bool = False, radius: float | None | bool = None) -> None:
+    """Class id, size, draw order (and a fixed colour) of an entity, logged once (static) so that the rows
+    carry only geometry. Radii are UI points; ``radius=False`` leaves them to the rows (static data would
+    shadow them)."""
     size = "line_radii" if archetype is rr.Ellipses2D else "radii"
-    rec.log(path, archetype.from_fields(class_ids=class_id, draw_order=style.DRAW_ORDER[kind], show_labels=show_labels,
-                                        **{size: style.RADIUS[kind]}), static=True)
+    fields = {"class_ids": kind.id, "draw_order": kind.order, "show_labels": show_labels}
+    if radius is not False:
+        fields[size] = style.ui(kind.radius if radius is None else radius)
+    if color is not None:
+        fields["colors"] = [color]
+    rec.log(path, archetype.from_fields(**fields), static=True)
 
 
-# ----------------------------------------------------------------------------- shared data
-
-
-def log_world(rec: rr.RecordingStream, labels: list[str]) -> None:
-    """Annotation context (colours and class names of every view) and the y-up flip of the scene."""
-    rec.log("/", style.annotation_context(labels), static=True)
-    rec.log(WORLD, rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
-
-
-def log_clears(rec: rr.RecordingStream, sw: SceneWindows, labels: list[str]) -> None:
-    """Clear the scene at the start of every window (pedestrians that leave must not linger)."""
-    for root in [DATA] + [model_root(m) for m in labels]:
-        rec.send_columns(root, indexes=window_times(sw, 0),
-                         columns=rr.Clear.columns(is_recursive=np.ones(sw.num_windows, bool)))
-
-
-def log_observed(rec: rr.RecordingStream, sw: SceneWindows) -> None:
-    """The 8 observed positions of each pedestrian, one strip each, from step 0."""
-    path = f"{DATA}/observed"
-    static_style(rec, path, rr.LineStrips2D, "observed", style.OBSERVED.id)
-    send(rec, path, window_times(sw, 0), sw.windows.sizes,
-         rr.LineStrips2D.columns(strips=strips(sw.windows.obs, OBS_LEN)))
-
-
-def log_ground_truth(rec: rr.RecordingStream, sw: SceneWindows) -> None:
-    """The 12 true future positions of each pedestrian, from t_obs."""
-    path = f"{DATA}/ground_truth"
-    static_style(rec, path, rr.LineStrips2D, "ground_truth", style.GROUND_TRUTH.id)
-    send(rec, path, window_times(sw, T_OBS), sw.windows.sizes,
-         rr.LineStrips2D.columns(strips=strips(sw.windows.fut, PRED_LEN)))
-
-
-def log_pedestrians(rec: rr.RecordingStream, sw: SceneWindows) -> None:
-    """Every pedestrian as a labelled point (its id) walking its track, one row per step."""
-    path = f"{DATA}/pedestrians"
-    static_style(rec, path, rr.Points2D, "pedestrian", style.PEDESTRIAN.id, show_labels=True)
+def positions_at(sw: SceneWindows, ped: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """(n, 2) where pedestrians ``ped`` are at ``step`` (steps past the window's end hold its last frame)."""
     track = np.concatenate([sw.windows.obs, sw.windows.fut], axis=1)  # (P, 20, 2)
-    win, step = step_grid(sw)
-    sizes = sw.windows.sizes[win]
-    ped = row_peds(sw, win)
-    names = np.array([ped_name(p) for p in sw.windows.ped_ids], dtype=object)
-    send(rec, path, step_times(sw, win, step), sizes,
-         rr.Points2D.columns(positions=track[ped, np.minimum(np.repeat(step, sizes), SEQ_LEN - 1)],
-                             labels=names[ped].tolist()))
+    return track[ped, np.minimum(step, SEQ_LEN - 1)]
 
 
 def velocities(sw: SceneWindows) -> np.ndarray:
@@ -180,40 +183,175 @@ def velocities(sw: SceneWindows) -> np.ndarray:
     return heading(torch.from_numpy(sw.windows.obs)).numpy()
 
 
-def log_velocity(rec: rr.RecordingStream, sw: SceneWindows) -> None:
-    """Velocity arrows at t_obs (length = distance covered in 1 s)."""
-    path = f"{DATA}/velocity"
-    static_style(rec, path, rr.Arrows2D, "velocity", style.VELOCITY.id)
-    send(rec, path, window_times(sw, T_OBS), sw.windows.sizes,
-         rr.Arrows2D.columns(origins=sw.windows.obs[:, -1], vectors=velocities(sw)))
+def best_samples(sw: SceneWindows, run: ModelRun) -> np.ndarray:
+    """(P, 12, 2) each pedestrian's sample with the lowest ADE to its ground truth (best-of-K)."""
+    err = np.linalg.norm(run.samples - sw.windows.fut[:, None], axis=-1).mean(-1)  # (P, K)
+    return run.samples[np.arange(len(err)), err.argmin(1)]
 
 
-# ----------------------------------------------------------------------------- one model
+# ----------------------------------------------------------------------------- framing
 
 
-def log_samples(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, model_index: int) -> None:
-    """The K sampled futures of each pedestrian: one entity per pedestrian, K strips of 12 points per row."""
-    cls = style.model_class(model_index, style.SAMPLES)
-    k = run.samples.shape[1]
-    window_of = np.repeat(np.arange(sw.num_windows), sw.windows.sizes)
-    ids = sw.windows.ped_ids
-    order = np.argsort(ids, kind="stable")
-    bounds = np.nonzero(np.diff(ids[order]))[0] + 1
-    for rows in np.split(order, bounds):
-        path = f"{model_root(run.label)}/samples/ped_{rr.escape_entity_path_part(ped_name(ids[rows[0]]))}"
-        static_style(rec, path, rr.LineStrips2D, "samples", cls)
-        send(rec, path, window_times(sw, T_OBS, window_of[rows]), np.full(len(rows), k),
-             rr.LineStrips2D.columns(strips=strips(run.samples[rows].reshape(-1, PRED_LEN, 2), PRED_LEN)))
+@dataclass
+class Framing:
+    """Per window: the centre (m) and zoom (view units per metre) that fit its tracks and predictions."""
+
+    center: np.ndarray  # (W, 2)
+    scale: np.ndarray  # (W,)
+
+    def half_extent(self) -> np.ndarray:
+        """(W, 2) half the shown area in metres."""
+        return np.array(VIEW)[None] / 2 / self.scale[:, None]
 
 
-def log_mean(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, model_index: int) -> None:
-    """The deterministic prediction (z = mu_z), one strip per pedestrian, when the model has one."""
-    if run.mean is None:
+def framing(sw: SceneWindows, runs: list[ModelRun]) -> Framing:
+    """Bounds of each window: observed, ground truth, means and best samples of every model, and the
+    5-95 % range of the samples (outliers do not shrink the window), plus a margin."""
+    centers, scales = [], []
+    for k in range(sw.num_windows):
+        rows = sw.windows.window_slice(k)
+        pts = [sw.windows.obs[rows].reshape(-1, 2), sw.windows.fut[rows].reshape(-1, 2)]
+        for run in runs:
+            samples = run.samples[rows].reshape(-1, 2)
+            pts.append(np.percentile(samples, [5, 95], axis=0))
+            if run.mean is not None:
+                pts.append(run.mean[rows].reshape(-1, 2))
+        pts = np.concatenate(pts)
+        lo, hi = pts.min(0) - MARGIN, pts.max(0) + MARGIN
+        size = np.maximum(hi - lo, MIN_EXTENT)
+        centers.append((lo + hi) / 2)
+        scales.append(min(VIEW[0] / size[0], VIEW[1] / size[1]))
+    return Framing(np.array(centers, np.float64), np.array(scales, np.float64))
+
+
+def log_framing(rec: rr.RecordingStream, sw: SceneWindows, frame: Framing) -> None:
+    """Per window at step 0: the world transform (re-centre, zoom, y-up flip), the 1 m grid and the scale bar."""
+    s, c = frame.scale, frame.center
+    times = window_times(sw, 0)
+    rec.send_columns(WORLD, indexes=times, columns=rr.Transform3D.columns(
+        translation=np.stack([-s * c[:, 0], s * c[:, 1], np.zeros_like(s)], 1),
+        scale=np.stack([s, -s, np.ones_like(s)], 1)))
+    # grid: integer metres over the shown area
+    half = frame.half_extent()
+    grid, counts = [], []
+    for k in range(sw.num_windows):
+        lo, hi = c[k] - half[k], c[k] + half[k]
+        xs, ys = np.arange(np.ceil(lo[0]), hi[0]), np.arange(np.ceil(lo[1]), hi[1])
+        lines = [[(x, lo[1]), (x, hi[1])] for x in xs] + [[(lo[0], y), (hi[0], y)] for y in ys]
+        grid += lines
+        counts.append(len(lines))
+    static_style(rec, f"{WORLD}/grid", rr.LineStrips2D, style.GRID, style.GRID_RGB)
+    send(rec, f"{WORLD}/grid", times, counts, rr.LineStrips2D.columns(strips=strips(np.array(grid), 2)))
+    # scale bar in view coordinates, bottom left: 1 m long at the window's zoom
+    x0, y0 = -VIEW[0] / 2 + 0.4, VIEW[1] / 2 - 0.35
+    bars = np.array([[[x0, y0], [x0 + sk, y0]] for sk in s])
+    static_style(rec, f"{OVERLAY}/scale_bar", rr.LineStrips2D, style.SCALE, style.TEXT_RGB + (255,))
+    send(rec, f"{OVERLAY}/scale_bar", times, np.ones(sw.num_windows),
+         rr.LineStrips2D.columns(strips=strips(bars, 2)))
+    static_style(rec, f"{OVERLAY}/scale_bar/label", rr.Points2D, style.SCALE, style.TEXT_RGB + (255,),
+                 show_labels=True, radius=0.1)
+    send(rec, f"{OVERLAY}/scale_bar/label", times, np.ones(sw.num_windows),
+         rr.Points2D.columns(positions=np.stack([x0 + s + 0.75, np.full_like(s, y0)], 1),
+                             labels=["1 m (grid 1 m)"] * sw.num_windows))
+
+
+def log_readout(rec: rr.RecordingStream, sw: SceneWindows) -> None:
+    """Every step: the window, the step and the time relative to t_obs, top centre of each view."""
+    win, step = step_grid(sw)
+    frames = sw.windows.frames.tolist()
+    steps, index = sw.steps.tolist(), sw.index.tolist()
+    text = []
+    for w, k in zip(win.tolist(), step.tolist()):
+        shown = min(k, SEQ_LEN - 1)
+        phase = "observed" if shown <= T_OBS else "future"
+        hold = f", holding frame {frames[w][-1]:g}" if k >= SEQ_LEN else ""
+        text.append(f"window {index[w]} · step {k + 1} of {steps[w]} ({phase}{hold}) · "
+                    f"t - t_obs = {(shown - T_OBS) * DT:+.1f} s · frame {frames[w][shown]:g}")
+    static_style(rec, f"{OVERLAY}/readout", rr.Points2D, style.READOUT, style.TEXT_RGB + (255,), show_labels=True,
+                 radius=0.1)
+    send(rec, f"{OVERLAY}/readout", step_times(sw, win, step), np.ones(len(win)),
+         rr.Points2D.columns(positions=np.tile([[0.0, -VIEW[1] / 2 + 0.3]], (len(win), 1)), labels=text))
+
+
+# ----------------------------------------------------------------------------- shared data
+
+
+def log_world(rec: rr.RecordingStream, photo: ScenePhoto | None, extent: np.ndarray | None) -> None:
+    """Annotation context (class names of every view) and the scene photo (static, its own entity)."""
+    rec.log("/", style.annotation_context(), static=True)
+    if photo is None:
         return
-    path = f"{model_root(run.label)}/mean"
-    static_style(rec, path, rr.LineStrips2D, "mean", style.model_class(model_index, style.MEAN))
+    ext = extent if extent is not None else np.array([[-10.0, -10.0], [30.0, 30.0]])
+    layer = photo_layer(photo, ext, style.BACKGROUND[:3])
+    mat = np.eye(3)
+    mat[:2, :2] = layer.A
+    rec.log(f"{WORLD}/photo", rr.Transform3D(translation=[float(layer.t[0]), float(layer.t[1]), 0.0], mat3x3=mat),
+            static=True)
+    rec.log(f"{WORLD}/photo", rr.EncodedImage(contents=layer.jpeg(), media_type="image/jpeg",
+                                              opacity=style.PHOTO_OPACITY, draw_order=style.PHOTO_ORDER), static=True)
+
+
+def log_clears(rec: rr.RecordingStream, sw: SceneWindows, labels: list[str]) -> None:
+    """Clear the scene at the start of every window (pedestrians that leave must not linger)."""
+    for root in [DATA] + [model_root(m) for m in labels] + [overlay_root(m) for m in labels]:
+        rec.send_columns(root, indexes=window_times(sw, 0),
+                         columns=rr.Clear.columns(is_recursive=np.ones(sw.num_windows, bool)))
+
+
+def ped_colors(sw: SceneWindows, kind: str, rows: np.ndarray | None = None) -> np.ndarray:
+    """(n, 4) colours of ``kind`` for the pedestrian rows ``rows`` (default: all)."""
+    ids = sw.windows.ped_ids if rows is None else sw.windows.ped_ids[rows]
+    return style.ped_colors(ids, kind)
+
+
+def log_observed(rec: rr.RecordingStream, sw: SceneWindows) -> None:
+    """The 8 observed positions of each pedestrian, one strip each, from step 0 (dark shade of its hue)."""
+    path = f"{DATA}/observed"
+    static_style(rec, path, rr.LineStrips2D, style.KIND["observed"])
+    send(rec, path, window_times(sw, 0), sw.windows.sizes,
+         rr.LineStrips2D.columns(strips=strips(sw.windows.obs, OBS_LEN), colors=ped_colors(sw, "observed")))
+
+
+def log_ground_truth(rec: rr.RecordingStream, sw: SceneWindows) -> None:
+    """The 12 true future positions of each pedestrian from t_obs: a thin line with a dot per step."""
+    path = f"{DATA}/ground_truth"
+    static_style(rec, path, rr.LineStrips2D, style.KIND["ground_truth"])
     send(rec, path, window_times(sw, T_OBS), sw.windows.sizes,
-         rr.LineStrips2D.columns(strips=strips(run.mean, PRED_LEN)))
+         rr.LineStrips2D.columns(strips=strips(sw.windows.fut, PRED_LEN), colors=ped_colors(sw, "ground_truth")))
+    static_style(rec, f"{path}/steps", rr.Points2D, style.KIND["ground_truth_steps"])
+    send(rec, f"{path}/steps", window_times(sw, T_OBS), sw.windows.sizes * PRED_LEN,
+         rr.Points2D.columns(positions=sw.windows.fut.reshape(-1, 2),
+                             colors=np.repeat(ped_colors(sw, "ground_truth"), PRED_LEN, axis=0)))
+
+
+def log_pedestrians(rec: rr.RecordingStream, sw: SceneWindows) -> None:
+    """Every pedestrian as a dot of its hue walking its track, one row per step; its id as label before
+    t_obs (from t_obs each model's view labels them, with the attention weight)."""
+    path = f"{DATA}/pedestrians"
+    static_style(rec, path, rr.Points2D, style.KIND["pedestrian"], show_labels=True)
+    win, step = step_grid(sw)
+    sizes = sw.windows.sizes[win]
+    ped = row_peds(sw, win)
+    names = np.array([ped_name(p) for p in sw.windows.ped_ids], dtype=object)
+    labelled = np.repeat(step < T_OBS, sizes)
+    geometry = rr.Points2D.columns(positions=positions_at(sw, ped, np.repeat(step, sizes)),
+                                   colors=ped_colors(sw, "pedestrian", ped)).partition(sizes)
+    labels = rr.Points2D.columns(labels=names[ped][labelled].tolist()).partition(np.where(step < T_OBS, sizes, 0))
+    rec.send_columns(path, indexes=step_times(sw, win, step), columns=[*geometry, *labels])
+
+
+def log_velocity(rec: rr.RecordingStream, sw: SceneWindows) -> None:
+    """Velocity arrows (length = distance covered in 1 s) on the t_obs step only."""
+    path = f"{DATA}/velocity"
+    static_style(rec, path, rr.Arrows2D, style.KIND["velocity"])
+    send(rec, path, window_times(sw, T_OBS), sw.windows.sizes,
+         rr.Arrows2D.columns(origins=sw.windows.obs[:, -1], vectors=velocities(sw), colors=ped_colors(sw, "velocity")))
+    rec.send_columns(path, indexes=window_times(sw, T_OBS + 1),
+                     columns=rr.Arrows2D.columns(origins=np.zeros((0, 2), np.float32)).partition(
+                         np.zeros(sw.num_windows, np.int64)))
+
+
+# ----------------------------------------------------------------------------- focal pedestrian
 
 
 def focal_slots(sw: SceneWindows, win: np.ndarray, step: np.ndarray, focal: float | None) -> np.ndarray:
@@ -226,81 +364,239 @@ def focal_slots(sw: SceneWindows, win: np.ndarray, step: np.ndarray, focal: floa
     return slot[win]
 
 
-def attention_rows(sw: SceneWindows, run: ModelRun, focal: float | None) -> dict[str, np.ndarray]:
-    """Step rows from t_obs on: window, step, the focal pedestrian's row; per instance: pedestrian row and
-    the focal pedestrian's attention weight on it (the adjacency row the model used)."""
+@dataclass
+class FocalRows:
+    """Step rows from t_obs on: window position, step, the focal pedestrian's row (and its slot); per
+    instance (every pedestrian of the row's window): pedestrian row and slot."""
+
+    win: np.ndarray
+    step: np.ndarray
+    focal: np.ndarray
+    slot: np.ndarray
+    ped: np.ndarray
+    ped_slot: np.ndarray
+    sizes: np.ndarray
+
+
+def focal_rows(sw: SceneWindows, focal: float | None) -> FocalRows:
     win, step = step_grid(sw, T_OBS)
     slots = focal_slots(sw, win, step, focal)
-    weights = np.concatenate([run.adjacency[w][s] for w, s in zip(win.tolist(), slots.tolist())])
-    return {"win": win, "step": step, "focal": sw.windows.start[win] + slots, "ped": row_peds(sw, win),
-            "weight": weights.astype(np.float32)}
+    sizes = sw.windows.sizes[win]
+    ped = row_peds(sw, win)
+    ped_slot = ped - np.repeat(sw.windows.start[win], sizes)
+    return FocalRows(win, step, sw.windows.start[win] + slots, slots, ped, ped_slot, sizes)
 
 
-def log_attention(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, model_index: int,
-                  focal: float | None = None) -> None:
-    """Attention of the focal pedestrian from t_obs (the adjacency row the model used, after the visual
-    field): a circle around every pedestrian, radius = weight x ATTENTION_RADIUS, the weight beside it
-    (left blank below 0.005: those are outside the visual field)."""
-    if run.adjacency is None:
-        return
+def focal_weights(rows: FocalRows, matrices: list[np.ndarray]) -> np.ndarray:
+    """Per instance of ``rows``: the focal pedestrian's row of ``matrices`` (one (N, N) per window)."""
+    if not len(rows.win):
+        return np.zeros(0, np.float32)
+    return np.concatenate([matrices[w][s] for w, s in zip(rows.win.tolist(), rows.slot.tolist())]).astype(np.float32)
+
+
+def proxy_targets(sw: SceneWindows) -> list[np.ndarray]:
+    """Per window (N, N) bool: [i, j] = j is a proxy gaze point of i (own position, collision risks)."""
+    out = []
+    for s in range(0, sw.num_windows, 64):
+        batch = make_batch(sw.windows, np.arange(s, min(s + 64, sw.num_windows)))
+        mask = proxy_gaze(batch.obs, batch.mask).mask.numpy()
+        out += [mask[b, :n, :n] for b, n in enumerate(batch.mask.sum(1).tolist())]
+    return out
+
+
+def star(center: np.ndarray, radius: np.ndarray | float) -> np.ndarray:
+    """(n, 11, 2) closed five-pointed stars around ``center`` (n, 2), outer radius ``radius`` (n,) or scalar."""
+    t = np.pi / 2 + np.arange(11) * np.pi / 5
+    shape = np.where(np.arange(11) % 2 == 0, 1.0, 0.42)  # outer and inner points
+    r = np.broadcast_to(np.asarray(radius, np.float64), (len(center),))[:, None] * shape[None]  # (n, 11)
+    return center[:, None] + np.stack([r * np.cos(t), r * np.sin(t)], -1)
+
+
+def weight_text(w: float, n: int, relative: bool) -> str:
+    """'0.33' or, relative to uniform, '1.6x'."""
+    return f"{w * n:.1f}x" if relative else f"{w:.2f}"
+
+
+def log_attention(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, settings: Settings,
+                  frame_scale: np.ndarray, targets: list[np.ndarray] | None) -> None:
+    """The focal pedestrian's attention from t_obs, drawn where everyone is at that step.
+
+    ``labels``: every pedestrian's id with the weight the model used ("89 · 0.33"; the focal one
+    "FOCAL 89 · self 0.20"), the plain row as ``weight`` (after the visual field) and
+    ``network_weight`` (before it); ``lines``: focal -> neighbour, width by the weight used (none for
+    the self-weight or weights below 0.005); ``network``: the attention network's own weights (light,
+    underneath); ``focal``: a ring and ``focal_id``; ``proxy_gaze``: stars on the proxy gaze points
+    (when the attention network was trained against proxy gaze; their labels end in "PROXY")."""
     root = f"{model_root(run.label)}/attention"
-    cls = style.model_class(model_index, style.ATTENTION)
-    rows = attention_rows(sw, run, focal)
-    weights, sizes = rows["weight"], sw.windows.sizes[rows["win"]]
-    centers = sw.windows.obs[rows["ped"], -1]
-    radius = weights * style.ATTENTION_RADIUS
-    times = step_times(sw, rows["win"], rows["step"])
-    static_style(rec, f"{root}/circles", rr.Ellipses2D, "attention", cls)
-    send(rec, f"{root}/circles", times, sizes,
-         rr.Ellipses2D.columns(centers=centers, half_sizes=np.stack([radius, radius], 1)),
-         rr.AnyValues.columns(weight=pa.array(weights)))
-    static_style(rec, f"{root}/values", rr.Points2D, "value", cls, show_labels=True)
-    send(rec, f"{root}/values", times, sizes,
-         rr.Points2D.columns(positions=centers + np.stack([radius + 0.1, np.zeros_like(radius)], 1),
-                             labels=[f"{w:.2f}" if w >= 0.005 else "" for w in weights.tolist()]))
-    static_style(rec, f"{root}/focal", rr.Points2D, "focal", style.model_class(model_index, style.FOCAL), show_labels=True)
-    ids = sw.windows.ped_ids[rows["focal"]]
+    rows = focal_rows(sw, settings.focal)
+    times = step_times(sw, rows.win, rows.step)
+    step_of = np.repeat(rows.step, rows.sizes)
+    pos = positions_at(sw, rows.ped, step_of)
+    focal_pos = positions_at(sw, rows.focal, rows.step)
+    focal_of = np.repeat(focal_pos, rows.sizes, axis=0)
+    weight = focal_weights(rows, run.adjacency)
+    network = focal_weights(rows, run.network) if run.network is not None else None
+    is_self = rows.ped_slot == np.repeat(rows.slot, rows.sizes)
+    n_of = np.repeat(rows.sizes, rows.sizes)
+    names = [ped_name(p) for p in sw.windows.ped_ids[rows.ped].tolist()]
+    gazed = np.concatenate([targets[w][s] for w, s in zip(rows.win.tolist(), rows.slot.tolist())]) \
+        if targets is not None and len(rows.win) else np.zeros(len(rows.ped), bool)
+    labels = []
+    for name, w, n, me, g in zip(names, weight.tolist(), n_of.tolist(), is_self.tolist(), gazed.tolist()):
+        if me:
+            text = f"FOCAL {name} · self {weight_text(w, n, settings.relative)}"
+        else:
+            text = f"{name} · {weight_text(w, n, settings.relative)}" if w >= style.SHOWN_WEIGHT else name
+        labels.append(text + (" · PROXY" if g else ""))
+    static_style(rec, f"{root}/labels", rr.Points2D, style.LABEL, style.TEXT_RGB + (255,), show_labels=True,
+                 radius=0.1)
+    values = {"weight": pa.array(weight)}
+    if network is not None:
+        values["network_weight"] = pa.array(network)
+    send(rec, f"{root}/labels", times, rows.sizes,
+         rr.Points2D.columns(positions=pos, labels=labels),
+         rr.AnyValues.columns(**values))
+
+    def lines(path: str, w: np.ndarray, kind: style.Kind, rgb) -> None:
+        keep = ~is_self & (w >= style.SHOWN_WEIGHT)
+        counts = np.add.reduceat(keep.astype(np.int64), np.concatenate([[0], np.cumsum(rows.sizes)[:-1]])) \
+            if len(keep) else np.zeros(0, np.int64)
+        static_style(rec, path, rr.LineStrips2D, kind, rgb + (255,), radius=False)
+        send(rec, path, times, counts,
+             rr.LineStrips2D.columns(strips=strips(np.stack([focal_of[keep], pos[keep]], 1), 2),
+                                     radii=style.ui(1) * (style.ATTENTION_MIN + style.ATTENTION_WIDTH * w[keep])),
+             rr.AnyValues.columns(weight=pa.array(w[keep])))
+
+    lines(f"{root}/lines", weight, style.ATTENTION, style.ATTENTION_RGB)
+    if network is not None:
+        lines(f"{root}/network", network, style.NETWORK, style.NETWORK_RGB)
+    ids = sw.windows.ped_ids[rows.focal]
+    static_style(rec, f"{root}/focal", rr.Ellipses2D, style.FOCAL, style.FOCAL_RGB + (255,), radius=2.5)
+    ring = 0.45 / np.sqrt(frame_scale[rows.win])  # m: about the same size on screen whatever the zoom
     send(rec, f"{root}/focal", times, np.ones(len(ids), np.int64),
-         rr.Points2D.columns(positions=sw.windows.obs[rows["focal"], -1],
-                             labels=[f"focal {ped_name(p)}" for p in ids]),
+         rr.Ellipses2D.columns(centers=focal_pos, half_sizes=np.stack([ring, ring], 1)),
          rr.AnyValues.columns(focal_id=pa.array(ids)))
+    if targets is None:
+        return
+    counts = np.add.reduceat(gazed.astype(np.int64), np.concatenate([[0], np.cumsum(rows.sizes)[:-1]])) \
+        if len(gazed) else np.zeros(0, np.int64)
+    r = style.STAR_RADIUS / np.sqrt(np.repeat(frame_scale[rows.win], rows.sizes))[gazed]
+    stars = star(pos[gazed], r)
+    static_style(rec, f"{root}/proxy_gaze", rr.LineStrips2D, style.PROXY, style.PROXY_RGB + (255,))
+    send(rec, f"{root}/proxy_gaze", times, counts, rr.LineStrips2D.columns(strips=strips(stars, 11)))
 
 
-def cones(pos: np.ndarray, vel: np.ndarray, angle_deg: float) -> dict[str, np.ndarray]:
-    """Visual-field sectors of R = FIELD_RADIUS around ``vel``; a full circle where the speed is below
-    STATIONARY_SPEED (the model keeps everyone for those). Outline (P, ARC + 2, 2): apex, arc, apex;
-    fill (P * RINGS, RING_POINTS, 2): concentric arcs; angle (P,) degrees."""
-    r = style.FIELD_RADIUS
+def log_labels(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun) -> None:
+    """Pedestrian ids from t_obs for a model without attention (its view's only labels)."""
+    win, step = step_grid(sw, T_OBS)
+    sizes = sw.windows.sizes[win]
+    ped = row_peds(sw, win)
+    path = f"{model_root(run.label)}/labels"
+    static_style(rec, path, rr.Points2D, style.LABEL, style.TEXT_RGB + (255,), show_labels=True, radius=0.1)
+    send(rec, path, step_times(sw, win, step), sizes,
+         rr.Points2D.columns(positions=positions_at(sw, ped, np.repeat(step, sizes)),
+                             labels=[ped_name(p) for p in sw.windows.ped_ids[ped].tolist()]))
+
+
+def cones(pos: np.ndarray, vel: np.ndarray, angle_deg: float, reach: np.ndarray | float) -> dict[str, np.ndarray]:
+    """Visual fields as angles only: two rays of length ``reach`` (beyond the view's edge) around ``vel``
+    joined by an arc out there; a full ring of STATIONARY_RING where the speed is below STATIONARY_SPEED
+    (the model keeps everyone for those). Outline (P, ARC + 2, 2): apex, arc, apex; angle (P,) degrees."""
     theta = np.arctan2(vel[:, 1], vel[:, 0])
     moving = np.linalg.norm(vel, axis=1) >= STATIONARY_SPEED
     span = np.where(moving, math.radians(angle_deg), 2 * math.pi)
-
-    def arc(radius, n):
-        t = theta[:, None] + span[:, None] * (np.linspace(0.0, 1.0, n)[None] - 0.5)
-        return pos[:, None] + radius[..., None] * np.stack([np.cos(t), np.sin(t)], -1)
-
-    outline = np.concatenate([pos[:, None], arc(np.full((len(pos), 1), r), style.FIELD_ARC_POINTS), pos[:, None]], 1)
-    rings = (np.arange(style.FIELD_RINGS) + 0.5) * r / style.FIELD_RINGS
-    fill = np.stack([arc(np.full((len(pos), 1), ring), style.FIELD_RING_POINTS) for ring in rings], 1)
-    return {"outline": outline, "fill": fill.reshape(-1, style.FIELD_RING_POINTS, 2),
-            "angle": np.where(moving, float(angle_deg), 360.0)}
+    radius = np.where(moving, np.broadcast_to(reach, theta.shape), style.STATIONARY_RING)
+    t = theta[:, None] + span[:, None] * (np.linspace(0.0, 1.0, style.FIELD_ARC_POINTS)[None] - 0.5)
+    arc = pos[:, None] + radius[:, None, None] * np.stack([np.cos(t), np.sin(t)], -1)
+    outline = np.concatenate([pos[:, None], arc, pos[:, None]], 1)
+    return {"outline": outline, "angle": np.where(moving, float(angle_deg), 360.0)}
 
 
-def log_visual_field(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, model_index: int) -> None:
-    """Visual-field cones at t_obs: the checkpoint's field angle around each pedestrian's heading."""
-    if run.field_angle is None:
+def log_visual_field(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, settings: Settings,
+                     frame: Framing) -> None:
+    """Visual fields from t_obs, at the pedestrians' positions of each step, around their t_obs heading:
+    the focal pedestrian's (--cones focal) or everyone's (--cones all)."""
+    if run.field_angle is None or settings.cones == "none":
         return
-    root = f"{model_root(run.label)}/visual_field"
-    geo = cones(sw.windows.obs[:, -1], velocities(sw), run.field_angle)
-    times = window_times(sw, T_OBS)
-    static_style(rec, f"{root}/outline", rr.LineStrips2D, "visual_field", style.model_class(model_index, style.VISUAL_FIELD))
-    send(rec, f"{root}/outline", times, sw.windows.sizes,
+    rows = focal_rows(sw, settings.focal)
+    if settings.cones == "focal":
+        ped, counts, step = rows.focal, np.ones(len(rows.win), np.int64), rows.step
+        win = rows.win
+    else:
+        ped, counts, step = rows.ped, rows.sizes, np.repeat(rows.step, rows.sizes)
+        win = np.repeat(rows.win, rows.sizes)
+    reach = 2.5 * np.linalg.norm(frame.half_extent()[win], axis=1)
+    geo = cones(positions_at(sw, ped, step), velocities(sw)[ped], run.field_angle, reach)
+    path = f"{model_root(run.label)}/visual_field/outline"
+    static_style(rec, path, rr.LineStrips2D, style.FIELD, style.FIELD_RGB + (255,))
+    send(rec, path, step_times(sw, rows.win, rows.step), counts,
          rr.LineStrips2D.columns(strips=strips(geo["outline"], style.FIELD_ARC_POINTS + 2)),
          rr.AnyValues.columns(angle_deg=pa.array(geo["angle"])))
-    static_style(rec, f"{root}/fill", rr.LineStrips2D, "visual_field_fill",
-                 style.model_class(model_index, style.VISUAL_FIELD_FILL))
-    send(rec, f"{root}/fill", times, sw.windows.sizes * style.FIELD_RINGS,
-         rr.LineStrips2D.columns(strips=strips(geo["fill"], style.FIELD_RING_POINTS)))
+
+
+# ----------------------------------------------------------------------------- predictions
+
+
+def shown_samples(sw: SceneWindows, runs: list[ModelRun], settings: Settings) -> np.ndarray | None:
+    """Per instance of the focal rows: whether its samples are drawn (None: everyone's, at t_obs).
+    neighbours: the focal pedestrian and those it weighs above uniform (w > 1/N) in the first model with
+    attention."""
+    if settings.samples_for == "all":
+        return None
+    rows = focal_rows(sw, settings.focal)
+    is_focal = rows.ped_slot == np.repeat(rows.slot, rows.sizes)
+    if settings.samples_for == "focal":
+        return is_focal
+    with_attention = [r for r in runs if r.adjacency is not None]
+    if not with_attention:
+        raise VizError("--samples-for neighbours needs a model with attention (use focal or all)")
+    weight = focal_weights(rows, with_attention[0].adjacency)
+    return is_focal | (weight > 1.0 / np.repeat(rows.sizes, rows.sizes))
+
+
+def log_samples(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, shown: np.ndarray | None,
+                focal: float | None) -> None:
+    """The K sampled futures (light tint of each pedestrian's hue). All pedestrians: one entity per
+    pedestrian, K strips per row at t_obs; otherwise ``samples/shown``, per step, of the pedestrians
+    ``shown`` selects."""
+    k = run.samples.shape[1]
+    kind = style.KIND["samples"]
+    if shown is not None:
+        rows = focal_rows(sw, focal)
+        counts = np.add.reduceat(shown.astype(np.int64), np.concatenate([[0], np.cumsum(rows.sizes)[:-1]]))
+        ped = rows.ped[shown]
+        path = f"{model_root(run.label)}/samples/shown"
+        static_style(rec, path, rr.LineStrips2D, kind)
+        send(rec, path, step_times(sw, rows.win, rows.step), counts * k,
+             rr.LineStrips2D.columns(strips=strips(run.samples[ped].reshape(-1, PRED_LEN, 2), PRED_LEN),
+                                     colors=np.repeat(ped_colors(sw, "samples", ped), k, axis=0)))
+        return
+    window_of = np.repeat(np.arange(sw.num_windows), sw.windows.sizes)
+    ids = sw.windows.ped_ids
+    order = np.argsort(ids, kind="stable")
+    bounds = np.nonzero(np.diff(ids[order]))[0] + 1
+    for rows in np.split(order, bounds):
+        path = f"{model_root(run.label)}/samples/ped_{rr.escape_entity_path_part(ped_name(ids[rows[0]]))}"
+        static_style(rec, path, rr.LineStrips2D, kind, tuple(ped_colors(sw, "samples", rows[:1])[0]))
+        send(rec, path, window_times(sw, T_OBS, window_of[rows]), np.full(len(rows), k),
+             rr.LineStrips2D.columns(strips=strips(run.samples[rows].reshape(-1, PRED_LEN, 2), PRED_LEN)))
+
+
+def log_prediction_lines(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun) -> None:
+    """The best sample of each pedestrian (lowest ADE: the one best-of-K scores) and the deterministic
+    prediction (z = mu_z, when the model has one), one strip per pedestrian, from t_obs."""
+    root = model_root(run.label)
+    static_style(rec, f"{root}/best", rr.LineStrips2D, style.KIND["best"])
+    send(rec, f"{root}/best", window_times(sw, T_OBS), sw.windows.sizes,
+         rr.LineStrips2D.columns(strips=strips(best_samples(sw, run), PRED_LEN), colors=ped_colors(sw, "best")))
+    if run.mean is None:
+        return
+    static_style(rec, f"{root}/mean", rr.LineStrips2D, style.KIND["mean"])
+    send(rec, f"{root}/mean", window_times(sw, T_OBS), sw.windows.sizes,
+         rr.LineStrips2D.columns(strips=strips(run.mean, PRED_LEN), colors=ped_colors(sw, "mean")))
+
+
+# ----------------------------------------------------------------------------- metrics
 
 
 def metric_series(run: ModelRun, num_samples: int) -> list[tuple[str, str, np.ndarray, bool]]:
@@ -317,11 +613,104 @@ def metric_series(run: ModelRun, num_samples: int) -> list[tuple[str, str, np.nd
 
 
 def log_metrics(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRun], num_samples: int) -> None:
-    """Per-window ADE/FDE (best-of-K and mean prediction) of every model as time series, at t_obs."""
+    """Per-window ADE/FDE (best-of-K and mean prediction) of every model as points (one per window, at
+    its t_obs on ``frame`` and at its number on ``window``); with several models, the per-window ADE
+    difference (first model - each other: below 0, the first model is better)."""
+    times = window_times(sw, T_OBS)
     for i, run in enumerate(runs):
         for path, name, values, is_mean in metric_series(run, num_samples):
-            rec.log(path, rr.SeriesLines(colors=style.series_color(i, is_mean), names=name, widths=2.0), static=True)
-            rec.send_columns(path, indexes=window_times(sw, T_OBS), columns=rr.Scalars.columns(scalars=values))
+            rec.log(path, rr.SeriesPoints(colors=style.series_color(i, is_mean), names=name,
+                                          markers="circle" if not is_mean else "diamond", marker_sizes=3.0),
+                    static=True)
+            rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=values))
+    first = runs[0].per_window()["ade"]
+    for i, run in enumerate(runs[1:], start=1):
+        path = f"/metrics/ade_difference/{rr.escape_entity_path_part(run.label)}"
+        rec.log(path, rr.SeriesPoints(colors=style.series_color(i, False), markers="circle", marker_sizes=3.0,
+                                      names=f"{runs[0].label} - {run.label} (best-of-{num_samples} ADE)"), static=True)
+        rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=first - run.per_window()["ade"]))
+
+
+def log_scores(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRun], num_samples: int) -> None:
+    """Per window, bottom right of each model's view: its ADE/FDE there and, in a comparison, who wins."""
+    per = [r.per_window() for r in runs]
+    for i, run in enumerate(runs):
+        text = []
+        for k in range(sw.num_windows):
+            t = f"{run.label}: ADE {per[i]['ade'][k]:.2f} m, FDE {per[i]['fde'][k]:.2f} m (best of {num_samples})"
+            if len(runs) > 1:
+                others = [j for j in range(len(runs)) if j != i]
+                best = min(range(len(runs)), key=lambda j: per[j]["ade"][k])
+                t += " · best ADE here" if best == i and all(per[j]["ade"][k] > per[i]["ade"][k] for j in others) \
+                    else f" · {runs[best].label} better here" if best != i else " · tie"
+            text.append(t)
+        path = f"{overlay_root(run.label)}/score"
+        static_style(rec, path, rr.Points2D, style.READOUT, style.TEXT_RGB + (255,), show_labels=True, radius=0.1)
+        send(rec, path, window_times(sw, T_OBS), np.ones(sw.num_windows),
+             rr.Points2D.columns(positions=np.tile([[VIEW[0] / 2 - 4.2, VIEW[1] / 2 - 0.35]], (sw.num_windows, 1)),
+                                 labels=text))
+
+
+# ----------------------------------------------------------------------------- legend
+
+
+LEGEND_ROWS = 5  # entries per column
+LEGEND_COLUMN = 6.6  # legend units per column
+LEGEND_CHAR = 0.17  # legend units per label character (centred labels are placed right of their drawing)
+
+
+def log_legend(rec: rr.RecordingStream, runs: list[ModelRun], settings: Settings) -> None:
+    """A static drawing of every kind beside its name (its own small 2D view, visible on the first screen),
+    in the colours of one pedestrian."""
+    hue = np.array([7.0])
+
+    def color(kind):
+        return tuple(int(c) for c in style.ped_colors(hue, kind)[0])
+
+    entries = ["observed (8 steps)", "ground truth (dots)", f"{settings.samples} samples (pale)", "best sample",
+               "mean (z = mu_z)", "attention used (width)", "attention network", "FOCAL (ring)",
+               "PROXY gaze (not human)", "visual field (angle)"]
+    lines, line_colors, line_radii = [], [], []
+    dots, stars_, rays = [], [], []
+    for i, text in enumerate(entries):
+        x0, y = LEGEND_COLUMN * (i // LEGEND_ROWS), 0.9 * (i % LEGEND_ROWS)
+        x = np.linspace(x0, x0 + 1.4, 8)
+
+        def add(c, r, bend=0.0):
+            lines.append(np.stack([x, y + bend * ((x - x0) / 1.4) ** 2], 1)), line_colors.append(c), line_radii.append(r)
+
+        if i == 0:
+            add(color("observed"), 3.0)
+        elif i == 1:
+            add(color("ground_truth"), 1.0)
+            dots += [(xx, y) for xx in x[::2]]
+        elif i == 2:
+            for bend in (-0.3, 0.0, 0.3):
+                add(color("samples"), 0.7, bend)
+        elif i == 3:
+            add(color("best"), 1.6)
+        elif i == 4:
+            add(color("mean"), 2.2)
+        elif i == 5:
+            add(style.ATTENTION_RGB + (255,), 6.0)
+        elif i == 6:
+            add(style.NETWORK_RGB + (255,), 6.0)
+        elif i == 7:
+            rec.log(f"{LEGEND}/focal", rr.Ellipses2D(centers=[[x0 + 0.7, y]], half_sizes=[[0.3, 0.3]],
+                                                     colors=[style.FOCAL_RGB], line_radii=style.ui(2.5)), static=True)
+        elif i == 8:
+            stars_.append(star(np.array([[x0 + 0.7, y]]), 0.32)[0])
+        else:
+            rays += [np.array([[x0 + 1.4, y - 0.35], [x0, y], [x0 + 1.4, y + 0.35]])]
+    rec.log(f"{LEGEND}/lines", rr.LineStrips2D(lines, colors=line_colors, radii=[style.ui(r) for r in line_radii]),
+            static=True)
+    rec.log(f"{LEGEND}/dots", rr.Points2D(dots, colors=[color("ground_truth_steps")], radii=style.ui(3.0)), static=True)
+    rec.log(f"{LEGEND}/proxy", rr.LineStrips2D(stars_, colors=[style.PROXY_RGB], radii=style.ui(1.5)), static=True)
+    rec.log(f"{LEGEND}/field", rr.LineStrips2D(rays, colors=[style.FIELD_RGB], radii=style.ui(1.0)), static=True)
+    centres = [[LEGEND_COLUMN * (i // LEGEND_ROWS) + 1.7 + LEGEND_CHAR * len(t) / 2, 0.9 * (i % LEGEND_ROWS)]
+               for i, t in enumerate(entries)]
+    rec.log(f"{LEGEND}/text", rr.Points2D(centres, labels=entries, radii=0.01, colors=[style.TEXT_RGB],
+                                          show_labels=True), static=True)
 
 
 # ----------------------------------------------------------------------------- notes and properties
@@ -377,31 +766,60 @@ def ranking(sw: SceneWindows, runs: list[ModelRun], count: int = 10) -> str:
             "Jump to a window: pick the `window` timeline and enter its number, or the `frame` timeline and its frame.")
 
 
+def win_loss(sw: SceneWindows, runs: list[ModelRun], num_samples: int) -> str:
+    """Markdown: per other model, the windows where the first model's best-of-K ADE is lower, higher, equal."""
+    a = runs[0].per_window()["ade"]
+    lines = [f"| {runs[0].label} vs | better in | worse in | tied | mean ADE difference (m) |",
+             "|---|---:|---:|---:|---:|"]
+    for run in runs[1:]:
+        d = a - run.per_window()["ade"]
+        lines.append(f"| {run.label} | {int((d < -1e-9).sum())} | {int((d > 1e-9).sum())} | "
+                     f"{int((abs(d) <= 1e-9).sum())} | {d.mean():+.3f} |")
+    return (f"**Win/loss over the {sw.num_windows} shown windows** (best-of-{num_samples} ADE per window; "
+            f"difference = {runs[0].label} - other, below 0 = {runs[0].label} better)\n\n" + "\n".join(lines))
+
+
 def summary_markdown(sw: SceneWindows, runs: list[ModelRun], settings: Settings, data_sha256: str) -> str:
-    """The notes panel: scene, models, checkpoints, gaze source, seed and the scene's metrics."""
+    """The notes panel: (comparison: win/loss first) scene, photo, models, checkpoints, gaze source, seed,
+    the scene's metrics and how to read the drawing."""
     scope = ("all windows of the test split, so the table is the scene's result" if sw.num_windows == sw.total
              else f"{sw.num_windows} of its {sw.total} windows ({settings.selection})")
-    parts = [f"# {sw.scene}: {' vs '.join(r.label for r in runs)}",
-             f"**Scene** {sw.scene}, test split ({sw.total} windows); shown: {scope}.  \n"
+    parts = [f"# {sw.scene}: {' vs '.join(r.label for r in runs)}"]
+    if len(runs) > 1:
+        parts.append(win_loss(sw, runs, settings.samples))
+    parts += [f"**Scene** {sw.scene}, test split ({sw.total} windows); shown: {scope}.  \n"
              f"**Seed** {settings.seed}, **samples** {settings.samples} per pedestrian, "
-             f"**data** `{data_name(sw)}` (sha256 `{data_sha256[:16]}...`), **avgcn** {avgcn.__version__}.",
-             "## Models"]
+             f"**data** `{data_name(sw)}` (sha256 `{data_sha256[:16]}...`), **avgcn** {avgcn.__version__}.  \n"
+             f"**Drawn**: cones {settings.cones}, samples for {settings.samples_for}, attention values "
+             f"{'relative to uniform (w x N)' if settings.relative else 'as weights w'}.",
+             f"**Photo**: {settings.photo_note}"]
+    if settings.photo is not None:
+        parts.append(f"_{CREDIT}_")
+    parts.append("## Models")
     for i, run in enumerate(runs):
         info = run.info
         field = f"{info['field_angle']:g} degrees" if "field_angle" in info else "not used"
-        parts.append(f"**{run.label}** ({style.MODEL_PALETTE[i][0]}): model {info['model']}, variant "
+        parts.append(f"**{run.label}** (plots: {style.MODEL_PALETTE[i][0]}): model {info['model']}, variant "
                      f"{info['variant']}  \ncheckpoint `{info['checkpoint']}`  \nsha256 `{info['checkpoint_sha256']}`"
                      f"  \nvisual field: {field}  \ngaze source: {gaze_note(info['gaze_source'])}"
                      + (f"  \ncoordinate frame: {info['frame']}" if "frame" in info else ""))
     parts += ["## Metrics over the shown windows", metrics_table(runs, settings.samples)]
     if len(runs) > 1:
         parts.append(ranking(sw, runs))
-    parts.append("## Reading the scene\nGrey: observed track (8 steps); green: ground truth (12); light fan: the "
-                 f"{settings.samples} samples per pedestrian; dark line: mean prediction (z = mu_z); red circles: "
-                 "attention of the focal pedestrian (magenta), radius proportional to the weight, value beside it; cones: visual "
-                 "field along the last observed velocity (arrows, 1 s). Timelines: `frame` plays the windows "
-                 "(observed steps, then futures; the focal pedestrian changes every step from t_obs), `window` "
-                 "jumps between windows.")
+    parts.append(
+        "## Reading the scene\nOne colour per pedestrian (its id modulo 12 hues): dark thick line = observed track "
+        f"(8 steps); thin line with dots = ground truth (12 steps); pale fan = the {settings.samples} samples; "
+        "medium line = the best sample (lowest ADE, the one best-of-K scores); dark line = mean prediction "
+        "(z = mu_z). From t_obs one pedestrian per step is FOCAL (magenta ring; each in turn unless --focal): "
+        "labels read `id . weight` (the weight the focal pedestrian gives that neighbour, after the visual "
+        "field; the focal label carries its self-weight, which gets no line); red lines from the focal "
+        "pedestrian, width by that weight; light red lines underneath = the attention network's own weights "
+        "before the visual field; gold stars = PROXY gaze points (computed from the trajectories: own position "
+        "and collision risks; NOT human gaze); grey rays = the visual field's angle (the model's field has no "
+        "range). Attention, stars and cones are drawn where the pedestrians are at that step; the values are "
+        "those the model computed at t_obs. Each window is re-centred and zoomed to fit its tracks and "
+        "predictions; the grid is 1 m. Timelines: `frame` plays the windows, `window` jumps between them "
+        "(and plots the metrics against window numbers).")
     return "\n\n".join(parts)
 
 
@@ -422,6 +840,44 @@ def log_notes(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRun], s
                      f"|---|---:|---:|---:|---:|\n{rows}")
     rec.log("/notes/window", rr.TextDocument.from_fields(media_type=rr.MediaType.MARKDOWN), static=True)
     rec.send_columns("/notes/window", indexes=window_times(sw, 0), columns=rr.TextDocument.columns(text=[ascii_only(t) for t in texts]))
+    log_attention_notes(rec, sw, [r for r in runs if r.adjacency is not None], settings)
+
+
+def log_attention_notes(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRun], settings: Settings,
+                        top: int = 6) -> None:
+    """Per step from t_obs: the focal pedestrian's self-weight and its largest weights, before and after
+    the visual field, for every model with attention."""
+    if not runs:
+        return
+    rows = focal_rows(sw, settings.focal)
+    ends = np.cumsum(rows.sizes)
+    per_run = [(r, focal_weights(rows, r.adjacency), focal_weights(rows, r.network) if r.network is not None else None)
+               for r in runs]
+    texts, done = [], {}
+    for i in range(len(rows.win)):
+        key = (int(rows.win[i]), int(rows.slot[i]))
+        if key in done:
+            texts.append(done[key])
+            continue
+        a, b = ends[i] - rows.sizes[i], ends[i]
+        ids = sw.windows.ped_ids[rows.ped[a:b]]
+        me = int(rows.slot[i])
+        n = int(rows.sizes[i])
+        parts = [f"**FOCAL {ped_name(ids[me])}** ({n} pedestrians, uniform weight 1/N = {1 / n:.2f})"]
+        for run, used, net in per_run:
+            u, w = used[a:b], (net[a:b] if net is not None else None)
+            head = f"**{run.label}**: self-weight {u[me]:.2f}" + (f" (network {w[me]:.2f})" if w is not None else "")
+            order = [j for j in np.argsort(-u, kind="stable") if j != me][:top]
+            table = "| neighbour | used | x N |" + (" network |" if w is not None else "") + "\n|---:|---:|---:|" + \
+                ("---:|" if w is not None else "")
+            for j in order:
+                table += f"\n| {ped_name(ids[j])} | {u[j]:.2f} | {u[j] * n:.1f} |" + (f" {w[j]:.2f} |" if w is not None else "")
+            parts.append(head + "\n\n" + table)
+        done[key] = ascii_only("\n\n".join(parts))
+        texts.append(done[key])
+    rec.log("/notes/attention", rr.TextDocument.from_fields(media_type=rr.MediaType.MARKDOWN), static=True)
+    rec.send_columns("/notes/attention", indexes=step_times(sw, rows.win, rows.step),
+                     columns=rr.TextDocument.columns(text=texts))
 
 
 def property_key(label: str) -> str:
@@ -438,7 +894,9 @@ def log_properties(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRu
         samples=settings.samples, data_sha256=sw.windows.data_sha256, package_version=avgcn.__version__,
         models=",".join(r.label for r in runs), model=first["model"], variant=first["variant"],
         checkpoint=first["checkpoint"], checkpoint_sha256=first["checkpoint_sha256"],
-        focal="each in turn" if settings.focal is None else ped_name(settings.focal)))
+        focal="each in turn" if settings.focal is None else ped_name(settings.focal), cones=settings.cones,
+        samples_for=settings.samples_for, relative_attention=settings.relative,
+        photo=",".join(f"{k} {v}" for k, v in settings.photo.sha256.items()) if settings.photo else "none"))
     for run in runs:
         rec.send_property(property_key(run.label), rr.AnyValues(label=run.label, **run.info))
 
@@ -446,36 +904,45 @@ def log_properties(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRu
 def recording_id(sw: SceneWindows, runs: list[ModelRun], settings: Settings) -> str:
     """A recording id fixed by the content (same inputs -> same id)."""
     key = "|".join([sw.scene, sw.windows.data_sha256, ",".join(map(str, sw.index.tolist())), str(settings.seed),
-                    str(settings.samples), str(settings.focal)] + [f"{r.label}:{r.info['checkpoint_sha256']}" for r in runs])
+                    str(settings.samples), str(settings.focal), settings.cones, settings.samples_for,
+                    str(settings.relative), str(settings.photo.sha256 if settings.photo else None)] + [f"{r.label}:{r.info['checkpoint_sha256']}" for r in runs])
     return str(uuid.uuid5(uuid.NAMESPACE_URL, "avgcn-dashboard:" + hashlib.sha256(key.encode()).hexdigest()))
 
 
 # ----------------------------------------------------------------------------- blueprint
 
 
-def scene_bounds(sw: SceneWindows, margin: float = 1.0) -> rrb.VisualBounds2D:
-    """View bounds covering every shown track (in the flipped, y-up frame of /scene/world)."""
-    pts = np.concatenate([sw.windows.obs.reshape(-1, 2), sw.windows.fut.reshape(-1, 2)])
-    lo, hi = pts.min(0) - margin, pts.max(0) + margin
-    return rrb.VisualBounds2D(x_range=[float(lo[0]), float(hi[0])], y_range=[float(-hi[1]), float(-lo[1])])
+def view_bounds() -> rrb.VisualBounds2D:
+    """The fixed view box every window is fitted into (see ``framing``)."""
+    return rrb.VisualBounds2D(x_range=[-VIEW[0] / 2, VIEW[0] / 2], y_range=[-VIEW[1] / 2, VIEW[1] / 2])
 
 
-def build_blueprint(sw: SceneWindows, labels: list[str]) -> rrb.Blueprint:
-    """One 2D view per model (shared data + that model), ADE and FDE time series, the window and the notes."""
-    bounds = scene_bounds(sw)
+def build_blueprint(sw: SceneWindows, labels: list[str], with_attention: bool = True) -> rrb.Blueprint:
+    """One 2D view per model (shared data + that model), then the legend, ADE and FDE points (and their
+    difference in a comparison), the focal pedestrian's attention, the window and the notes."""
     views = []
     for label in labels:
-        hide = [f"- {model_root(other)}/**" for other in labels if other != label]
+        hide = [f"- {root(other)}/**" for other in labels if other != label for root in (model_root, overlay_root)]
         views.append(rrb.Spatial2DView(origin=SCENE, contents=[f"+ {SCENE}/**", *hide], name=f"{label}: scene (m)",
-                                       background=style.BACKGROUND, visual_bounds=bounds))
-    side = rrb.Vertical(
-        rrb.TimeSeriesView(origin="/metrics/ade", name="ADE per window (m)"),
-        rrb.TimeSeriesView(origin="/metrics/fde", name="FDE per window (m)"),
-        rrb.TextDocumentView(origin="/notes/window", name="window"),
-        rrb.TextDocumentView(origin="/notes/summary", name="notes"),
-        row_shares=[1, 1, 1.3, 1.7])
+                                       background=style.BACKGROUND, visual_bounds=view_bounds()))
+    panels = [rrb.Spatial2DView(origin=LEGEND, name="legend", background=style.BACKGROUND,
+                                visual_bounds=rrb.VisualBounds2D(x_range=[-0.3, 2 * LEGEND_COLUMN - 0.2],
+                                                                 y_range=[-0.5, 0.9 * LEGEND_ROWS])),
+              rrb.TimeSeriesView(origin="/metrics/ade", name="ADE per window (m)"),
+              rrb.TimeSeriesView(origin="/metrics/fde", name="FDE per window (m)")]
+    shares = [1.7, 0.9, 0.9]
+    if len(labels) > 1:
+        panels.append(rrb.TimeSeriesView(origin="/metrics/ade_difference", name=f"ADE {labels[0]} - other (m)"))
+        shares.append(1)
+    if with_attention:
+        panels.append(rrb.TextDocumentView(origin="/notes/attention", name="attention of the focal pedestrian"))
+        shares.append(1.6)
+    panels += [rrb.TextDocumentView(origin="/notes/window", name="window"),
+               rrb.TextDocumentView(origin="/notes/summary", name="notes")]
+    shares += [1.2, 1.6]
+    side = rrb.Vertical(*panels, row_shares=shares)
     return rrb.Blueprint(
-        rrb.Horizontal(*views, side, column_shares=[3] * len(views) + [2]),
+        rrb.Horizontal(*views, side, column_shares=[3] * len(views) + [1.6]),
         rrb.TimePanel(timeline="frame", state="collapsed"),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
@@ -517,19 +984,31 @@ def log_everything(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRu
     """All entities of the recording, column-wise."""
     labels = [r.label for r in runs]
     log_properties(rec, sw, runs, settings)
-    log_world(rec, labels)
+    log_world(rec, settings.photo, sw.extent)
     log_clears(rec, sw, labels)  # first: a window's own rows must come after its clear
+    frame = framing(sw, runs)
+    log_framing(rec, sw, frame)
+    log_readout(rec, sw)
+    log_legend(rec, runs, settings)
     log_notes(rec, sw, runs, settings)
     log_observed(rec, sw)
     log_ground_truth(rec, sw)
     log_pedestrians(rec, sw)
     log_velocity(rec, sw)
-    for i, run in enumerate(runs):
-        log_visual_field(rec, sw, run, i)
-        log_attention(rec, sw, run, i, settings.focal)
-        log_samples(rec, sw, run, i)
-        log_mean(rec, sw, run, i)
+    shown = shown_samples(sw, runs, settings)
+    targets = None
+    for run in runs:
+        log_visual_field(rec, sw, run, settings, frame)
+        if run.adjacency is not None:
+            if targets is None and run.info.get("gaze_source") == "proxy":
+                targets = proxy_targets(sw)
+            log_attention(rec, sw, run, settings, frame.scale, targets if run.info.get("gaze_source") == "proxy" else None)
+        else:
+            log_labels(rec, sw, run)
+        log_samples(rec, sw, run, shown, settings.focal)
+        log_prediction_lines(rec, sw, run)
     log_metrics(rec, sw, runs, settings.samples)
+    log_scores(rec, sw, runs, settings.samples)
 
 
 def write_recording(out: Path | None, sw: SceneWindows, runs: list[ModelRun], settings: Settings,
@@ -538,6 +1017,9 @@ def write_recording(out: Path | None, sw: SceneWindows, runs: list[ModelRun], se
     the viewer at ``connect``; returns {'path', 'bytes', 'seconds', 'recording_id'}."""
     if len({r.label for r in runs}) != len(runs):
         raise VizError("model labels must differ")
+    if len(runs) > len(style.MODEL_PALETTE):
+        raise VizError(f"at most {len(style.MODEL_PALETTE)} models per recording")
+    settings.check()
     if out is None and connect is None:
         raise VizError("nothing to do: give an output file or --connect")
     for run in runs:
@@ -551,7 +1033,8 @@ def write_recording(out: Path | None, sw: SceneWindows, runs: list[ModelRun], se
     rec = rr.RecordingStream(APP_ID, recording_id=rid)
     sinks = ([rr.FileSink(str(tmp))] if tmp is not None else []) + ([rr.GrpcSink(connect)] if connect else [])
     try:
-        rec.set_sinks(*sinks, default_blueprint=build_blueprint(sw, [r.label for r in runs]))
+        rec.set_sinks(*sinks, default_blueprint=build_blueprint(sw, [r.label for r in runs],
+                                                                 any(r.adjacency is not None for r in runs)))
         log_everything(rec, sw, runs, settings)
         rec.flush()
         rec.disconnect()  # writes the footer

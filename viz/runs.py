@@ -38,6 +38,7 @@ class SceneWindows:
     index: np.ndarray  # (W,) window numbers in the split
     total: int  # windows in the split
     data_dir: str = ""
+    extent: np.ndarray | None = None  # (2, 2) [min, max] of every track of the split (m): the photo's crop
 
     @property
     def num_windows(self) -> int:
@@ -58,12 +59,14 @@ class SceneWindows:
         """The windows at ``positions`` (indices into this set)."""
         positions = np.asarray(positions, dtype=np.int64)
         return SceneWindows(self.scene, self.windows.subset(positions), self.index[positions], self.total,
-                            self.data_dir)
+                            self.data_dir, self.extent)
 
 
 def all_windows(scene: str, windows: Windows, data_dir: str | Path = "") -> SceneWindows:
     """Every window of the split."""
-    return SceneWindows(scene, windows, np.arange(windows.num_windows), windows.num_windows, str(data_dir))
+    pts = np.concatenate([windows.obs.reshape(-1, 2), windows.fut.reshape(-1, 2)])
+    return SceneWindows(scene, windows, np.arange(windows.num_windows), windows.num_windows, str(data_dir),
+                        np.stack([pts.min(0), pts.max(0)]).astype(np.float64))
 
 
 def window_range(windows: Windows) -> str:
@@ -147,6 +150,7 @@ class ModelRun:
     mean_ade_sum: np.ndarray | None = None
     mean_fde_sum: np.ndarray | None = None
     sizes: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # (W,) pedestrians
+    network: list[np.ndarray] | None = None  # per window (N, N): the attention network's rows (before the field)
 
     @property
     def field_angle(self) -> float | None:
@@ -180,7 +184,8 @@ class ModelRun:
         return ModelRun(self.label, self.info, self.samples[rows], pick(self.mean, rows),
                         None if self.adjacency is None else [self.adjacency[p] for p in positions],
                         self.ade_sum[positions], self.fde_sum[positions], pick(self.mean_ade_sum),
-                        pick(self.mean_fde_sum), self.sizes[positions])
+                        pick(self.mean_fde_sum), self.sizes[positions],
+                        None if self.network is None else [self.network[p] for p in positions])
 
 
 def portable_name(path: str | Path, data_dir: str | Path | None = None) -> str:
@@ -246,7 +251,8 @@ def run_model(label: str, predictor, sw: SceneWindows, num_samples: int, seed: i
     means = np.zeros((win.num_peds, PRED_LEN, 2), np.float32)
     sums = {k: np.zeros(win.num_windows) for k in ("ade", "fde", "mean_ade", "mean_fde")}
     adjacency: list[np.ndarray | None] = [None] * win.num_windows
-    has_mean = has_adj = True
+    network: list[np.ndarray | None] = [None] * win.num_windows
+    has_mean = has_adj = has_net = True
     with one_thread():
         for batch, pred in predict_windows(predictor, win, num_samples, seed):
             if pred.samples.shape[0] != num_samples:
@@ -268,9 +274,16 @@ def run_model(label: str, predictor, sw: SceneWindows, num_samples: int, seed: i
             else:
                 for b, (i, k) in enumerate(zip(w, batch.mask.sum(1).tolist())):
                     adjacency[i] = adj[b, :k, :k].float().numpy()
+            att = pred.extras.get("attention")
+            if att is None:
+                has_net = False
+            else:
+                for b, (i, k) in enumerate(zip(w, batch.mask.sum(1).tolist())):
+                    network[i] = att[b, :k, :k].float().numpy()
     mean_sums = (sums["mean_ade"], sums["mean_fde"]) if has_mean else (None, None)
     return ModelRun(label, describe(predictor, sw.data_dir or None), samples, means if has_mean else None,
-                    adjacency if has_adj else None, sums["ade"], sums["fde"], *mean_sums, win.sizes.copy())
+                    adjacency if has_adj else None, sums["ade"], sums["fde"], *mean_sums, win.sizes.copy(),
+                    network if has_net else None)
 
 
 # ----------------------------------------------------------------------------- default selection
