@@ -16,7 +16,7 @@ import torch
 import typer
 from typer.core import TyperGroup
 
-from avgcn import __version__, release, report, train
+from avgcn import __version__, release, report, sweep, train
 from avgcn.checkpoint import CheckpointError
 from avgcn.config import ALPHA, BETA, CACHE_ENV, DATA_ENV, FIELD_ANGLE_DEG, NUM_SAMPLES, SGAN_DIR_ENV, VARIANTS
 from avgcn.data import (LOCATIONS, DataError, bench_cache, check_data_folder, clear_cache, locate_data_dir,
@@ -97,7 +97,7 @@ def user_errors(command):
     def wrapper(*args, **kwargs):
         try:
             return command(*args, **kwargs)
-        except (DataError, ModelError, CheckpointError, ConfigError, OSError) as e:
+        except (DataError, ModelError, CheckpointError, ConfigError, sweep.SweepError, OSError) as e:
             typer.echo(f"error: {one_line(e) or type(e).__name__}", err=True)
             raise typer.Exit(1) from None
 
@@ -434,6 +434,109 @@ def train_fold_cmd(
                                seed=seed, resume=resume, epochs=epochs, max_batches=max_batches)
         for kind, best in res.items():
             typer.echo(f"{s} " + train.trained_summary(kind, out_dir / f"{s}-{kind}.pt", best))
+
+
+# ----------------------------------------------------------------------------- sweeps (Ray)
+# The work lives in avgcn.sweep; ray is imported only when a sweep runs trainings.
+
+sweep_app = typer.Typer(
+    help="Grids of trainings (folds x variants x training seeds x option values) on Ray: on this "
+    "machine (a local Ray instance, started and stopped by the command) or on a cluster (--address). "
+    "See docs/sweep.md.",
+    no_args_is_help=True,
+)
+app.add_typer(sweep_app, name="sweep")
+SweepDirArg = Annotated[Path, typer.Argument(help="The sweep folder (--out of `avgcn sweep train`).", show_default=False)]
+
+
+def _int_list(value: str, what: str) -> list[int]:
+    try:
+        return [int(v) for v in report.split_list(value)]
+    except ValueError:
+        raise sweep.SweepError(f"{what}: expected comma-separated integers, got {value!r}") from None
+
+
+@sweep_app.command("train")
+@user_errors
+def sweep_train_cmd(
+    out: Annotated[Path, typer.Option(help="Sweep folder: DIR/COMBO/SCENE-VARIANT.pt (seed 0), "
+                                      "DIR/COMBO/seedN/... , DIR/logs/, DIR/sweep.json.", show_default=False)],
+    scenes: Annotated[str, typer.Option("--scenes", help="Folds, comma-separated, or 'all'.")] = "all",
+    variants: Annotated[str, typer.Option(help="Predictor variants, comma-separated.")] = ",".join(VARIANTS),
+    seeds: Annotated[str, typer.Option(help="Training seeds, comma-separated.")] = "0",
+    recipe: TrainRecipeOpt = None,
+    epochs: Annotated[Optional[int], typer.Option(
+        min=1, show_default=False, help="Epochs of every training (default: the recipe's).")] = None,
+    set_: Annotated[Optional[list[str]], typer.Option(
+        "--set", show_default=False, help="KEY=V1,V2,...: a training option and its values (repeatable); the "
+        "grid is the product of all of them, e.g. --set field_angle=90,120,150. Any field of the training "
+        "configs (a wrong key lists them).")] = None,
+    gaze: TrainGazeOpt = "proxy",
+    address: Annotated[Optional[str], typer.Option(
+        show_default=False, help="Join a running Ray cluster (auto or HOST:PORT); default: a local Ray "
+        "instance for this command only.")] = None,
+    cpus_per_trial: Annotated[int, typer.Option(min=1, help="CPUs (and torch threads) per trial.")] = 1,
+    max_concurrent: Annotated[Optional[int], typer.Option(
+        min=1, show_default=False, help="At most this many trials at once (default: as many as the CPUs allow; "
+        "locally it also sizes the instance).")] = None,
+    max_retries: Annotated[int, typer.Option(min=0, help="Retries of a trial that raised or whose worker died.")] = 2,
+    shared_data: Annotated[bool, typer.Option(
+        "--shared-data", help="Workers read --data at the same path (a shared filesystem); default: the "
+        "fold's files are shipped through Ray's object store, once per node.")] = False,
+    data: DataOpt = None,
+) -> None:
+    """Train a grid of attention networks and predictors, one Ray task each.
+
+    Finished trials (same settings) are skipped, interrupted ones resume from their .last file, a
+    changed setting in the same folder is refused. Failed trials are retried, then listed; the exit
+    code is 1 if any failed. Evaluate with `avgcn sweep eval DIR`.
+    """
+    scene_list = report.parse_scenes(scenes)
+    seed_list = _int_list(seeds, "--seeds")
+    recipe_name = (recipe or Recipe.fast).value
+    trials = sweep.plan(scene_list, report.split_list(variants), seed_list, recipe_name, sweep.parse_sets(set_ or []),
+                        epochs=epochs, gaze=gaze)
+    opts = sweep.SweepOptions(address=address, cpus_per_trial=cpus_per_trial, max_concurrent=max_concurrent,
+                              max_retries=max_retries, shared_data=shared_data)
+    request = {"scenes": scene_list, "variants": report.split_list(variants), "seeds": seed_list, "recipe": recipe_name,
+               "epochs": epochs, "set": list(set_ or []), "gaze": gaze}
+    typer.echo(f"{len(trials)} trials ({sum(t.kind == 'attention' for t in trials)} attention networks) into {out}; "
+               f"Ray: {address or 'local instance'}", err=True)
+    result = sweep.run_sweep(trials, resolve_data_dir(data), out, opts, request=request)
+    typer.echo(result.summary())
+    if result.failed:
+        raise typer.Exit(1)
+
+
+@sweep_app.command("eval")
+@user_errors
+def sweep_eval_cmd(
+    directory: SweepDirArg,
+    samples: Annotated[int, typer.Option("--samples", "-k", min=1, help="Samples per window K for best-of-K.")] = NUM_SAMPLES,
+    fmt: Annotated[Format, typer.Option(
+        "--format", help="table: the Markdown summary; json: the JSON document (both are written to DIR).")] = Format.table,
+    data: DataOpt = None,
+) -> None:
+    """Evaluate a sweep's finished predictors on their folds' test splits; write DIR/summary.md and .json.
+
+    Per option combination, scene and variant: mean ± std over training seeds and each seed's value,
+    and the paired differences between variants that share seeds. The table is the per-window
+    best-of-K (Social-GAN protocol); the JSON also holds the per-pedestrian one.
+    """
+    result = sweep.sweep_eval(directory, resolve_data_dir(data), samples, progress=True)
+    md, js = sweep.write_summary(directory, result)
+    typer.echo(report.to_json(result) if fmt is Format.json else md.read_text())
+    typer.echo(f"wrote {md} and {js}", err=True)
+
+
+@sweep_app.command("status")
+@user_errors
+def sweep_status_cmd(directory: SweepDirArg) -> None:
+    """List a sweep's trials: done, running, interrupted, failed (with its error) or pending."""
+    rows = sweep.sweep_status(directory)
+    typer.echo(report.text_table(["trial", "state", "detail"], [[r["id"], r["state"], r["detail"]] for r in rows], left=3))
+    counts = {s: sum(r["state"] == s for r in rows) for s in dict.fromkeys(r["state"] for r in rows)}
+    typer.echo(", ".join(f"{n} {s}" for s, n in counts.items()))
 
 
 # ----------------------------------------------------------------------------- evaluation

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
 
@@ -87,6 +88,9 @@ def _load_splits(data_dir: str | Path, scene: str, holdout: str = "") -> tuple[W
     return load_split(data_dir, scene, "train"), load_split(data_dir, scene, "val")
 
 
+# called after each epoch with its metadata and whether it is the new best (OUT rewritten)
+EpochHook = Callable[[dict, bool], None]
+
 # settings a resumed training may change: the length of the schedule and where files are
 RESUMABLE_CHANGES = ("epochs", "max_batches", "attention_checkpoint", "extra")
 
@@ -153,8 +157,9 @@ def attention_val_loss(net: AttentionNet, windows: Windows, gaze, beta: float) -
 
 
 def train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: str | Path, resume: bool = False,
-                    quiet: bool = False) -> dict:
-    """Train the attention network of fold ``cfg.scene``; returns the best checkpoint's metadata."""
+                    quiet: bool = False, on_epoch: EpochHook | None = None) -> dict:
+    """Train the attention network of fold ``cfg.scene``; returns the best checkpoint's metadata.
+    ``on_epoch(meta, improved)`` is called after each epoch's files are written."""
     out = Path(out)
     gaze = gaze_source(cfg.gaze)
     train, val = _load_splits(data_dir, cfg.scene)
@@ -198,6 +203,8 @@ def train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: str | 
                 save_checkpoint(out, "attention", asdict(net.cfg), net.state_dict(), meta)
             save_checkpoint(last_path(out), "attention", asdict(net.cfg), net.state_dict(), meta,
                             optimizer=opt.state_dict(), rng=rng.bit_generator.state, best=best)
+            if on_epoch is not None:
+                on_epoch(meta, best is meta)
     return best
 
 
@@ -241,8 +248,9 @@ def validate(model: GCNPredictor, windows: Windows, num_samples: int, seed: int 
 
 
 def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | Path, resume: bool = False,
-                    quiet: bool = False) -> dict:
-    """Train the predictor of fold ``cfg.scene`` and variant ``cfg.variant``; best on validation ADE."""
+                    quiet: bool = False, on_epoch: EpochHook | None = None) -> dict:
+    """Train the predictor of fold ``cfg.scene`` and variant ``cfg.variant``; best on validation ADE.
+    ``on_epoch(meta, improved)`` is called after each epoch's files are written."""
     out = Path(out)
     train, val = _load_splits(data_dir, cfg.scene, cfg.holdout)
     torch.manual_seed(cfg.seed)
@@ -301,6 +309,8 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
             save_checkpoint(last_path(out), "predictor", model.cfg.as_dict(), model.state_dict(),
                             meta, optimizer=opt.state_dict(), rng=rng.bit_generator.state, torch_rng=gen.get_state(),
                             best=best)
+            if on_epoch is not None:
+                on_epoch(meta, best is meta)
     return best
 
 

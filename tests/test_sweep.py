@@ -1,0 +1,176 @@
+"""avgcn sweep on a local Ray instance (one for the module, 2 CPUs): a 2-fold x 1-variant x 2-seed
+grid, resumption, a changed config refused, a killed worker retried, a final failure reported,
+determinism (concurrent == one after another, bitwise), eval and status. Tiny data: the first
+40 frames of each file of two folds, one batch per epoch."""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+import torch
+from typer.testing import CliRunner
+
+from avgcn.checkpoint import load_checkpoint
+from avgcn.evaluate import AvgcnPredictor
+from avgcn.sweep import CRASH_ENV, SweepError, SweepOptions, parse_sets, plan, run_sweep, sweep_eval, sweep_status
+from cli import app
+
+ray = pytest.importorskip("ray")
+TINY = ["max_batches=1", "val_samples=2"]  # one batch per epoch, 2 validation samples
+SCENES = ("univ", "zara1")
+
+
+@pytest.fixture(scope="module")
+def tiny_data(data_dir, tmp_path_factory) -> Path:
+    """The first 40 frames of every file of the two folds (a few windows of 20 frames each, in seconds)."""
+    root = tmp_path_factory.mktemp("tiny-data")
+    for scene in SCENES:
+        for path in sorted((data_dir / scene).glob("*/*.txt")):
+            lines = path.read_text().splitlines(keepends=True)
+            frames = sorted({float(line.split()[0]) for line in lines if line.strip()})[:40]
+            dest = root / path.relative_to(data_dir)
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            dest.write_text("".join(line for line in lines if line.strip() and float(line.split()[0]) <= frames[-1]))
+    return root
+
+
+@pytest.fixture(scope="module")
+def local_ray(_session_cache, tmp_path_factory):
+    """One local Ray instance for the module; its workers cache windows in the tests' cache and read
+    the crash markers of CRASH_ENV. Stopped at the end (no process left behind)."""
+    crash = tmp_path_factory.mktemp("crash")
+    saved = {k: os.environ.get(k) for k in ("AVGCN_CACHE", CRASH_ENV)}
+    os.environ.update({"AVGCN_CACHE": str(_session_cache), CRASH_ENV: str(crash)})
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+    try:
+        yield crash
+    finally:
+        ray.shutdown()
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def grid(scenes=SCENES, variants=("agcn",), seeds=(0, 1), epochs=1, extra=()):
+    return plan(scenes, variants, seeds, "fast", parse_sets([*TINY, *extra]), epochs=epochs)
+
+
+def arm(crash: Path, trial_id: str) -> Path:
+    marker = crash / trial_id.replace("/", "__")
+    marker.touch()
+    return marker
+
+
+def state_dicts(path: Path) -> dict:
+    return load_checkpoint(path)["state_dict"]
+
+
+def assert_same_weights(a: Path, b: Path) -> None:
+    sa, sb = state_dicts(a), state_dicts(b)
+    assert sa.keys() == sb.keys()
+    for k in sa:
+        assert torch.equal(sa[k], sb[k]), (a, k)
+
+
+def test_grid_trains_every_trial_then_skips_and_refuses_a_changed_config(local_ray, tiny_data, tmp_path):
+    trials = grid()
+    assert sum(t.kind == "attention" for t in trials) == 4 and len(trials) == 8
+    out = tmp_path / "sweep"
+    result = run_sweep(trials, tiny_data, out)
+    assert [x.state for x in result.trials] == ["done"] * 8, result.summary()
+    # the team's layout: seed 0 at the combination's root, seed N in seedN/; attention likewise
+    pred = {t.id: t for t in trials if t.kind == "predictor"}
+    combo = next(iter(pred.values())).combo
+    assert combo == "max_batches=1,val_samples=2"
+    for scene in SCENES:
+        for rel in (f"{combo}/{scene}-agcn.pt", f"{combo}/seed1/{scene}-agcn.pt",
+                    f"max_batches=1/{scene}-attention.pt", f"max_batches=1/seed1/{scene}-attention.pt"):
+            assert (out / rel).is_file() and (out / (rel + ".last")).is_file(), rel
+        # what `avgcn eval --checkpoint DIR/COMBO` reads
+        assert AvgcnPredictor.from_checkpoint(scene, "agcn", str(out / combo)).meta["train_config"]["seed"] == 0
+    # a predictor used its own fold's and seed's attention network
+    meta = load_checkpoint(out / combo / "seed1" / "zara1-agcn.pt")["meta"]
+    assert meta["train_config"]["attention_checkpoint"] == "max_batches=1/seed1/zara1-attention.pt"
+    assert meta["attention_meta"]["train_config"]["seed"] == 1 and meta["attention_meta"]["train_config"]["scene"] == "zara1"
+    assert len(list((out / "logs").glob("*.log"))) == 8
+    assert "epoch 1/1 val_ade" in (out / "logs" / f"{combo}__seed1__univ-agcn.log").read_text()
+    assert {r["state"] for r in sweep_status(out)} == {"done"}
+
+    mtimes = {p: p.stat().st_mtime_ns for p in out.rglob("*.pt*")}
+    again = run_sweep(trials, tiny_data, out)
+    assert [x.state for x in again.trials] == ["skipped"] * 8
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*.pt*")} == mtimes
+
+    with pytest.raises(SweepError, match=r"other settings \(epochs 1 -> 2\)"):
+        run_sweep(grid(epochs=2), tiny_data, out)
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*.pt*")} == mtimes
+
+
+def test_concurrent_equals_sequential_bitwise_and_eval(local_ray, tiny_data, tmp_path):
+    trials = grid(scenes=("univ",), variants=("gcn", "vgcn"), seeds=(0,), epochs=2)
+    both = run_sweep(trials, tiny_data, tmp_path / "both", SweepOptions(max_concurrent=2))
+    one = run_sweep(trials, tiny_data, tmp_path / "one", SweepOptions(max_concurrent=1))
+    assert not both.failed and not one.failed
+    for t in trials:
+        for suffix in ("", ".last"):
+            assert_same_weights(tmp_path / "both" / (t.path + suffix), tmp_path / "one" / (t.path + suffix))
+
+    result = sweep_eval(tmp_path / "both", tiny_data, samples=3)
+    entry = result["combos"][trials[0].combo]["scenes"]["univ"]
+    for v in ("gcn", "vgcn"):
+        for protocol in ("per_window", "per_pedestrian"):
+            assert entry["variants"][v][protocol]["ade"]["n"] == 1
+    w = entry["variants"]["vgcn"]["per_window"]["ade"]["seeds"][0] - entry["variants"]["gcn"]["per_window"]["ade"]["seeds"][0]
+    assert entry["paired"]["vgcn - gcn"]["per_window"]["ade"]["mean"] == pytest.approx(w)
+    # the per-pedestrian minimum is never above the per-window one
+    assert (entry["variants"]["gcn"]["per_pedestrian"]["ade"]["mean"]
+            <= entry["variants"]["gcn"]["per_window"]["ade"]["mean"] + 1e-9)
+
+
+def test_killed_worker_is_retried_and_resumes_where_it_stopped(local_ray, tiny_data, tmp_path):
+    trials = grid(scenes=("univ",), variants=("gcn",), seeds=(0,), epochs=2)
+    marker = arm(local_ray, trials[0].id)  # the worker ends itself (os._exit) after epoch 1
+    crashed = run_sweep(trials, tiny_data, tmp_path / "crashed", SweepOptions(max_retries=1))
+    assert not marker.exists() and crashed.trials[0].state == "done" and crashed.trials[0].attempts == 2
+    log = (tmp_path / "crashed" / "logs" / trials[0].log_name).read_text()
+    assert "start attempt 2" in log and "resuming after epoch 1" in log
+    clean = run_sweep(trials, tiny_data, tmp_path / "clean")
+    for suffix in ("", ".last"):
+        assert_same_weights(tmp_path / "crashed" / (trials[0].path + suffix), tmp_path / "clean" / (trials[0].path + suffix))
+
+
+def test_final_failure_is_listed_the_others_go_on_exit_code_1(local_ray, tiny_data, tmp_path):
+    out = tmp_path / "sweep"
+    ids = [t.id for t in grid(scenes=("univ",), variants=("gcn", "vgcn"), seeds=(0,), epochs=2)]
+    arm(local_ray, ids[1])
+    result = CliRunner().invoke(app, ["sweep", "train", "--out", str(out), "--scenes", "univ", "--variants", "gcn,vgcn",
+                                      "--seeds", "0", "--epochs", "2", "--set", TINY[0], "--set", TINY[1],
+                                      "--max-retries", "0", "--data", str(tiny_data)])
+    assert result.exit_code == 1, result.output
+    assert f"failed: {ids[1]} (after 1 attempt(s)):" in result.stdout and "1 trained" in result.stdout
+    status = {r["id"]: r for r in sweep_status(out)}
+    assert status[ids[0]]["state"] == "done" and status[ids[1]]["state"] == "failed" and status[ids[1]]["detail"]
+    status_cli = CliRunner().invoke(app, ["sweep", "status", str(out)])
+    assert status_cli.exit_code == 0 and "1 done, 1 failed" in status_cli.stdout
+
+
+def test_set_keys_and_values_are_checked(tmp_path):
+    with pytest.raises(SweepError, match=r"unknown --set key 'field_angel'; valid keys: .*field_angle"):
+        parse_sets(["field_angel=90"])
+    with pytest.raises(SweepError, match="is not a float"):
+        parse_sets(["lr=fast"])
+    sets = parse_sets(["field_angle=90,120", "rotate=true", "max_batches=none"])
+    assert sets == {"field_angle": [90.0, 120.0], "rotate": [True], "max_batches": [None]}
+    trials = plan(["univ"], ["gcn", "avgcn"], [0, 2], sets=parse_sets(["field_angle=90,120"]))
+    # one attention network per fold and seed, shared by both field angles (they do not change it)
+    assert sorted(t.id for t in trials if t.kind == "attention") == ["default/seed2/univ-attention", "default/univ-attention"]
+    assert {t.combo for t in trials if t.kind == "predictor"} == {"field_angle=90.0", "field_angle=120.0"}
+    result = CliRunner().invoke(app, ["sweep", "train", "--out", str(tmp_path), "--set", "nope=1"])
+    assert result.exit_code == 1 and result.stderr.startswith("error: unknown --set key 'nope'; valid keys:")
+    assert len(result.stderr.strip().splitlines()) == 1
+    result = CliRunner().invoke(app, ["sweep", "status", str(tmp_path)])
+    assert result.exit_code == 1 and "not a sweep folder" in result.stderr and "Traceback" not in result.output
