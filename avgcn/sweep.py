@@ -44,6 +44,7 @@ from avgcn.data import check_holdout, load_split, split_dir
 from avgcn.gaze import gaze_source
 from avgcn.models.frame import FRAME_RULES
 from avgcn.seedstats import paired_difference, seed_stats
+from avgcn.sweep_reporter import Reporter
 from avgcn.train import (ATTENTION_RECIPES, RECIPES, AttentionTrainConfig, PredictorTrainConfig, last_path,
                          recipe_settings, train_attention, train_predictor)
 
@@ -325,9 +326,10 @@ def _materialise(data: dict) -> Path:
     return base
 
 
-def _maybe_crash(trial_id: str) -> None:
+def _maybe_crash(trial_id: str, reporter) -> None:
     """Fault injection for tests: if $AVGCN_SWEEP_CRASH_DIR holds a file named after the trial, remove
-    it and end this worker process at once (as a killed worker would), once per such file."""
+    it and end this worker process at once (as a killed worker would), once per such file; the
+    reports sent so far are let through first, so that the test knows what reached the driver."""
     folder = os.environ.get(CRASH_ENV)
     if not folder:
         return
@@ -335,15 +337,19 @@ def _maybe_crash(trial_id: str) -> None:
         (Path(folder) / trial_id.replace("/", "__")).unlink()
     except FileNotFoundError:
         return
+    import ray
+
+    ray.get(reporter.report.remote(trial_id, {"event": "end"}, {}))
     os._exit(1)
 
 
-def run_trial(trial: dict, data: dict, reporter, cpus: int, attention: dict | None = None) -> dict:
+def run_trial(trial: dict, data: dict, reporter, cpus: int, resume: dict[str, bytes],
+              attention: dict | None = None) -> dict:
     """Train one trial in a scratch folder of this node (the body of the Ray task).
 
-    ``attention`` is the attention trial's result (its checkpoint bytes) for agcn/avgcn. The state to
-    start from (a ``.last`` written by an earlier run or an earlier attempt of this task) comes from
-    the reporter, so that a retried task continues where the dead one stopped.
+    ``resume`` holds the files to start from (the trial's ``.last`` of an earlier run), ``attention``
+    the attention trial's result (its checkpoint bytes) for agcn/avgcn. Reports go to the actor
+    without waiting (a task blocked in ``ray.get`` gives its CPU to another task), in order.
     """
     import ray
     import torch
@@ -355,35 +361,33 @@ def run_trial(trial: dict, data: dict, reporter, cpus: int, attention: dict | No
     cwd = os.getcwd()
     os.chdir(scratch)  # the configs' paths are relative to the sweep folder; scratch mirrors it
     try:
-        files = dict(ray.get(reporter.resume_files.remote(t.id)))
-        if attention is not None:
-            files.update(attention["files"])
-        for name, raw in files.items():
+        for name, raw in {**resume, **(attention or {}).get("files", {})}.items():
             Path(name).parent.mkdir(parents=True, exist_ok=True)
             Path(name).write_bytes(raw)
         out = Path(t.path)
         out.parent.mkdir(parents=True, exist_ok=True)
-        resume = last_path(out).exists()
-        ray.get(reporter.report.remote(t.id, {"event": "start", "host": socket.gethostname(), "pid": os.getpid(),
-                                              "resumed_at": _epoch_of(last_path(out)) if resume else 0}, {}))
+        resumed = last_path(out).exists()
+        reporter.report.remote(t.id, {"event": "start", "host": socket.gethostname(), "pid": os.getpid(),
+                                      "resumed_at": _epoch_of(last_path(out)) if resumed else 0}, {})
 
         def on_epoch(meta: dict, improved: bool) -> None:
             sent = {t.path + ".last": last_path(out).read_bytes()}
             if improved:
                 sent[t.path] = out.read_bytes()
             metrics = {k: v for k, v in meta.items() if _score(k, v) or k in ("epoch", "seconds_per_epoch")}
-            ray.get(reporter.report.remote(t.id, {"event": "epoch", **metrics}, sent))
-            _maybe_crash(t.id)
+            reporter.report.remote(t.id, {"event": "epoch", **metrics}, sent)
+            _maybe_crash(t.id, reporter)
 
         if t.kind == "attention":
-            best = train_attention(AttentionTrainConfig(**t.config), data_dir, out, resume=resume, quiet=True,
+            best = train_attention(AttentionTrainConfig(**t.config), data_dir, out, resume=resumed, quiet=True,
                                    on_epoch=on_epoch)
         else:
-            best = train_predictor(PredictorTrainConfig(**t.config), data_dir, out, resume=resume, quiet=True,
+            best = train_predictor(PredictorTrainConfig(**t.config), data_dir, out, resume=resumed, quiet=True,
                                    on_epoch=on_epoch)
         if "epoch" not in best:
             raise SweepError(f"{t.id}: no epoch gave a finite validation score")
         summary = {k: v for k, v in best.items() if _score(k, v) or k == "epoch"}
+        ray.get(reporter.report.remote(t.id, {"event": "end"}, {}))  # every report is in before the result
         return {"id": t.id, "best": summary, "files": {t.path: out.read_bytes(), t.path + ".last": last_path(out).read_bytes()}}
     finally:
         os.chdir(cwd)
@@ -397,26 +401,6 @@ def _score(key: str, value) -> bool:
 
 def _epoch_of(path: Path) -> int:
     return int(load_checkpoint(path)["meta"].get("epoch", 0))
-
-
-class Reporter:
-    """The actor between trials and the driver: progress events and files in, drained by the driver;
-    it keeps each trial's latest files for a retried attempt to resume from."""
-
-    def __init__(self, resume: dict[str, dict[str, bytes]]) -> None:
-        self.files = dict(resume)
-        self.queue: list[tuple[str, dict, dict[str, bytes]]] = []
-
-    def report(self, trial_id: str, event: dict, files: dict[str, bytes]) -> None:
-        self.files.setdefault(trial_id, {}).update(files)
-        self.queue.append((trial_id, {**event, "time": time.time()}, files))
-
-    def resume_files(self, trial_id: str) -> dict[str, bytes]:
-        return self.files.get(trial_id, {})
-
-    def drain(self) -> list:
-        out, self.queue = self.queue, []
-        return out
 
 
 # ----------------------------------------------------------------------------- the driver
@@ -569,6 +553,8 @@ class _Run:
 
     def handle(self, trial_id: str, event: dict, files: dict[str, bytes]) -> None:
         live = self.lives[trial_id]
+        if event["event"] == "end" or trial_id in self.final:
+            return
         if event["event"] == "start":
             live.state, live.attempts, live.host = "running", live.attempts + 1, event["host"]
             live.start_epoch = live.epoch = event["resumed_at"]
@@ -635,9 +621,7 @@ def run_sweep(trials: Sequence[Trial], data_dir: str | Path, out_dir: str | Path
     reporter = None
     try:
         if todo:
-            resume = {t.id: {name: (out_dir / name).read_bytes() for name in (t.path, t.path + ".last")
-                             if (out_dir / name).exists()} for t in todo if progress[t.id][0]}
-            reporter = ray.remote(Reporter).options(num_cpus=0).remote(resume)
+            reporter = ray.remote(Reporter).options(num_cpus=0).remote()
             data_ref = ray.put({"path": str(data_dir)} if opts.shared_data
                                else _data_payload(data_dir, sorted({t.scene for t in todo})))
             task = ray.remote(run_trial).options(num_cpus=opts.cpus_per_trial, max_retries=opts.max_retries,
@@ -678,7 +662,9 @@ def _drive(run: _Run, todo: list[Trial], task, data_ref, reporter, opts: SweepOp
     while queue or waiting:
         while queue and (opts.max_concurrent is None or len(waiting) < opts.max_concurrent):
             t = queue.pop(0)
-            ref = task.remote(t.as_dict(), data_ref, reporter, cpus, attention_arg(t))
+            resume = {name: (run.out_dir / name).read_bytes() for name in (t.path, t.path + ".last")
+                      if (run.out_dir / name).exists()}
+            ref = task.remote(t.as_dict(), data_ref, reporter, cpus, resume, attention_arg(t))
             refs[t.id] = ref
             waiting[ref] = t.id
         ready, _ = ray.wait(list(waiting), num_returns=1, timeout=0.5)

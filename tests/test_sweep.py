@@ -110,16 +110,27 @@ def test_grid_trains_every_trial_then_skips_and_refuses_a_changed_config(local_r
     assert {p: p.stat().st_mtime_ns for p in out.rglob("*.pt*")} == mtimes
 
 
-def test_concurrent_equals_sequential_bitwise_and_eval(local_ray, tiny_data, tmp_path):
-    trials = grid(scenes=("univ",), variants=("gcn", "vgcn"), seeds=(0,), epochs=2)
-    both = run_sweep(trials, tiny_data, tmp_path / "both", SweepOptions(max_concurrent=2))
-    one = run_sweep(trials, tiny_data, tmp_path / "one", SweepOptions(max_concurrent=1))
-    assert not both.failed and not one.failed
+def pair_grid():
+    return grid(scenes=("univ",), variants=("gcn", "vgcn"), seeds=(0,), epochs=2)
+
+
+@pytest.fixture(scope="module")
+def pair(local_ray, tiny_data, tmp_path_factory) -> tuple[Path, Path]:
+    """gcn and vgcn of univ, 2 epochs: run concurrently, and one after the other (the reference runs)."""
+    both, one = tmp_path_factory.mktemp("both"), tmp_path_factory.mktemp("one")
+    assert not run_sweep(pair_grid(), tiny_data, both, SweepOptions(max_concurrent=2)).failed
+    assert not run_sweep(pair_grid(), tiny_data, one, SweepOptions(max_concurrent=1)).failed
+    return both, one
+
+
+def test_concurrent_equals_sequential_bitwise_and_eval(pair, tiny_data):
+    both, one = pair
+    trials = pair_grid()
     for t in trials:
         for suffix in ("", ".last"):
-            assert_same_weights(tmp_path / "both" / (t.path + suffix), tmp_path / "one" / (t.path + suffix))
+            assert_same_weights(both / (t.path + suffix), one / (t.path + suffix))
 
-    result = sweep_eval(tmp_path / "both", tiny_data, samples=3)
+    result = sweep_eval(both, tiny_data, samples=3)
     entry = result["combos"][trials[0].combo]["scenes"]["univ"]
     for v in ("gcn", "vgcn"):
         for protocol in ("per_window", "per_pedestrian"):
@@ -131,31 +142,37 @@ def test_concurrent_equals_sequential_bitwise_and_eval(local_ray, tiny_data, tmp
             <= entry["variants"]["gcn"]["per_window"]["ade"]["mean"] + 1e-9)
 
 
-def test_killed_worker_is_retried_and_resumes_where_it_stopped(local_ray, tiny_data, tmp_path):
-    trials = grid(scenes=("univ",), variants=("gcn",), seeds=(0,), epochs=2)
+def test_killed_worker_is_retried(local_ray, pair, tiny_data, tmp_path):
+    trials = pair_grid()[:1]  # gcn
     marker = arm(local_ray, trials[0].id)  # the worker ends itself (os._exit) after epoch 1
     crashed = run_sweep(trials, tiny_data, tmp_path / "crashed", SweepOptions(max_retries=1))
     assert not marker.exists() and crashed.trials[0].state == "done" and crashed.trials[0].attempts == 2
-    log = (tmp_path / "crashed" / "logs" / trials[0].log_name).read_text()
-    assert "start attempt 2" in log and "resuming after epoch 1" in log
-    clean = run_sweep(trials, tiny_data, tmp_path / "clean")
+    # Ray's retry runs the task again with its arguments: from the state the run began with
+    assert "start attempt 2" in (tmp_path / "crashed" / "logs" / trials[0].log_name).read_text()
     for suffix in ("", ".last"):
-        assert_same_weights(tmp_path / "crashed" / (trials[0].path + suffix), tmp_path / "clean" / (trials[0].path + suffix))
+        assert_same_weights(tmp_path / "crashed" / (trials[0].path + suffix), pair[1] / (trials[0].path + suffix))
 
 
-def test_final_failure_is_listed_the_others_go_on_exit_code_1(local_ray, tiny_data, tmp_path):
+def test_final_failure_is_listed_the_others_go_on_and_a_rerun_resumes(local_ray, pair, tiny_data, tmp_path):
     out = tmp_path / "sweep"
-    ids = [t.id for t in grid(scenes=("univ",), variants=("gcn", "vgcn"), seeds=(0,), epochs=2)]
+    trials = pair_grid()
+    ids = [t.id for t in trials]
     arm(local_ray, ids[1])
-    result = CliRunner().invoke(app, ["sweep", "train", "--out", str(out), "--scenes", "univ", "--variants", "gcn,vgcn",
-                                      "--seeds", "0", "--epochs", "2", "--set", TINY[0], "--set", TINY[1],
-                                      "--max-retries", "0", "--data", str(tiny_data)])
+    args = ["sweep", "train", "--out", str(out), "--scenes", "univ", "--variants", "gcn,vgcn", "--seeds", "0",
+            "--epochs", "2", "--set", TINY[0], "--set", TINY[1], "--max-retries", "0", "--data", str(tiny_data)]
+    result = CliRunner().invoke(app, args)
     assert result.exit_code == 1, result.output
     assert f"failed: {ids[1]} (after 1 attempt(s)):" in result.stdout and "1 trained" in result.stdout
     status = {r["id"]: r for r in sweep_status(out)}
     assert status[ids[0]]["state"] == "done" and status[ids[1]]["state"] == "failed" and status[ids[1]]["detail"]
     status_cli = CliRunner().invoke(app, ["sweep", "status", str(out)])
     assert status_cli.exit_code == 0 and "1 done, 1 failed" in status_cli.stdout
+    # the same command again: the done trial is skipped, the failed one resumes from its .last (epoch 1)
+    again = CliRunner().invoke(app, args)
+    assert again.exit_code == 0 and "1 trained, 1 already done, 0 failed" in again.stdout, again.output
+    assert "resuming after epoch 1" in (out / "logs" / trials[1].log_name).read_text()
+    for suffix in ("", ".last"):  # and equals the uninterrupted training
+        assert_same_weights(out / (trials[1].path + suffix), pair[1] / (trials[1].path + suffix))
 
 
 def test_set_keys_and_values_are_checked(tmp_path):
@@ -174,3 +191,9 @@ def test_set_keys_and_values_are_checked(tmp_path):
     assert len(result.stderr.strip().splitlines()) == 1
     result = CliRunner().invoke(app, ["sweep", "status", str(tmp_path)])
     assert result.exit_code == 1 and "not a sweep folder" in result.stderr and "Traceback" not in result.output
+
+
+@pytest.mark.parametrize("command", [["sweep"], ["sweep", "train"], ["sweep", "eval"], ["sweep", "status"]])
+def test_help(command):
+    result = CliRunner().invoke(app, [*command, "--help"])
+    assert result.exit_code == 0 and "Usage" in result.stdout
