@@ -35,11 +35,12 @@ import tempfile
 import time
 import typing
 from collections.abc import Sequence
+from contextlib import nullcontext
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 from avgcn.checkpoint import CheckpointError, first_line, load_checkpoint
-from avgcn.config import NUM_SAMPLES, SPLITS, VARIANTS
+from avgcn.config import ATTENTION_VARIANTS, NUM_SAMPLES, SPLITS, VARIANTS
 from avgcn.data import check_holdout, load_split, split_dir
 from avgcn.gaze import gaze_source
 from avgcn.models.frame import FRAME_RULES
@@ -53,7 +54,6 @@ STATE_FILE = "state.json"
 SUMMARY = "summary"  # DIR/summary.md and DIR/summary.json
 SWEEP_VERSION = 1
 CRASH_ENV = "AVGCN_SWEEP_CRASH_DIR"  # fault injection (tests): see _maybe_crash
-ATTENTION_VARIANTS = ("agcn", "avgcn")
 # fields of the training configs that are the grid's own axes or its plumbing, not --set options
 NOT_SETTABLE = ("scene", "variant", "seed", "attention_checkpoint", "extra")
 
@@ -736,7 +736,9 @@ def sweep_eval(out_dir: str | Path, data_dir: str | Path, samples: int = NUM_SAM
                progress: bool = False) -> dict:
     """Evaluate every finished predictor of the folder on its fold's test split (best-of-``samples``,
     both protocols) and summarise per combination x scene x variant over training seeds."""
-    from avgcn.evaluate import AvgcnPredictor, ModelError, evaluate
+    from avgcn.evaluate import evaluate
+    from avgcn.models.predictor import AvgcnPredictor
+    from avgcn.predictors import ModelError
     from avgcn.progress import Progress
 
     out_dir = Path(out_dir)
@@ -747,7 +749,7 @@ def sweep_eval(out_dir: str | Path, data_dir: str | Path, samples: int = NUM_SAM
     # values[combo][scene][variant][protocol][metric] = {seed: value}
     values: dict = {}
     test: dict = {}
-    with Progress(len(finished), "sweep eval", stream=None if progress else _Quiet()) as bar:
+    with Progress(len(finished), "sweep eval") if progress else nullcontext() as bar:
         for t in finished:
             if t.scene not in test:
                 test[t.scene] = load_split(data_dir, t.scene, "test")
@@ -760,7 +762,8 @@ def sweep_eval(out_dir: str | Path, data_dir: str | Path, samples: int = NUM_SAM
             for protocol, tot in (("per_window", res.best), ("per_pedestrian", res.best_ped)):
                 for metric in ("ade", "fde"):
                     entry.setdefault(protocol, {}).setdefault(metric, {})[t.seed] = getattr(tot, metric)
-            bar.update(1, trial=t.id)
+            if bar is not None:
+                bar.update(1, trial=t.id)
     combos = {}
     for combo, by_scene in values.items():
         options = next(t.options for t in finished if t.combo == combo)
@@ -783,14 +786,6 @@ def sweep_eval(out_dir: str | Path, data_dir: str | Path, samples: int = NUM_SAM
                           "per_pedestrian": "best-of-K, min per pedestrian (Social-STGCNN, Trajectron++)"},
             "samples": samples, "eval_seed": seed, "data": str(data_dir), "std": "sample std over training seeds (ddof 1)",
             "combos": combos, "not_finished": missing}
-
-
-class _Quiet:
-    def write(self, s: str) -> None:
-        pass
-
-    def flush(self) -> None:
-        pass
 
 
 def summary_markdown(result: dict) -> str:

@@ -13,7 +13,8 @@ import torch
 from typer.testing import CliRunner
 
 from avgcn.checkpoint import load_checkpoint
-from avgcn.evaluate import AvgcnPredictor
+from avgcn.config import CACHE_ENV
+from avgcn.models.predictor import AvgcnPredictor
 from avgcn.sweep import CRASH_ENV, SweepError, SweepOptions, parse_sets, plan, run_sweep, sweep_eval, sweep_status
 from cli import app
 
@@ -41,8 +42,8 @@ def local_ray(_session_cache, tmp_path_factory):
     """One local Ray instance for the module; its workers cache windows in the tests' cache and read
     the crash markers of CRASH_ENV. Stopped at the end (no process left behind)."""
     crash = tmp_path_factory.mktemp("crash")
-    saved = {k: os.environ.get(k) for k in ("AVGCN_CACHE", CRASH_ENV)}
-    os.environ.update({"AVGCN_CACHE": str(_session_cache), CRASH_ENV: str(crash)})
+    saved = {k: os.environ.get(k) for k in (CACHE_ENV, CRASH_ENV)}
+    os.environ.update({CACHE_ENV: str(_session_cache), CRASH_ENV: str(crash)})
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
     try:
         yield crash
