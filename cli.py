@@ -22,7 +22,7 @@ from avgcn.config import ALPHA, BETA, CACHE_ENV, DATA_ENV, FIELD_ANGLE_DEG, NUM_
 from avgcn.data import (LOCATIONS, DataError, bench_cache, check_data_folder, clear_cache, locate_data_dir,
                         resolve_data_dir, windows_cache_dir)
 from avgcn.models.attention import load_attention
-from avgcn.predictors import ModelError
+from avgcn.predictors import EXTRA_OPTIONS, ModelError
 from avgcn.models.sgan import find_sets
 from avgcn.userconfig import ConfigError, keep
 from avgcn.gaze import gaze_label, gaze_source
@@ -83,6 +83,9 @@ SganDirOpt = Annotated[Optional[Path], typer.Option(
     help="Folder with the official Social-GAN generators (sgan-models/, sgan-p-models/, or one of them; "
     f"default: ${SGAN_DIR_ENV}, else the folder kept by `avgcn data use --sgan-dir`).")]
 ThreadsOpt = Annotated[int, typer.Option(min=1, help="CPU threads for torch.")]
+OtherFoldOpt = Annotated[bool, typer.Option(
+    "--allow-other-fold", help="Accept an AVGCN checkpoint trained for another fold (its training data hold "
+    "the test scene: the numbers are not a test result).")]
 
 
 class Format(str, Enum):
@@ -555,14 +558,17 @@ def eval_cmd(
     seed: Annotated[int, typer.Option(help="First random seed.")] = 0,
     seeds: Annotated[int, typer.Option(
         min=1, help="Number of seeds (seed, seed+1, ...); the report gives their mean (std in JSON).")] = 1,
-    variant: Annotated[str, typer.Option(
-        help=f"AVGCN variant: {', '.join(VARIANTS)}, or all (every variant side by side: the paper's Table 3).")] = "avgcn",
+    variant: Annotated[Optional[str], typer.Option(
+        show_default=False, help=f"AVGCN variant: {', '.join(VARIANTS)}, or all (every variant side by side: the "
+        "paper's Table 3); default avgcn, or the variant of the --checkpoint file.")] = None,
     checkpoint: Annotated[Optional[Path], typer.Option(
         help="Model checkpoint (file or folder) instead of the model's default.", show_default=False)] = None,
+    allow_other_fold: OtherFoldOpt = False,
     sgan_dir: SganDirOpt = None,
     opt: Annotated[Optional[list[str]], typer.Option(
         "--opt", "-o", show_default=False,
-        help="Extra model option KEY=VALUE, passed on to the model (repeatable), e.g. -o device=cuda.")] = None,
+        help=f"Extra model option KEY=VALUE, passed on to the model (repeatable; keys: {', '.join(EXTRA_OPTIONS)}), "
+        "e.g. -o sgan_set=sgan-p-models.")] = None,
     fmt: Annotated[Format, typer.Option(
         "--format", help="table: text table; json: one JSON document on stdout.")] = Format.table,
     threads: ThreadsOpt = 1,
@@ -572,14 +578,14 @@ def eval_cmd(
     Leave-one-out folds; the minimum over the K samples is taken per window, as in Social-GAN
     and the AVGCN paper. Progress goes to stderr, the table or JSON to stdout.
     """
-    if variant not in (*VARIANTS, "all"):
+    if variant not in (None, *VARIANTS, "all"):
         raise ModelError(f"unknown variant {variant!r}; valid variants: {', '.join(VARIANTS)}, all")
     torch.set_num_threads(threads)  # 1: on 2 shared cores, 2 threads make AVGCN 2-3x slower
     models = report.split_list(model)
     if not models:
         raise ModelError("no model given; e.g. --model cv")
     options = {"variant": variant, "checkpoint": checkpoint, "sgan_dir": sgan_dir,
-               **report.parse_options(opt or [])}
+               "allow_other_fold": allow_other_fold, **report.parse_options(opt or [])}
     result = report.run_eval(models, report.parse_scenes(scene), resolve_data_dir(data), samples,
                              list(range(seed, seed + seeds)), options, progress=True)
     typer.echo(report.to_json(result) if fmt is Format.json else report.eval_table(result))
@@ -619,7 +625,7 @@ def bench_cmd(
 # The work lives in viz.commands; rerun is imported only when a dashboard command runs.
 
 from viz import DEFAULT_VIEWER_URL  # noqa: E402
-from viz.runs import DEFAULT_RULE  # noqa: E402
+from viz.runs import DEFAULT_RULE, VizError, parse_window_list  # noqa: E402
 
 viz_app = typer.Typer(help="Rerun dashboard: record a scene's windows, predictions, attention and visual "
                       "fields into one .rrd (open it with `rerun FILE`).", no_args_is_help=True)
@@ -631,13 +637,23 @@ SceneArg = Annotated[str, typer.Argument(help="Test scene: eth, hotel, univ, zar
 UrlArg = Annotated[Optional[str], typer.Argument(
     metavar="URL", show_default=False,
     help=f"With --connect: the viewer's address (default {DEFAULT_VIEWER_URL}).")]
+def _window_numbers(values: Optional[list[str]]) -> Optional[list[str]]:
+    """--window values checked to be window numbers (a malformed one is a usage error, exit 2)."""
+    try:
+        parse_window_list(values or [])
+    except VizError as e:
+        raise typer.BadParameter(str(e)) from None
+    return values
+
+
 WindowOpt = Annotated[Optional[list[str]], typer.Option(
-    "--window", "-w", show_default=False,
+    "--window", "-w", show_default=False, callback=_window_numbers,
     help="Window number(s) of the test split to record; repeat or comma-separate (--window 3 -w 5,7).")]
 FramesOpt = Annotated[Optional[str], typer.Option(
     "--frames", show_default=False, help="Dataset frame range A:B; records the windows whose 20 frames lie within it.")]
 AllOpt = Annotated[bool, typer.Option("--all", help="Record every window of the test split.")]
-VizVariantOpt = Annotated[str, typer.Option(help=f"AVGCN variant: {', '.join(VARIANTS)}.")]
+VizVariantOpt = Annotated[Optional[str], typer.Option(
+    show_default=False, help=f"AVGCN variant: {', '.join(VARIANTS)} (default avgcn, or the variant of the --checkpoint file).")]
 VizCheckpointOpt = Annotated[Optional[Path], typer.Option(
     show_default=False, help="AVGCN checkpoint (default: the committed one of the fold, "
     "avgcn/checkpoints/SCENE-VARIANT.pt).")]
@@ -685,16 +701,17 @@ def _selection(window, frames, all_, focal):
 @user_errors
 def viz_scene_cmd(
     scene: SceneArg, url: UrlArg = None, window: WindowOpt = None, frames: FramesOpt = None, all_: AllOpt = False,
-    variant: VizVariantOpt = "avgcn", checkpoint: VizCheckpointOpt = None, samples: VizSamplesOpt = NUM_SAMPLES,
+    variant: VizVariantOpt = None, checkpoint: VizCheckpointOpt = None, samples: VizSamplesOpt = NUM_SAMPLES,
     seed: SeedOpt = 0, focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
     cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
+    allow_other_fold: OtherFoldOpt = False,
 ) -> None:
     """Record one scene's test windows with an AVGCN checkpoint into a .rrd (help: see the decorator)."""
     from viz import commands
 
     scene, viewer = commands.connect_target(scene, connect, url)
     result = commands.viz_scene(scene, _selection(window, frames, all_, focal), variant, checkpoint, samples, seed,
-                                out, viewer, data, _drawing(cones, samples_for, relative, scenes))
+                                out, viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold)
     typer.echo(result.message())
 
 
@@ -705,11 +722,14 @@ def compare_sgan_cmd(
     sgan_checkpoint: Annotated[Optional[Path], typer.Option(
         show_default=False, help="One Social-GAN generator file instead of the fold's in --sgan-dir.")] = None,
     sgan_dir: SganDirOpt = None,
-    sgan_set: Annotated[str, typer.Option(help="Checkpoint set: sgan-models or sgan-p-models.")] = "sgan-models",
-    window: WindowOpt = None, frames: FramesOpt = None, all_: AllOpt = False, variant: VizVariantOpt = "avgcn",
+    sgan_set: Annotated[Optional[str], typer.Option(
+        show_default=False, help="Checkpoint set: sgan-models or sgan-p-models (default sgan-models where the "
+        "folder holds it, else the set it holds).")] = None,
+    window: WindowOpt = None, frames: FramesOpt = None, all_: AllOpt = False, variant: VizVariantOpt = None,
     checkpoint: VizCheckpointOpt = None, samples: VizSamplesOpt = NUM_SAMPLES, seed: SeedOpt = 0,
     focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
     cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
+    allow_other_fold: OtherFoldOpt = False,
 ) -> None:
     """Record AVGCN and Social-GAN side by side on the same windows into one .rrd.
 
@@ -722,7 +742,7 @@ def compare_sgan_cmd(
     scene, viewer = commands.connect_target(scene, connect, url)
     result = commands.compare_sgan(scene, _selection(window, frames, all_, focal), variant, checkpoint, sgan_set,
                                    sgan_dir, sgan_checkpoint, samples, seed, out, viewer, data,
-                                   _drawing(cones, samples_for, relative, scenes))
+                                   _drawing(cones, samples_for, relative, scenes), allow_other_fold)
     typer.echo(result.message())
 
 

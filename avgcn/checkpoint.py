@@ -9,6 +9,7 @@ import os
 import pickle
 import subprocess
 import warnings
+import zipfile
 from pathlib import Path
 
 import torch
@@ -67,6 +68,9 @@ def load_checkpoint(path: str | Path, kind: str | None = None) -> dict:
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"{path}: checkpoint not found")
+    reason = not_torch_file(path)
+    if reason:
+        raise CheckpointError(f"{path}: {reason}")
     try:
         with warnings.catch_warnings():  # e.g. "pickle protocol 4": the error below says enough
             warnings.simplefilter("ignore")
@@ -90,6 +94,21 @@ def load_checkpoint(path: str | Path, kind: str | None = None) -> dict:
     if missing:
         raise CheckpointError(f"{path}: incomplete checkpoint (no {', '.join(missing)})")
     return ck
+
+
+TORCH_LEGACY_MAGIC = bytes.fromhex("80028a0a6cfc9c46f9206aa85019")  # pickled magic number of torch's legacy format
+
+
+def not_torch_file(path: Path) -> str | None:
+    """Why ``path`` is not in a format torch.save writes (a zip archive, or the legacy pickle
+    format), or None when it is."""
+    with open(path, "rb") as f:
+        head = f.read(len(TORCH_LEGACY_MAGIC))
+    if head == TORCH_LEGACY_MAGIC or (head.startswith(b"PK") and zipfile.is_zipfile(path)):
+        return None
+    if head.startswith(b"PK"):
+        return "not a readable avgcn checkpoint (corrupt or truncated zip archive)"
+    return "not a torch checkpoint (neither a torch.save zip archive nor its legacy format)"
 
 
 def first_line(e: BaseException) -> str:

@@ -19,9 +19,13 @@ from avgcn.models.baseline import ConstantVelocity
 from avgcn.models.predictor import AvgcnPredictor
 from avgcn.models.sgan import sgan_model_names, sgan_predictor
 
-__all__ = ["ModelError", "Prediction", "Predictor", "make_predictor", "expand_models", "predict_windows", "MODELS"]
+__all__ = ["ModelError", "Prediction", "Predictor", "make_predictor", "expand_models", "predict_windows", "MODELS",
+           "OPTIONS", "EXTRA_OPTIONS"]
 
 MODELS = ("cv", "sgan", "avgcn")  # the names make_predictor takes (sgan: its checkpoint sets too; avgcn:VARIANT)
+# the options make_predictor's models take beyond those `avgcn eval` has flags for (-o KEY=VALUE)
+EXTRA_OPTIONS = ("sgan_set", "sgan_checkpoint")
+OPTIONS = ("variant", "checkpoint", "allow_other_fold", "sgan_dir", *EXTRA_OPTIONS)
 
 
 def make_predictor(model: str, scene: str, **options) -> Predictor:
@@ -37,8 +41,9 @@ def make_predictor(model: str, scene: str, **options) -> Predictor:
         # sgan_dir (else $AVGCN_SGAN_DIR), sgan_set, sgan_checkpoint (one file)
         return sgan_predictor(model, scene, **options)
     if model == "avgcn" or model.startswith("avgcn:"):
-        variant = model.partition(":")[2] or options.get("variant") or "avgcn"
-        return AvgcnPredictor.from_checkpoint(scene, variant, options.get("checkpoint"))
+        variant = model.partition(":")[2] or options.get("variant") or None  # None: the checkpoint file's
+        return AvgcnPredictor.from_checkpoint(scene, variant, options.get("checkpoint"),
+                                              other_fold=bool(options.get("allow_other_fold")))
     raise ModelError(f"unknown model {model!r}; valid models: {', '.join(MODELS)}")
 
 

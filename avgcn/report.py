@@ -15,7 +15,7 @@ import numpy as np
 from avgcn.config import SCENES, SPLITS
 from avgcn.data import DataError, check_scene, load_split
 from avgcn.evaluate import evaluate
-from avgcn.predictors import ModelError, expand_models, make_predictor
+from avgcn.predictors import EXTRA_OPTIONS, ModelError, expand_models, make_predictor
 from avgcn.progress import Progress
 from avgcn.reference import PAPER
 from avgcn.release import IDENTICAL, compare_with_release
@@ -41,11 +41,11 @@ def parse_scenes(value: str) -> list[str]:
     return [check_scene(n) for n in names]
 
 
-def parse_options(items: Iterable[str]) -> dict[str, object]:
-    """``["beta=0.5", "device=cuda"]`` -> ``{"beta": 0.5, "device": "cuda"}``.
+def parse_options(items: Iterable[str], valid: Sequence[str] = EXTRA_OPTIONS) -> dict[str, object]:
+    """``["sgan_set=sgan-p-models", "x=0.5"]`` -> ``{"sgan_set": "sgan-p-models", "x": 0.5}``.
 
     Values are read as JSON literals where they parse (numbers, true/false, null), else kept as
-    strings; dashes in keys become underscores.
+    strings; dashes in keys become underscores. A key not in ``valid`` is an error listing them.
     """
     options: dict[str, object] = {}
     for item in items:
@@ -56,7 +56,10 @@ def parse_options(items: Iterable[str]) -> dict[str, object]:
             value = json.loads(raw)
         except ValueError:
             value = raw
-        options[key.strip().replace("-", "_")] = value
+        key = key.strip().replace("-", "_")
+        if key not in valid:
+            raise ModelError(f"unknown model option {key!r} in -o {item}; valid keys: {', '.join(valid)}")
+        options[key] = value
     return options
 
 

@@ -5,6 +5,7 @@ import os
 import pickle
 from dataclasses import asdict
 
+import numpy as np
 import pytest
 import torch
 
@@ -153,3 +154,12 @@ def test_failing_save_leaves_previous_file(saved, monkeypatch):
 def test_missing_checkpoint(tmp_path):
     with pytest.raises(CheckpointError, match="not found"):
         load_checkpoint(tmp_path / "nope.pt")
+
+
+def test_random_bytes_are_not_a_torch_checkpoint(tmp_path):
+    path = tmp_path / "random.pt"
+    path.write_bytes(np.random.default_rng(0).bytes(4096))
+    with pytest.raises(CheckpointError, match="not a torch checkpoint"):
+        load_checkpoint(path)
+    with pytest.raises(ModelError, match="not a torch checkpoint"):
+        AvgcnPredictor.from_checkpoint("univ", "avgcn", str(path))

@@ -28,7 +28,7 @@ class Noisy(ConstantVelocity):
 
 def test_options_meta_and_seeds(data_dir, monkeypatch):
     monkeypatch.setattr(report, "make_predictor", lambda name, scene, **o: Noisy(scene, **o))
-    options = {"variant": "agcn", **report.parse_options(["beta=0.5", "device=cpu"])}
+    options = {"variant": "agcn", **report.parse_options(["beta=0.5", "device=cpu"], valid=("beta", "device"))}
     doc = report.run_eval(["noisy"], ["eth"], data_dir, samples=3, seeds=[0, 1], options=options)
     entry = doc["results"]["noisy (test)"]
     assert entry["eth"]["meta"] == {"scene": "eth", "variant": "agcn", "beta": 0.5, "device": "cpu"}
@@ -43,9 +43,12 @@ def test_parse_scenes_and_options():
     assert report.parse_scenes(" zara1,eth,zara1 ") == ["zara1", "eth"]
     with pytest.raises(DataError, match="valid scenes"):
         report.parse_scenes("eth,moon")
-    assert report.parse_options(["n-layers=2", "name=x"]) == {"n_layers": 2, "name": "x"}
+    assert report.parse_options(["n-layers=2", "name=x"], valid=("n_layers", "name")) == {"n_layers": 2, "name": "x"}
+    assert report.parse_options(["sgan-set=sgan-p-models"]) == {"sgan_set": "sgan-p-models"}
     with pytest.raises(ModelError, match="KEY=VALUE"):
         report.parse_options(["oops"])
+    with pytest.raises(ModelError, match="unknown model option 'device'.*valid keys: sgan_set, sgan_checkpoint"):
+        report.parse_options(["device=cuda"])  # once the --help example, and silently ignored
 
 
 def test_model_note_names_the_frame_of_each_fold():

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from avgcn.config import NUM_SAMPLES
 from avgcn.data import check_scene, load_split, resolve_data_dir
+from avgcn.models.sgan import SGAN_SETS, sgan_model_names
 from avgcn.predictors import make_predictor
 from avgcn.scenes import SCENES_ENV, ScenePhoto, load_photo, resolve_scenes_dir
 from viz import DEFAULT_VIEWER_URL
@@ -19,7 +20,6 @@ from viz.runs import (DEFAULT_RULE, SceneWindows, VizError, all_windows, default
                       explicit_windows, parse_window_list, run_model)
 
 RECORDINGS = Path("recordings")
-SGAN_SETS = ("sgan-models", "sgan-p-models")
 
 
 @dataclass
@@ -149,19 +149,23 @@ def record(scene: str, models: list[tuple[str, object]], sel: Selection, samples
                   written["seconds"], connect, written["recording_id"], "" if photo is not None else photo_note)
 
 
-def avgcn_model(scene: str, variant: str = "avgcn", checkpoint: str | Path | None = None) -> tuple[str, object]:
-    """(label, predictor) of the AVGCN checkpoint of the fold (or ``checkpoint``)."""
-    predictor = make_predictor("avgcn", scene, variant=variant, checkpoint=str(checkpoint) if checkpoint else None)
+def avgcn_model(scene: str, variant: str | None = None, checkpoint: str | Path | None = None,
+                other_fold: bool = False) -> tuple[str, object]:
+    """(label, predictor) of the AVGCN checkpoint of the fold (or ``checkpoint``; variant None: avgcn,
+    or the named file's); a checkpoint of another fold only with ``other_fold``."""
+    predictor = make_predictor("avgcn", scene, variant=variant, checkpoint=str(checkpoint) if checkpoint else None,
+                               allow_other_fold=other_fold)
     return predictor.name, predictor
 
 
-def sgan_model(scene: str, sgan_set: str = "sgan-models", sgan_dir: str | Path | None = None,
+def sgan_model(scene: str, sgan_set: str | None = None, sgan_dir: str | Path | None = None,
                sgan_checkpoint: str | Path | None = None) -> tuple[str, object]:
-    """(label, predictor) of the released Social-GAN generator of the fold (or ``sgan_checkpoint``)."""
-    if sgan_set not in SGAN_SETS:
+    """(label, predictor) of the released Social-GAN generator of the fold (or ``sgan_checkpoint``);
+    ``sgan_set`` None: sgan-models where the folder holds it, else the one set it holds."""
+    if sgan_set is not None and sgan_set not in SGAN_SETS:
         raise VizError(f"unknown Social-GAN set {sgan_set!r}; valid: {', '.join(SGAN_SETS)}")
-    predictor = make_predictor(sgan_set if not sgan_checkpoint else "sgan", scene, sgan_dir=sgan_dir,
-                               sgan_checkpoint=sgan_checkpoint)
+    model = "sgan" if sgan_checkpoint else sgan_set or sgan_model_names(sgan_dir)[0]
+    predictor = make_predictor(model, scene, sgan_dir=sgan_dir, sgan_checkpoint=sgan_checkpoint)
     return predictor.name, predictor
 
 
@@ -170,25 +174,25 @@ def default_out(scene: str, *labels: str) -> Path:
     return RECORDINGS / f"{scene}-{'-vs-'.join(labels)}.rrd"
 
 
-def viz_scene(scene: str, sel: Selection, variant: str = "avgcn", checkpoint: str | Path | None = None,
+def viz_scene(scene: str, sel: Selection, variant: str | None = None, checkpoint: str | Path | None = None,
               samples: int = NUM_SAMPLES, seed: int = 0, out: Path | None = None, connect: str | None = None,
-              data: str | Path | None = None, drawing: Drawing | None = None) -> Result:
+              data: str | Path | None = None, drawing: Drawing | None = None, other_fold: bool = False) -> Result:
     """`avgcn viz scene`: the dashboard of one AVGCN checkpoint on a scene's test windows."""
     check_scene(scene)
-    model = avgcn_model(scene, variant, checkpoint)
+    model = avgcn_model(scene, variant, checkpoint, other_fold)
     if out is None and connect is None:
-        out = default_out(scene, variant)
+        out = default_out(scene, model[0])
     return record(scene, [model], sel, samples, seed, out, connect, data, drawing)
 
 
-def compare_sgan(scene: str, sel: Selection, variant: str = "avgcn", checkpoint: str | Path | None = None,
-                 sgan_set: str = "sgan-models", sgan_dir: str | Path | None = None,
+def compare_sgan(scene: str, sel: Selection, variant: str | None = None, checkpoint: str | Path | None = None,
+                 sgan_set: str | None = None, sgan_dir: str | Path | None = None,
                  sgan_checkpoint: str | Path | None = None, samples: int = NUM_SAMPLES, seed: int = 0,
                  out: Path | None = None, connect: str | None = None, data: str | Path | None = None,
-                 drawing: Drawing | None = None) -> Result:
+                 drawing: Drawing | None = None, other_fold: bool = False) -> Result:
     """`avgcn compare sgan`: AVGCN and Social-GAN side by side on the same windows (one recording)."""
     check_scene(scene)
-    models = [avgcn_model(scene, variant, checkpoint), sgan_model(scene, sgan_set, sgan_dir, sgan_checkpoint)]
+    models = [avgcn_model(scene, variant, checkpoint, other_fold), sgan_model(scene, sgan_set, sgan_dir, sgan_checkpoint)]
     if models[0][0] == models[1][0]:
         raise VizError(f"both models are labelled {models[0][0]!r}")
     if out is None and connect is None:

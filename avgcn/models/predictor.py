@@ -231,20 +231,30 @@ class AvgcnPredictor:
         self.name = model.cfg.variant
 
     @classmethod
-    def from_checkpoint(cls, scene: str, variant: str, checkpoint: str | None = None) -> AvgcnPredictor:
-        """The committed checkpoint of the fold (or ``checkpoint``); one-line ModelError if unusable."""
-        if variant not in VARIANTS:
+    def from_checkpoint(cls, scene: str, variant: str | None = None, checkpoint: str | None = None,
+                        other_fold: bool = False) -> AvgcnPredictor:
+        """The committed checkpoint of the fold (or ``checkpoint``, a file or a folder laid out as the
+        package's) of ``variant`` (None: avgcn, or whichever variant the named file holds); one-line
+        ModelError if unusable. A checkpoint trained for another fold is refused unless ``other_fold``:
+        its training data hold the test scene."""
+        if variant is not None and variant not in VARIANTS:
             raise ModelError(f"unknown variant {variant!r}; valid variants: {', '.join(VARIANTS)}, all")
-        path = Path(checkpoint) if checkpoint else default_checkpoint(scene, variant)
-        named_file = path.is_file() and checkpoint is not None  # a file the user named may hold any variant
+        path = Path(checkpoint) if checkpoint else default_checkpoint(scene, variant or "avgcn")
+        named_file = path.is_file() and checkpoint is not None
         if path.is_dir():  # a folder laid out as the package's: SCENE-VARIANT.pt
-            path = path / default_checkpoint(scene, variant).name
+            path = path / default_checkpoint(scene, variant or "avgcn").name
         try:
             model, meta = load_predictor(path)
         except CheckpointError as e:
             raise ModelError(str(e)) from None
-        if model.cfg.variant != variant and not named_file:
-            raise ModelError(f"{path}: holds variant {model.cfg.variant}, expected {variant}")
+        if model.cfg.variant != (variant or "avgcn") and (variant is not None or not named_file):
+            raise ModelError(f"{path}: holds variant {model.cfg.variant}, not {variant or 'avgcn'}; pass "
+                             f"--variant {model.cfg.variant} or a checkpoint of {variant or 'avgcn'}")
+        trained_for = (meta.get("train_config") or {}).get("scene")
+        if trained_for and trained_for != scene and not other_fold:
+            raise ModelError(f"{path}: checkpoint of the {trained_for} fold (trained on the other scenes, {scene} "
+                             f"among them); evaluating it on {scene} would test on its training data "
+                             "(--allow-other-fold to do it anyway)")
         return cls(model, meta, str(path))
 
     def predict(self, batch: Batch, num_samples: int, generator: torch.Generator) -> Prediction:
