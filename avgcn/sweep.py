@@ -36,7 +36,7 @@ import time
 import typing
 from collections.abc import Sequence
 from contextlib import nullcontext
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
 
 from avgcn.checkpoint import CheckpointError, first_line, load_checkpoint
@@ -251,6 +251,15 @@ def _diff(saved: dict, now: dict) -> str:
     return ", ".join(f"{k} {saved.get(k)!r} -> {now.get(k)!r}" for k in keys)
 
 
+def _as_now(kind: str, saved: dict) -> dict:
+    """A stored training config with each setting added to avgcn since it was written at its default
+    (what the code that wrote it did; train.py's resume reads old files the same way)."""
+    cls = AttentionTrainConfig if kind == "attention" else PredictorTrainConfig
+    defaults = {f.name: f.default if f.default is not MISSING else f.default_factory()
+                for f in fields(cls) if f.default is not MISSING or f.default_factory is not MISSING}
+    return {**defaults, **saved}
+
+
 def _trial_from(d: dict) -> Trial:
     return Trial(d["kind"], d["scene"], d["variant"], d["seed"], d["combo"], d["options"], d["config"], d["attention"])
 
@@ -263,10 +272,11 @@ def merge_manifest(out_dir: Path, trials: Sequence[Trial], request: dict) -> lis
         known = {d["id"]: _trial_from(d) for d in read_manifest(out_dir)["trials"]}
     for t in trials:
         old = known.get(t.id)
-        if old is not None and old.config != t.config:
-            raise SweepError(f"{out_dir}: {t.id} was asked with other settings ({_diff(old.config, t.config)}); "
+        if old is not None and _as_now(t.kind, old.config) != t.config:
+            raise SweepError(f"{out_dir}: {t.id} was asked with other settings "
+                             f"({_diff(_as_now(t.kind, old.config), t.config)}); "
                              "use another --out for a changed grid")
-        known.setdefault(t.id, t)
+        known[t.id] = t
     _write_json(path, {"version": SWEEP_VERSION, "last_request": request,
                        "trials": [t.as_dict() for t in known.values()]})
     return list(known.values())
@@ -283,7 +293,7 @@ def trial_progress(out_dir: Path, trial: Trial) -> tuple[int, bool]:
         meta = load_checkpoint(last)["meta"]
     except CheckpointError as e:
         raise SweepError(str(e)) from None
-    saved = meta.get("train_config", {})
+    saved = _as_now(trial.kind, meta.get("train_config", {}))
     if saved != trial.config:
         raise SweepError(f"{last}: trained with other settings ({_diff(saved, trial.config)}); "
                          "use another --out for a changed grid")
@@ -524,7 +534,7 @@ def _init_ray(opts: SweepOptions) -> bool:
         ray.init(address=opts.address, **quiet)
     else:
         cpus = opts.num_cpus or (opts.max_concurrent * opts.cpus_per_trial if opts.max_concurrent else os.cpu_count())
-        ray.init(num_cpus=cpus, **quiet)
+        ray.init(address="local", num_cpus=cpus, **quiet)  # "local": never a cluster found on this machine
     return True
 
 

@@ -44,7 +44,7 @@ def local_ray(_session_cache, tmp_path_factory):
     crash = tmp_path_factory.mktemp("crash")
     saved = {k: os.environ.get(k) for k in (CACHE_ENV, CRASH_ENV)}
     os.environ.update({CACHE_ENV: str(_session_cache), CRASH_ENV: str(crash)})
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
     try:
         yield crash
     finally:
@@ -102,6 +102,10 @@ def test_grid_trains_every_trial_then_skips_and_refuses_a_changed_config(local_r
     assert {r["state"] for r in sweep_status(out)} == {"done"}
 
     mtimes = {p: p.stat().st_mtime_ns for p in out.rglob("*.pt*")}
+    manifest = json.loads((out / "sweep.json").read_text())
+    for d in manifest["trials"]:  # a setting that an older avgcn did not store counts as its default
+        del d["config"]["batch_size"]
+    (out / "sweep.json").write_text(json.dumps(manifest))
     again = run_sweep(trials, tiny_data, out)
     assert [x.state for x in again.trials] == ["skipped"] * 8
     assert {p: p.stat().st_mtime_ns for p in out.rglob("*.pt*")} == mtimes
