@@ -149,3 +149,21 @@ def test_shared_noise_is_one_eps_per_window():
     assert not torch.allclose(eps[:, 0, 0], eps[:, 1, 0])  # windows differ
     alone = m.sample_z(m.encode(make_batch(win, [0])), 6, gen(1))
     assert torch.allclose(alone[:, 0, :4], z[:, 0, :4], atol=1e-5)  # batching after it changes nothing
+
+
+def test_decode_without_autograd_does_not_depend_on_its_chunks(monkeypatch, batch):
+    """DECODE_ROWS_NO_GRAD is a speed setting only: the pieces it cuts give the same bits."""
+    import avgcn.models.predictor as predictor
+
+    m = model("avgcn")
+    monkeypatch.setattr(predictor, "DECODE_ROWS", 300)
+    with torch.no_grad():
+        enc = m.encode(batch)
+        z = m.sample_z(enc, 60, gen(1))  # 60 x 11 rows: chunks of 300, 300, 60
+        outs = []
+        for rows in (300, 100, 40):
+            monkeypatch.setattr(predictor, "DECODE_ROWS_NO_GRAD", rows)
+            outs.append(m.decode(z, enc, batch))
+        assert predictor.decode_chunks(660) == 2 * ([43] * 6 + [42]) + [60]
+    assert predictor.decode_chunks(660) == [300, 300, 60]
+    assert all(torch.equal(o, outs[0]) for o in outs)
