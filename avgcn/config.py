@@ -25,3 +25,9 @@ DATA_ENV = "AVGCN_DATA"  # the ETH/UCY folder (beats the user config, loses to -
 SGAN_DIR_ENV = "AVGCN_SGAN_DIR"  # the Social-GAN checkpoints folder (beats the user config, loses to --sgan-dir)
 CACHE_ENV = "AVGCN_CACHE"  # the window cache folder
 CONFIG_ENV = "AVGCN_CONFIG"  # the user config file that `avgcn data use` writes (tests point it at a temp file)
+REPRODUCTION_TOLERANCE = (0.03, 0.05)  # ADE, FDE (m): allowed |mean over seeds - published| for released models
+
+# Metrics beyond ADE/FDE (docs/fair_comparison.md)
+COLLISION_DISTANCE = 0.2  # m: two pedestrians closer than this collide (TrajNet++: two 0.1 m discs)
+MISS_DISTANCE = 2.0  # m: a pedestrian is missed when no sample ends within this of its last true position
+KDE_LOG_PDF_MIN = -20.0  # Trajectron++ clips each step's KDE log-density here

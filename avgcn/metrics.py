@@ -1,12 +1,17 @@
-"""ADE/FDE on the Social-GAN protocol: best-of-K with the minimum taken per window.
+"""Metrics of sampled futures: best-of-K ADE/FDE (per window: Social-GAN; per pedestrian:
+Social-STGCNN, Trajectron++), miss rate, collision rates (TrajNet++ Col-I / Col-II) and KDE-NLL
+(Trajectron++). Pure functions of tensors; docs/fair_comparison.md says what each one is.
 
 Shapes: ``pred`` (K, B, N, T, 2) samples, ``fut`` (B, N, T, 2), ``mask`` (B, N) real pedestrians.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
+
+from avgcn.config import COLLISION_DISTANCE, KDE_LOG_PDF_MIN, MISS_DISTANCE
 
 
 def errors(pred: torch.Tensor, fut: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -59,3 +64,101 @@ class Totals:
     @property
     def fde(self) -> float:
         return self.fde_sum / max(self.peds, 1)
+
+
+# ----------------------------------------------------------------------------- miss rate
+
+
+def misses(pred: torch.Tensor, fut: torch.Tensor, mask: torch.Tensor,
+           distance: float = MISS_DISTANCE) -> tuple[torch.Tensor, torch.Tensor]:
+    """(B, N) bool each: pedestrians missed at the last step, under both protocols.
+
+    Per pedestrian: no sample ends within ``distance`` of its last true position. Per window: the
+    sample with the window's lowest summed FDE (the one best-of-K per window picks) does not.
+    Padded slots are False.
+    """
+    final = errors(pred, fut, mask)[..., -1]  # (K, B, N)
+    per_ped = (final.min(dim=0).values > distance) & mask
+    best = final.sum(dim=-1).argmin(dim=0)  # (B,) the window's best-FDE sample
+    chosen = final.gather(0, best[None, :, None].expand(1, *final.shape[1:]))[0]  # (B, N)
+    return per_ped, (chosen > distance) & mask
+
+
+# ----------------------------------------------------------------------------- collisions
+
+
+def min_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Smallest distance between two tracks sampled at the same steps, (..., T, 2) -> (...).
+
+    Both move linearly between steps, so on each interval their offset d(s) = d_t + s (d_{t+1} - d_t),
+    s in [0, 1], is closest to 0 at s* = clamp(-d_t . delta / |delta|^2, 0, 1): exact, not sampled.
+    """
+    d = a - b  # (..., T, 2)
+    if d.shape[-2] == 1:
+        return torch.linalg.vector_norm(d[..., 0, :], dim=-1)
+    d0, delta = d[..., :-1, :], d[..., 1:, :] - d[..., :-1, :]
+    dd = (delta * delta).sum(dim=-1)
+    s = torch.where(dd > 0, -(d0 * delta).sum(dim=-1) / dd.clamp_min(1e-12), 0.0).clamp(0.0, 1.0)
+    return torch.linalg.vector_norm(d0 + s[..., None] * delta, dim=-1).amin(dim=-1)  # min over the T-1 intervals
+
+
+def collisions(tracks: torch.Tensor, others: torch.Tensor, mask: torch.Tensor,
+               distance: float = COLLISION_DISTANCE) -> torch.Tensor:
+    """(..., B, N) bool: pedestrian i comes closer than ``distance`` to another real pedestrian j != i
+    of its window at some time of the horizon (interpolated between steps).
+
+    ``tracks`` (..., B, N, T, 2) are i's positions, ``others`` (..., B, N, T, 2) (broadcast against
+    ``tracks``) those of the j it is checked against: the same sample's predictions (Col-I), the
+    ground truth (Col-II), or ``tracks`` itself on the ground truth (the data's own rate).
+    """
+    near = min_distance(tracks[..., :, None, :, :], others[..., None, :, :, :]) < distance  # (..., B, N, N)
+    pair = mask[:, :, None] & mask[:, None, :] & ~torch.eye(mask.shape[1], dtype=torch.bool)
+    return (near & pair).any(dim=-1)
+
+
+def collision_counts(pred: torch.Tensor, fut: torch.Tensor, mask: torch.Tensor,
+                     distance: float = COLLISION_DISTANCE) -> dict[str, int]:
+    """Colliding (sample, pedestrian) pairs of each view: ``col_i`` (each sample's predictions against
+    the same sample's other predictions), ``col_ii`` (against the others' ground truth), with
+    ``samples`` = K x pedestrians their denominator; ``gt`` colliding pedestrians of the ground truth
+    itself (denominator ``pedestrians``). One sample at a time (memory: B N^2 T)."""
+    col_i = col_ii = 0
+    for k in range(pred.shape[0]):
+        col_i += int(collisions(pred[k], pred[k], mask, distance).sum())
+        col_ii += int(collisions(pred[k], fut, mask, distance).sum())
+    peds = int(mask.sum())
+    return {"col_i": col_i, "col_ii": col_ii, "samples": pred.shape[0] * peds,
+            "gt": int(collisions(fut, fut, mask, distance).sum()), "pedestrians": peds}
+
+
+# ----------------------------------------------------------------------------- KDE-NLL
+
+
+def kde_log_density(samples: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+    """log of a 2D Gaussian KDE of ``samples`` (M, ..., 2) at ``x`` (..., 2), as scipy's gaussian_kde
+    (what Trajectron++ uses): kernel covariance = the samples' covariance (ddof 1) x M^(-1/3)
+    (Scott's factor M^(-1/(d+4)), squared, d = 2). NaN where that covariance is singular (M < 3,
+    or samples on a line), where scipy raises and Trajectron++ gives NaN. Computed in float64."""
+    s, x = samples.double(), x.double()
+    m = s.shape[0]
+    if m < 2:
+        return torch.full(x.shape[:-1], math.nan, dtype=torch.float64)
+    c = s - s.mean(dim=0)
+    cov = torch.einsum("m...i,m...j->...ij", c, c) / (m - 1) * m ** (-1.0 / 3.0)  # (..., 2, 2)
+    a, b, d = cov[..., 0, 0], cov[..., 0, 1], cov[..., 1, 1]
+    det = a * d - b * b
+    ok = det > 1e-300
+    det = torch.where(ok, det, 1.0)
+    r = x - s  # (M, ..., 2)
+    q = (d * r[..., 0] ** 2 - 2 * b * r[..., 0] * r[..., 1] + a * r[..., 1] ** 2) / det  # Mahalanobis^2
+    log_pdf = torch.logsumexp(-0.5 * q, dim=0) - math.log(m) - math.log(2 * math.pi) - 0.5 * torch.log(det)
+    return torch.where(ok, log_pdf, math.nan)
+
+
+def kde_nll(pred: torch.Tensor, fut: torch.Tensor, mask: torch.Tensor,
+            log_pdf_min: float = KDE_LOG_PDF_MIN) -> torch.Tensor:
+    """(B, N) Trajectron++'s KDE-NLL per pedestrian: minus the mean over the T steps of the KDE
+    log-density of the true position among the K samples at that step, each clipped below at
+    ``log_pdf_min``; 0 on padded slots. Average it over pedestrians."""
+    log_pdf = kde_log_density(pred, fut).clamp_min(log_pdf_min)  # (B, N, T); NaN stays NaN
+    return torch.where(mask, -log_pdf.mean(dim=-1), 0.0)
