@@ -26,3 +26,15 @@ PAPER_TABLE1: dict[str, tuple[float, float]] = {
     "eth": (0.130, 0.141), "hotel": (0.075, 0.081), "univ": (0.075, 0.083), "zara1": (0.088, 0.096),
     "zara2": (0.059, 0.058), "average": (0.085, 0.092),
 }
+
+# Social-STGCNN's released weights (abduallahmohamed/Social-STGCNN@333d3a5): what its official test
+# script gives on this data (best-of-20 per pedestrian, 2 unseeded runs on CPU, their mean; see
+# ../shared/external/social-stgcnn/SOURCE.md), and what the paper reports (Table 1, CVPR 2020).
+STGCNN_OFFICIAL: dict[str, tuple[float, float]] = {
+    "eth": (0.726, 1.205), "hotel": (0.411, 0.685), "univ": (0.488, 0.912), "zara1": (0.334, 0.523),
+    "zara2": (0.304, 0.482), "average": (0.453, 0.761),
+}
+STGCNN_PAPER: dict[str, tuple[float, float]] = {
+    "eth": (0.64, 1.11), "hotel": (0.49, 0.85), "univ": (0.44, 0.79), "zara1": (0.34, 0.53),
+    "zara2": (0.30, 0.48), "average": (0.44, 0.75),
+}

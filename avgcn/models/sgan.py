@@ -25,7 +25,7 @@ import torch
 from torch import nn
 
 from avgcn.checkpoint import sha256_file
-from avgcn.config import OBS_LEN, PRED_LEN, SCENES, SGAN_DIR_ENV
+from avgcn.config import OBS_LEN, PRED_LEN, REPRODUCTION_TOLERANCE, SCENES, SGAN_DIR_ENV  # noqa: F401 (tolerance: re-exported)
 from avgcn.data import Batch, relative, user_cache_dir
 from avgcn.models.base import ModelError, Prediction
 from avgcn.reference import PAPER
@@ -39,7 +39,6 @@ DOWNLOAD_HINT = (
     f"models/sgan-p-models) and point --sgan-dir (or ${SGAN_DIR_ENV}) at that models/ folder"
 )
 MODEL_ZOO = {k: PAPER[k] for k in ("sgan-models", "sgan-p-models")}  # published with the release
-REPRODUCTION_TOLERANCE = (0.03, 0.05)  # ADE, FDE: allowed |mean over seeds - MODEL_ZOO|
 POOL_MLP_DIM = 512  # hidden width of the pre-pool MLP (fixed in the release, not an arg)
 POOL_CHUNK = 1 << 15  # pairs per pre-pool MLP call (bounds memory on crowded windows)
 

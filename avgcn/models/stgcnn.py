@@ -1,0 +1,316 @@
+"""Social-STGCNN (Mohamed et al., CVPR 2020), to run the released pretrained weights.
+
+One released state dict per fold (``<scene>/val_best.pth``, 7,563 parameters). In the paper's terms:
+
+- Graph G_t = (V_t, E_t) per observed step t: node v_t^i = the displacement of pedestrian i at t
+  (0 at the first step), from observed frames only.
+- Kernel adjacency, as the released pipeline computes it (``seq_to_graph`` + networkx):
+  a_t^ij = 1 / ||v_t^i - v_t^j||  (the distance between the two *displacement vectors*, not the
+  positions; 0 where it is 0), a_t^ii = 1, then the symmetric normalised Laplacian
+  A_t = D^-1/2 (D - W) D^-1/2 with D_ii = sum_j a_t^ij (self-loop included). The paper writes
+  Lambda^-1/2 (A + I) Lambda^-1/2; the release does not, and its weights were trained on this.
+  (At t = 0 every displacement is 0, so W = I and A_0 = 0.)
+- ST-GCNN (one layer): r = BN(conv1x1(V)); x = conv1x1(V); graph product per step
+  x_t = x_t A_t; then BN -> PReLU -> temporal conv (3 x 1) -> BN; PReLU(x + r). 2 -> 5 channels.
+- TXP-CNN (time-extrapolator): the (B, 5, 8, N) features are reinterpreted in memory (a view,
+  not a transpose) as (B, 8, 5, N), making the 8 observed steps channels; PReLU(conv3x3), then
+  three PReLU(conv3x3) + skip, then the output conv3x3 -> (B, 12, 5, N), reinterpreted back as
+  (B, 5, 12, N). The release builds a fifth conv and PReLU (``tpcnns.4``, ``prelus.4``) that its
+  forward pass never uses; they are loaded and left unused here too. The 3x3 kernels also run
+  over the pedestrian axis, so the order of pedestrians in a window (ascending id, as both loaders
+  give) matters; padded slots are zeroed after every layer, which equals the release's
+  one-window batches exactly.
+- Output per predicted step and pedestrian: a bivariate Gaussian of the *displacement*,
+  mu = (o1, o2), sigma = exp(o3, o4), rho = tanh(o5). One sample draws every (step, pedestrian)
+  independently; positions are the cumulative sum from the last observed position. The mean
+  prediction is the cumulative sum of mu (the mean of the positions).
+
+Weights are read with ``torch.load(weights_only=True)``: no pickled code is ever executed.
+"""
+from __future__ import annotations
+
+import os
+import pickle
+import warnings
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from avgcn.checkpoint import first_line, sha256_file
+from avgcn.config import OBS_LEN, PRED_LEN, SCENES
+from avgcn.data import Batch, user_cache_dir
+from avgcn.evaluate import ModelError, Prediction
+
+STGCNN_DIR_ENV = "AVGCN_STGCNN_DIR"
+WEIGHTS_FILE = "val_best.pth"
+DOWNLOAD_HINT = (
+    "get them from github.com/abduallahmohamed/Social-STGCNN (commit 333d3a5, "
+    "checkpoint/social-stgcnn-<scene>/val_best.pth; a clone works as it is) and point --stgcnn-dir "
+    f"(or ${STGCNN_DIR_ENV}) at the folder holding <scene>/val_best.pth or at the clone"
+)
+# sha256 of the released files (abduallahmohamed/Social-STGCNN@333d3a5): the fold each one belongs to
+RELEASE_SHA256 = {
+    "b7c3065ae15aed21cface1badb819eb8d03122a560e24faf8ed7b9bec71343f2": "eth",
+    "c5faeb80523235e8091ce53b8c119e247e0363433180dfec729132ed40b62ded": "hotel",
+    "6fc75f7725818442a96a688d696a3c4a5330e4f436136e85fc3f94f0d146da97": "univ",
+    "982d286ea16acf43289676b6050f7a0e6080eda2bddd649f42e41e67442c26b1": "zara1",
+    "ad1ab6c1cc22aed38fac7c912209e21c81754fd5b2192988e08362d6e107112b": "zara2",
+}
+V_FEATURES, OUT_FEATURES, N_TXPCNN, KERNEL = 2, 5, 5, 3  # the release's args.pkl, identical for all folds
+
+
+# ----------------------------------------------------------------------------- graph
+
+
+def kernel_adjacency(v: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """The release's A_t: v (B, T, N, 2) displacements, mask (B, N) -> (B, T, N, N) float32.
+
+    Same arithmetic as the release: squared differences summed in float32, the square root,
+    reciprocal and Laplacian in float64. Padded slots are isolated nodes (rows and columns 0).
+    """
+    diff = v[:, :, :, None, :] - v[:, :, None, :, :]  # (B, T, N, N, 2) v_t^i - v_t^j
+    dist = (diff * diff).sum(dim=-1).double().sqrt()  # (B, T, N, N)
+    w = torch.where(dist > 0, 1.0 / dist.clamp_min(torch.finfo(torch.float64).tiny), 0.0)
+    n = v.shape[2]
+    eye = torch.eye(n, dtype=torch.bool)
+    w = torch.where(eye, 1.0, w)  # a_t^ii = 1
+    real = (mask[:, :, None] & mask[:, None, :])[:, None]  # (B, 1, N, N)
+    w = w * real
+    deg = w.sum(dim=-1)  # (B, T, N) D_ii
+    d_isqrt = torch.where(deg > 0, deg.clamp_min(1e-300).rsqrt(), 0.0)  # networkx: 0 for isolated nodes
+    lap = torch.diag_embed(deg) - w  # D - W
+    return (d_isqrt[..., :, None] * lap * d_isqrt[..., None, :]).float()
+
+
+# ----------------------------------------------------------------------------- network
+
+
+class GraphConv(nn.Module):
+    """conv1x1 (2 -> 5 channels), then the graph product per step: x_t A_t."""
+
+    def __init__(self, c_in: int, c_out: int):
+        super().__init__()
+        self.conv = nn.Conv2d(c_in, c_out, kernel_size=1)
+
+    def forward(self, v: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        """v (B, C_in, T, N), a (B, T, N, N) -> (B, C_out, T, N)."""
+        return torch.einsum("bctv,btvw->bctw", self.conv(v), a)
+
+
+class STGCN(nn.Module):
+    """The spatio-temporal graph convolution layer (``st_gcns.0`` of the release)."""
+
+    def __init__(self, c_in: int = V_FEATURES, c_out: int = OUT_FEATURES, t_kernel: int = KERNEL):
+        super().__init__()
+        self.gcn = GraphConv(c_in, c_out)
+        self.tcn = nn.Sequential(  # the release's dropout (p = 0) after tcn.3 is the identity
+            nn.BatchNorm2d(c_out), nn.PReLU(),
+            nn.Conv2d(c_out, c_out, (t_kernel, 1), padding=((t_kernel - 1) // 2, 0)),
+            nn.BatchNorm2d(c_out),
+        )
+        self.residual = nn.Sequential(nn.Conv2d(c_in, c_out, kernel_size=1), nn.BatchNorm2d(c_out))
+        self.prelu = nn.PReLU()
+
+    def forward(self, v: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        """v (B, 2, T, N), a (B, T, N, N) -> (B, 5, T, N)."""
+        return self.prelu(self.tcn(self.gcn(v, a)) + self.residual(v))
+
+
+class SocialSTGCNN(nn.Module):
+    """ST-GCNN + TXP-CNN; parameter names match the released state dicts."""
+
+    def __init__(self, obs_len: int = OBS_LEN, pred_len: int = PRED_LEN, n_txpcnn: int = N_TXPCNN):
+        super().__init__()
+        self.obs_len, self.pred_len = obs_len, pred_len
+        self.st_gcns = nn.ModuleList([STGCN()])
+        self.tpcnns = nn.ModuleList([nn.Conv2d(obs_len, pred_len, KERNEL, padding=1)] + [
+            nn.Conv2d(pred_len, pred_len, KERNEL, padding=1) for _ in range(1, n_txpcnn)])
+        self.tpcnn_ouput = nn.Conv2d(pred_len, pred_len, KERNEL, padding=1)  # (sic) the release's name
+        self.prelus = nn.ModuleList([nn.PReLU() for _ in range(n_txpcnn)])
+
+    @property
+    def num_parameters(self) -> int:
+        return sum(p.numel() for p in self.parameters())
+
+    def forward(self, v: torch.Tensor, a: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """v (B, 2, OBS_LEN, N), a (B, OBS_LEN, N, N), mask (B, N) -> (B, 5, PRED_LEN, N) raw outputs."""
+        b, n = mask.shape
+        keep = mask[:, None, None, :].to(v.dtype)  # (B, 1, 1, N): padded slots stay 0, as beyond the edge
+        x = self.st_gcns[0](v, a) * keep  # (B, 5, OBS_LEN, N)
+        x = x.reshape(b, self.obs_len, OUT_FEATURES, n)  # memory reinterpreted: time steps become channels
+        x = self.prelus[0](self.tpcnns[0](x)) * keep  # (B, PRED_LEN, 5, N)
+        for k in range(1, len(self.tpcnns) - 1):  # tpcnns[-1] and prelus[-1]: built, never used (as released)
+            x = (self.prelus[k](self.tpcnns[k](x)) + x) * keep
+        x = self.tpcnn_ouput(x) * keep
+        return x.reshape(b, OUT_FEATURES, self.pred_len, n)
+
+
+def gaussian_params(out: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Raw outputs (B, 5, T, N) -> mu (B, N, T, 2), sigma (B, N, T, 2), rho (B, N, T) of each displacement."""
+    o = out.permute(0, 3, 2, 1)  # (B, N, T, 5)
+    return o[..., 0:2], torch.exp(o[..., 2:4]), torch.tanh(o[..., 4])
+
+
+def sample_displacements(mu: torch.Tensor, sigma: torch.Tensor, rho: torch.Tensor, num_samples: int,
+                         generator: torch.Generator) -> torch.Tensor:
+    """(K, *mu.shape) draws of the bivariate normals, each (step, pedestrian) independently.
+
+    Through the Cholesky factor of [[sx^2, rho sx sy], [rho sx sy, sy^2]]:
+    dx = mu_x + sx e1, dy = mu_y + sy (rho e1 + sqrt(1 - rho^2) e2), e ~ N(0, I).
+    """
+    e = torch.randn((num_samples, *mu.shape), generator=generator, dtype=mu.dtype)  # (K, B, N, T, 2)
+    e1, e2 = e[..., 0], e[..., 1]
+    dx = mu[..., 0] + sigma[..., 0] * e1
+    dy = mu[..., 1] + sigma[..., 1] * (rho * e1 + (1 - rho * rho).clamp_min(0).sqrt() * e2)
+    return torch.stack([dx, dy], dim=-1)
+
+
+# ----------------------------------------------------------------------------- weights
+
+
+def _bad(path: Path, what: str) -> ModelError:
+    return ModelError(f"{path}: {what}")
+
+
+def _read_state(path: Path) -> dict:
+    """The state dict, loaded without executing pickled code; any failure is one line."""
+    if not path.is_file():
+        raise _bad(path, f"Social-STGCNN weights not found; {DOWNLOAD_HINT}")
+    with open(path, "rb") as f:
+        head = f.read(2)
+    if head[:1] != b"\x80" and head != b"PK":  # legacy pickle (protocol opcode) or zip archive
+        raise _bad(path, "not readable Social-STGCNN weights: not a torch file (neither a pickle nor a zip archive)")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            state = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as e:
+        if "weights only" in str(e).lower() or "unsupported global" in str(e).lower():
+            raise _bad(path, "refused: it holds pickled objects other than tensors (never executed)") from None
+        raise _bad(path, f"not readable Social-STGCNN weights ({first_line(e)})") from None
+    except Exception as e:  # noqa: BLE001 - torch raises many types for corrupt or truncated files
+        raise _bad(path, f"not readable Social-STGCNN weights (corrupt or truncated: {first_line(e)})") from None
+    if not isinstance(state, dict):
+        raise _bad(path, f"not a Social-STGCNN state dict (found a {type(state).__name__})")
+    if {"args", "g_state"} <= set(state):
+        raise _bad(path, "not a Social-STGCNN state dict: this is a Social-GAN checkpoint (use --model sgan)")
+    if "format" in state and "state_dict" in state:
+        raise _bad(path, "not a Social-STGCNN state dict: this is an avgcn checkpoint (use --model avgcn)")
+    return state
+
+
+def _check_state(path: Path, model: nn.Module, state: dict) -> None:
+    """``state`` must hold exactly the model's keys, float tensors of the same shapes."""
+    want = model.state_dict()
+    missing, extra = sorted(want.keys() - state.keys()), sorted(state.keys() - want.keys(), key=str)
+    if missing and len(missing) == len(want):
+        raise _bad(path, f"not a Social-STGCNN state dict (keys {[str(k) for k in extra[:4]]}...)")
+    if missing:
+        raise _bad(path, f"Social-STGCNN state dict lacks {missing[0]}" + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""))
+    if extra:
+        raise _bad(path, f"Social-STGCNN state dict has unexpected {extra[0]!s} (not the released 1 ST-GCNN + 5 TXP-CNN layers)")
+    for key, value in state.items():
+        ref = want[key]
+        if not isinstance(value, torch.Tensor) or value.is_floating_point() != ref.is_floating_point():
+            raise _bad(path, f"{key} is not a {'float' if ref.is_floating_point() else 'integer'} tensor")
+        if value.shape != ref.shape:
+            raise _bad(path, f"{key} has shape {list(value.shape)}, expected {list(ref.shape)}")
+        if value.is_floating_point() and not torch.isfinite(value).all():
+            raise _bad(path, f"{key} holds non-finite values")
+
+
+def load_stgcnn(path: str | Path) -> tuple[SocialSTGCNN, dict]:
+    """Released (or same-shaped) Social-STGCNN weights and their metadata (path, sha256, fold, parameters)."""
+    path = Path(path)
+    state = _read_state(path)
+    model = SocialSTGCNN()
+    _check_state(path, model, state)
+    model.load_state_dict(state)
+    model.eval()
+    sha = sha256_file(path)
+    meta = {"checkpoint": str(path), "sha256": sha, "release_fold": RELEASE_SHA256.get(sha),
+            "parameters": model.num_parameters}
+    return model, meta
+
+
+class StgcnnPredictor:
+    """Social-STGCNN as a Predictor: K draws of its Gaussians, and the cumulative mean as ``mean``."""
+
+    name = "stgcnn"
+
+    def __init__(self, model: SocialSTGCNN, meta: dict):
+        self.model, self.meta = model, meta
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path) -> StgcnnPredictor:
+        return cls(*load_stgcnn(path))
+
+    @property
+    def num_parameters(self) -> int:
+        return self.model.num_parameters
+
+    @torch.no_grad()
+    def distribution(self, batch: Batch) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """mu, sigma (B, N, PRED_LEN, 2), rho (B, N, PRED_LEN) of each future displacement."""
+        v_rel = batch.obs_rel  # (B, N, OBS_LEN, 2), first displacement 0, padded slots 0
+        v = v_rel.permute(0, 3, 2, 1)  # (B, 2, OBS_LEN, N)
+        a = kernel_adjacency(v_rel.transpose(1, 2), batch.mask)  # (B, OBS_LEN, N, N)
+        return gaussian_params(self.model(v, a, batch.mask))
+
+    @torch.no_grad()
+    def predict(self, batch: Batch, num_samples: int, generator: torch.Generator) -> Prediction:
+        mu, sigma, rho = self.distribution(batch)
+        last = batch.obs[:, :, -1:, :]  # (B, N, 1, 2)
+        keep = batch.mask[..., None, None]
+        samples = (last + sample_displacements(mu, sigma, rho, num_samples, generator).cumsum(dim=-2)) * keep
+        return Prediction(samples=samples, mean=(last + mu.cumsum(dim=-2)) * keep)
+
+
+# ----------------------------------------------------------------------------- locating weights
+
+
+def weights_path(root: Path, scene: str) -> Path | None:
+    """The fold's file under ``root`` in one of the layouts: ROOT/<scene>/val_best.pth,
+    ROOT/social-stgcnn/<scene>/..., ROOT/social-stgcnn-<scene>/... or a clone's
+    ROOT/checkpoint/social-stgcnn-<scene>/...; None if none exists."""
+    for rel in (Path(scene), Path("social-stgcnn") / scene, Path(f"social-stgcnn-{scene}"),
+                Path("checkpoint") / f"social-stgcnn-{scene}"):
+        if (root / rel / WEIGHTS_FILE).is_file():
+            return root / rel / WEIGHTS_FILE
+    return None
+
+
+def stgcnn_root(stgcnn_dir: str | Path | None = None, sgan_dir: str | Path | None = None) -> Path:
+    """``stgcnn_dir``, else $AVGCN_STGCNN_DIR, else social-stgcnn/ beside the Social-GAN checkpoints
+    (``sgan_dir`` or $AVGCN_SGAN_DIR) if there is one, else the per-user cache's ``social-stgcnn``."""
+    given = stgcnn_dir or os.environ.get(STGCNN_DIR_ENV)
+    if given:
+        return Path(given).expanduser()
+    beside = sgan_dir or os.environ.get("AVGCN_SGAN_DIR")
+    if beside and (Path(beside).expanduser() / "social-stgcnn").is_dir():
+        return Path(beside).expanduser() / "social-stgcnn"
+    return user_cache_dir() / "social-stgcnn"
+
+
+def stgcnn_predictor(scene: str, stgcnn_dir: str | Path | None = None, stgcnn_checkpoint: str | Path | None = None,
+                     sgan_dir: str | Path | None = None, **_) -> StgcnnPredictor:
+    """The released Social-STGCNN of ``scene``'s fold (or the file ``stgcnn_checkpoint``)."""
+    if scene not in SCENES:
+        raise ModelError(f"unknown scene {scene!r}; valid scenes: {', '.join(SCENES)}")
+    if stgcnn_checkpoint:
+        path = Path(stgcnn_checkpoint)
+    else:
+        root = stgcnn_root(stgcnn_dir, sgan_dir)
+        if not root.is_dir():
+            raise ModelError(f"Social-STGCNN weights folder {root} does not exist; {DOWNLOAD_HINT}")
+        found = weights_path(root, scene)
+        if found is None:
+            raise ModelError(f"no {scene}/{WEIGHTS_FILE} in {root}; {DOWNLOAD_HINT}")
+        path = found
+    predictor = StgcnnPredictor.from_checkpoint(path)
+    fold = predictor.meta["release_fold"]
+    if fold is not None and fold != scene:
+        raise ModelError(f"{path}: the released weights of the {fold} fold (trained on the other scenes); "
+                         f"evaluating them on {scene} would test on their training data")
+    return predictor
