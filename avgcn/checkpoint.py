@@ -7,6 +7,7 @@ from __future__ import annotations
 import hashlib
 import os
 import pickle
+import re
 import subprocess
 import warnings
 import zipfile
@@ -109,6 +110,25 @@ def not_torch_file(path: Path) -> str | None:
     if head.startswith(b"PK"):
         return "not a readable avgcn checkpoint (corrupt or truncated zip archive)"
     return "not a torch checkpoint (neither a torch.save zip archive nor its legacy format)"
+
+
+def load_weights_only(path: str | Path, what: str, error: type[Exception] = CheckpointError) -> object:
+    """What the existing file ``path`` holds, read by ``torch.load(weights_only=True)`` onto the CPU
+    (no pickled code runs). Any failure is one ``error`` line naming the file and ``what`` it should be."""
+    with open(path, "rb") as f:
+        head = f.read(2)
+    if head[:1] != b"\x80" and head != b"PK":  # legacy pickle (protocol opcode) or zip archive
+        raise error(f"{path}: not a readable {what}: not a torch file (neither a pickle nor a zip archive)")
+    try:
+        with warnings.catch_warnings():  # e.g. "pickle protocol 4": the error below says enough
+            warnings.simplefilter("ignore")
+            return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # noqa: BLE001 - torch raises many types for corrupt, truncated or foreign files
+        text = " ".join(str(e).split())
+        refused = re.search(r"Unsupported global: GLOBAL (\S+)", text)
+        reason = (f"refused to unpickle {refused.group(1)} (only tensors and plain containers are loaded)"
+                  if refused else f"{type(e).__name__}: {text[:160]}" if text else type(e).__name__)
+        raise error(f"{path}: not a readable {what}: {reason}") from None
 
 
 def first_line(e: BaseException) -> str:

@@ -14,6 +14,7 @@ from avgcn.evaluate import evaluate
 from avgcn.predictors import ModelError, expand_models, make_predictor
 from avgcn.models.sgan import (MODEL_ZOO, REPRODUCTION_TOLERANCE, SGAN_SETS, SganPredictor, draw_noise,
                                load_generator)
+from tests.badfiles import assert_one_line, evil_file
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"  # beside the repository
 SGAN_DIR = Path(os.environ.get("AVGCN_SGAN_DIR") or SHARED / "external")
@@ -180,30 +181,13 @@ def test_make_predictor_and_expand_models(tmp_path):
 
 # ----------------------------------------------------------------------------- bad checkpoints
 
-MARKER_ENV = "AVGCN_TEST_MARKER"
-
-
-class Payload:
-    """Unpickling this would run code that writes the marker file."""
-
-    def __reduce__(self):
-        return exec, (f"open({os.environ[MARKER_ENV]!r}, 'w').write('executed')",)
-
-
 def one_line_error(path: Path, match: str) -> None:
-    with pytest.raises(ModelError) as info:
-        load_generator(path)
-    msg = str(info.value)
-    assert "\n" not in msg and str(path) in msg and match in msg, msg
+    assert_one_line(load_generator, ModelError, path, match)
 
 
 @pytest.mark.parametrize("legacy", [False, True])
 def test_pickled_code_is_refused_without_running(tmp_path, monkeypatch, legacy):
-    marker = tmp_path / "marker"
-    monkeypatch.setenv(MARKER_ENV, str(marker))
-    path = tmp_path / "evil.pt"
-    torch.save({"args": {}, "g_state": Payload()}, path, _use_new_zipfile_serialization=not legacy)
-    assert not marker.exists()
+    path, marker = evil_file(tmp_path, monkeypatch, lambda p: {"args": {}, "g_state": p}, legacy)
     one_line_error(path, "refused")
     assert not marker.exists()
 

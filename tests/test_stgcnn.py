@@ -16,6 +16,7 @@ from avgcn.evaluate import ModelError, evaluate
 from avgcn.models.stgcnn import (STGCNN_DIR_ENV, StgcnnPredictor, kernel_adjacency, load_stgcnn,
                                  sample_displacements, stgcnn_predictor, weights_path)
 from avgcn.reference import STGCNN_OFFICIAL
+from tests.badfiles import assert_one_line, evil_file
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"  # beside the repository
 STGCNN_DIR = Path(os.environ.get(STGCNN_DIR_ENV) or SHARED / "external" / "social-stgcnn")
@@ -138,29 +139,13 @@ def test_sampled_displacements_have_the_gaussians_moments():
 
 # ----------------------------------------------------------------------------- finding and refusing files
 
-MARKER_ENV = "AVGCN_TEST_MARKER"
-
-
-class Payload:
-    """Unpickling this would run code that writes the marker file."""
-
-    def __reduce__(self):
-        return exec, (f"open({os.environ[MARKER_ENV]!r}, 'w').write('executed')",)
-
-
 def one_line_error(path: Path, match: str) -> None:
-    with pytest.raises(ModelError) as info:
-        load_stgcnn(path)
-    msg = str(info.value)
-    assert "\n" not in msg and str(path) in msg and match in msg, msg
+    assert_one_line(load_stgcnn, ModelError, path, match)
 
 
 @pytest.mark.parametrize("legacy", [False, True])
 def test_pickled_code_is_refused_without_running(tmp_path, monkeypatch, legacy):
-    marker = tmp_path / "marker"
-    monkeypatch.setenv(MARKER_ENV, str(marker))
-    path = tmp_path / "val_best.pth"
-    torch.save({"st_gcns.0.prelu.weight": Payload()}, path, _use_new_zipfile_serialization=not legacy)
+    path, marker = evil_file(tmp_path, monkeypatch, lambda p: {"st_gcns.0.prelu.weight": p}, legacy)
     one_line_error(path, "refused")
     assert not marker.exists()
 
@@ -187,7 +172,7 @@ def test_truncated_file(tmp_path):
     raw = weights().read_bytes()
     for cut in (len(raw) // 2, len(raw) - 50, 40):
         path.write_bytes(raw[:cut])
-        one_line_error(path, "not readable Social-STGCNN weights")
+        one_line_error(path, "not a readable Social-STGCNN weights file")
 
 
 @needs_weights

@@ -18,13 +18,12 @@ Checkpoints are read with ``torch.load(weights_only=True)``: no pickled code is 
 """
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import torch
 from torch import nn
 
-from avgcn.checkpoint import sha256_file
+from avgcn.checkpoint import load_weights_only, sha256_file
 from avgcn.config import OBS_LEN, PRED_LEN, REPRODUCTION_TOLERANCE, SCENES, SGAN_DIR_ENV  # noqa: F401 (tolerance: re-exported)
 from avgcn.data import Batch, relative, user_cache_dir
 from avgcn.models.base import ModelError, Prediction
@@ -172,18 +171,7 @@ def _read(path: Path) -> dict:
     """The checkpoint object, loaded without executing pickled code; any failure is one line."""
     if not path.is_file():
         raise _bad(path, f"Social-GAN checkpoint not found; {DOWNLOAD_HINT}")
-    with open(path, "rb") as f:
-        head = f.read(2)
-    if head[:1] != b"\x80" and head != b"PK":  # legacy pickle (protocol opcode) or zip archive
-        raise _bad(path, "not a readable Social-GAN checkpoint: not a torch file (neither a pickle nor a zip archive)")
-    try:
-        ck = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # noqa: BLE001 - torch raises many types for corrupt files
-        text = " ".join(str(e).split())
-        refused = re.search(r"Unsupported global: GLOBAL (\S+)", text)
-        reason = (f"refused to unpickle {refused.group(1)} (only tensors and plain containers are loaded)"
-                  if refused else f"{type(e).__name__}: {text[:160]}" if text else type(e).__name__)
-        raise _bad(path, f"not a readable Social-GAN checkpoint: {reason}") from None
+    ck = load_weights_only(path, "Social-GAN checkpoint", ModelError)
     if not isinstance(ck, dict) or not {"args", "g_state"} <= set(ck):
         found = sorted(map(str, ck))[:6] if isinstance(ck, dict) else type(ck).__name__
         raise _bad(path, f"not a Social-GAN generator checkpoint (expected a dict with 'args' and 'g_state', found {found})")

@@ -30,14 +30,12 @@ Weights are read with ``torch.load(weights_only=True)``: no pickled code is ever
 from __future__ import annotations
 
 import os
-import pickle
-import warnings
 from pathlib import Path
 
 import torch
 from torch import nn
 
-from avgcn.checkpoint import first_line, sha256_file
+from avgcn.checkpoint import load_weights_only, sha256_file
 from avgcn.config import OBS_LEN, PRED_LEN, SCENES
 from avgcn.data import Batch, user_cache_dir
 from avgcn.evaluate import ModelError, Prediction
@@ -177,20 +175,7 @@ def _read_state(path: Path) -> dict:
     """The state dict, loaded without executing pickled code; any failure is one line."""
     if not path.is_file():
         raise _bad(path, f"Social-STGCNN weights not found; {DOWNLOAD_HINT}")
-    with open(path, "rb") as f:
-        head = f.read(2)
-    if head[:1] != b"\x80" and head != b"PK":  # legacy pickle (protocol opcode) or zip archive
-        raise _bad(path, "not readable Social-STGCNN weights: not a torch file (neither a pickle nor a zip archive)")
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            state = torch.load(path, map_location="cpu", weights_only=True)
-    except pickle.UnpicklingError as e:
-        if "weights only" in str(e).lower() or "unsupported global" in str(e).lower():
-            raise _bad(path, "refused: it holds pickled objects other than tensors (never executed)") from None
-        raise _bad(path, f"not readable Social-STGCNN weights ({first_line(e)})") from None
-    except Exception as e:  # noqa: BLE001 - torch raises many types for corrupt or truncated files
-        raise _bad(path, f"not readable Social-STGCNN weights (corrupt or truncated: {first_line(e)})") from None
+    state = load_weights_only(path, "Social-STGCNN weights file", ModelError)
     if not isinstance(state, dict):
         raise _bad(path, f"not a Social-STGCNN state dict (found a {type(state).__name__})")
     if {"args", "g_state"} <= set(state):
