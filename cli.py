@@ -18,10 +18,12 @@ from typer.core import TyperGroup
 
 from avgcn import __version__, release, report, sweep, train
 from avgcn.checkpoint import CheckpointError
-from avgcn.config import ALPHA, BETA, CACHE_ENV, DATA_ENV, FIELD_ANGLE_DEG, NUM_SAMPLES, SGAN_DIR_ENV, VARIANTS
+from avgcn.config import (ALPHA, BETA, CACHE_ENV, DATA_ENV, FIELD_ANGLE_DEG, NUM_SAMPLES, SGAN_DIR_ENV, STGCNN_DIR_ENV,
+                          VARIANTS)
 from avgcn.data import (LOCATIONS, DataError, bench_cache, check_data_folder, clear_cache, locate_data_dir,
                         resolve_data_dir, windows_cache_dir)
 from avgcn.models.attention import load_attention
+from avgcn.evaluate import METRICS, parse_metrics
 from avgcn.predictors import EXTRA_OPTIONS, ModelError
 from avgcn.models.sgan import find_sets
 from avgcn.userconfig import ConfigError, keep
@@ -82,6 +84,10 @@ SganDirOpt = Annotated[Optional[Path], typer.Option(
     "--sgan-dir", show_default=False,
     help="Folder with the official Social-GAN generators (sgan-models/, sgan-p-models/, or one of them; "
     f"default: ${SGAN_DIR_ENV}, else the folder kept by `avgcn data use --sgan-dir`).")]
+StgcnnDirOpt = Annotated[Optional[Path], typer.Option(
+    "--stgcnn-dir", show_default=False,
+    help="Folder with the released Social-STGCNN weights (<scene>/val_best.pth, or a clone of "
+    f"abduallahmohamed/Social-STGCNN; default: ${STGCNN_DIR_ENV}, else social-stgcnn/ in the Social-GAN folder).")]
 ThreadsOpt = Annotated[int, typer.Option(min=1, help="CPU threads for torch.")]
 OtherFoldOpt = Annotated[bool, typer.Option(
     "--allow-other-fold", help="Accept an AVGCN checkpoint trained for another fold (its training data hold "
@@ -91,6 +97,9 @@ OtherFoldOpt = Annotated[bool, typer.Option(
 class Format(str, Enum):
     table = "table"
     json = "json"
+
+
+BestOfProtocol = Enum("BestOfProtocol", {p: p for p in report.PROTOCOLS}, type=str)
 
 
 def user_errors(command):
@@ -549,7 +558,8 @@ def sweep_status_cmd(directory: SweepDirArg) -> None:
 @user_errors
 def eval_cmd(
     model: Annotated[str, typer.Option(
-        "--model", "-m", help="Model(s), comma-separated: cv (constant velocity), sgan, avgcn.")] = "cv",
+        "--model", "-m", help="Model(s), comma-separated: cv (constant velocity), sgan (the released "
+        "Social-GAN generators), stgcnn (the released Social-STGCNN), avgcn.")] = "cv",
     scene: Annotated[str, typer.Option(
         "--scene", "-s", help="Test scene(s), comma-separated, or 'all' (eth,hotel,univ,zara1,zara2).")] = "all",
     data: DataOpt = None,
@@ -565,18 +575,30 @@ def eval_cmd(
         help="Model checkpoint (file or folder) instead of the model's default.", show_default=False)] = None,
     allow_other_fold: OtherFoldOpt = False,
     sgan_dir: SganDirOpt = None,
+    stgcnn_dir: StgcnnDirOpt = None,
     opt: Annotated[Optional[list[str]], typer.Option(
         "--opt", "-o", show_default=False,
         help=f"Extra model option KEY=VALUE, passed on to the model (repeatable; keys: {', '.join(EXTRA_OPTIONS)}), "
         "e.g. -o sgan_set=sgan-p-models.")] = None,
+    protocol: Annotated[BestOfProtocol, typer.Option(
+        help="Best-of-K protocol of the table: window (the minimum over samples per window: Social-GAN, the AVGCN "
+        "paper; the headline), pedestrian (per pedestrian: Social-STGCNN, Trajectron++) or both. The JSON holds both.")] = BestOfProtocol.window,
+    metrics: Annotated[str, typer.Option(
+        help=f"Figures beyond ADE/FDE, comma-separated: {', '.join(METRICS)} (the deterministic prediction's "
+        "ADE/FDE, miss rate at 2 m, collision rates Col-I/Col-II and the ground truth's, KDE-NLL), or all, or ade "
+        "(none). docs/fair_comparison.md says what each one is.")] = "ade",
+    kde_samples: Annotated[Optional[int], typer.Option(
+        min=3, show_default=False, help="Samples per window for KDE-NLL, drawn in a second pass (default: the K "
+        "samples of best-of-K; 20 is a weak estimate, Trajectron++ uses 2000).")] = None,
     fmt: Annotated[Format, typer.Option(
         "--format", help="table: text table; json: one JSON document on stdout.")] = Format.table,
     threads: ThreadsOpt = 1,
 ) -> None:
-    """Evaluate models on the test split of each scene (best-of-K ADE/FDE).
+    """Evaluate models on the test split of each scene (best-of-K ADE/FDE, and --metrics).
 
     Leave-one-out folds; the minimum over the K samples is taken per window, as in Social-GAN
-    and the AVGCN paper. Progress goes to stderr, the table or JSON to stdout.
+    and the AVGCN paper (--protocol pedestrian or both shows the per-pedestrian minimum too).
+    Progress goes to stderr, the table or JSON to stdout.
     """
     if variant not in (None, *VARIANTS, "all"):
         raise ModelError(f"unknown variant {variant!r}; valid variants: {', '.join(VARIANTS)}, all")
@@ -584,11 +606,15 @@ def eval_cmd(
     models = report.split_list(model)
     if not models:
         raise ModelError("no model given; e.g. --model cv")
-    options = {"variant": variant, "checkpoint": checkpoint, "sgan_dir": sgan_dir,
+    chosen = parse_metrics(metrics)
+    if kde_samples is not None and "kde" not in chosen:
+        raise ModelError("--kde-samples is for KDE-NLL: add --metrics kde (or all)")
+    options = {"variant": variant, "checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir,
                "allow_other_fold": allow_other_fold, **report.parse_options(opt or [])}
     result = report.run_eval(models, report.parse_scenes(scene), resolve_data_dir(data), samples,
-                             list(range(seed, seed + seeds)), options, progress=True)
-    typer.echo(report.to_json(result) if fmt is Format.json else report.eval_table(result))
+                             list(range(seed, seed + seeds)), options, progress=True, metrics=chosen,
+                             kde_samples=kde_samples)
+    typer.echo(report.to_json(result) if fmt is Format.json else report.eval_table(result, protocol.value))
 
 
 @app.command("bench")

@@ -23,6 +23,7 @@ EVAL_BATCH_WINDOWS = 128  # windows per batch when a model runs over windows (so
 # environment variables: their names are written here only
 DATA_ENV = "AVGCN_DATA"  # the ETH/UCY folder (beats the user config, loses to --data)
 SGAN_DIR_ENV = "AVGCN_SGAN_DIR"  # the Social-GAN checkpoints folder (beats the user config, loses to --sgan-dir)
+STGCNN_DIR_ENV = "AVGCN_STGCNN_DIR"  # the Social-STGCNN weights folder (loses to --stgcnn-dir)
 CACHE_ENV = "AVGCN_CACHE"  # the window cache folder
 CONFIG_ENV = "AVGCN_CONFIG"  # the user config file that `avgcn data use` writes (tests point it at a temp file)
 REPRODUCTION_TOLERANCE = (0.03, 0.05)  # ADE, FDE (m): allowed |mean over seeds - published| for released models

@@ -1,14 +1,61 @@
-"""Evaluation on the test split of each fold: best-of-K ADE/FDE of any predictor
-(see ``avgcn.predictors`` for what a predictor is and how one is built by name).
+"""Evaluation on the test split of each fold: best-of-K ADE/FDE of any predictor under both
+protocols, and on request the metrics of ``METRICS`` (see ``avgcn.predictors`` for what a
+predictor is and how one is built by name; docs/fair_comparison.md for what each metric is).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+import torch
 
 from avgcn.config import EVAL_BATCH_WINDOWS, NUM_SAMPLES
-from avgcn.data import Windows
-from avgcn.metrics import Totals, best_of_k_pedestrian, best_of_k_window, single
-from avgcn.predictors import Predictor, predict_windows
+from avgcn.data import Batch, Windows
+from avgcn.metrics import Totals, best_of_k_pedestrian, best_of_k_window, collision_counts, kde_nll, misses, single
+from avgcn.predictors import ModelError, Predictor, predict_windows
+
+# beyond best-of-K ADE/FDE (both protocols, always computed): the deterministic prediction's ADE/FDE
+# (always computed where a model has one; "mean" shows its table), miss rate, collision rates, KDE-NLL
+METRICS = ("mean", "miss", "collision", "kde")
+KDE_MIN_SAMPLES = 3  # fewer samples give no KDE (a singular covariance)
+
+
+def parse_metrics(value: str | Iterable[str]) -> tuple[str, ...]:
+    """``"all"``, ``"ade"`` (nothing extra) or a comma-separated subset of METRICS, checked."""
+    names = [v.strip() for v in (value.split(",") if isinstance(value, str) else value) if v.strip()]
+    if names == ["all"]:
+        return METRICS
+    bad = [n for n in names if n not in (*METRICS, "ade")]
+    if bad:
+        raise ModelError(f"unknown metric {bad[0]!r}; valid: ade, {', '.join(METRICS)}, all")
+    return tuple(m for m in METRICS if m in names)
+
+
+@dataclass
+class Extras:
+    """Running counts of the metrics beyond ADE/FDE (``None`` rates: not computed or not applicable)."""
+
+    peds: int = 0
+    miss_ped: int | None = None  # pedestrians with no sample within MISS_DISTANCE at the last step
+    miss_window: int | None = None  # ... with the window's best-FDE sample not within it
+    collisions: dict[str, int] | None = None  # collision_counts summed over batches
+    kde_sum: float = 0.0  # sum over pedestrians of their KDE-NLL (finite ones)
+    kde_peds: int = 0
+    kde_nan: int = 0  # pedestrians whose KDE was singular (NaN, as Trajectron++ would give)
+    kde_samples: int | None = None  # samples the KDE was made of (None: not computed)
+
+    def as_dict(self) -> dict:
+        d: dict = {}
+        if self.miss_ped is not None:
+            d["miss_rate"] = {"per_window": self.miss_window / self.peds, "per_pedestrian": self.miss_ped / self.peds}
+        if self.collisions is not None:
+            c = self.collisions
+            d["collision"] = {"col_i": c["col_i"] / c["samples"], "col_ii": c["col_ii"] / c["samples"],
+                              "ground_truth": c["gt"] / c["pedestrians"]}
+        if self.kde_samples is not None:
+            d["kde_nll"] = self.kde_sum / self.kde_peds if self.kde_peds else float("nan")
+            d["kde"] = {"samples": self.kde_samples, "singular_pedestrians": self.kde_nan}
+        return d
 
 
 @dataclass
@@ -17,29 +64,77 @@ class SceneResult:
 
     scene: str
     best: Totals  # best-of-K, minimum per window (the Social-GAN protocol)
-    best_ped: Totals  # best-of-K, minimum per pedestrian
+    best_ped: Totals  # best-of-K, minimum per pedestrian (Social-STGCNN, Trajectron++)
     mean: Totals | None  # the deterministic prediction, if the predictor has one
+    extras: Extras = field(default_factory=Extras)
 
     def as_dict(self) -> dict:
         d = {"ade": self.best.ade, "fde": self.best.fde, "windows": self.best.windows,
              "pedestrians": self.best.peds,
+             "per_window": {"ade": self.best.ade, "fde": self.best.fde},
              "per_pedestrian": {"ade": self.best_ped.ade, "fde": self.best_ped.fde}}
         if self.mean is not None:
             d["mean_ade"], d["mean_fde"] = self.mean.ade, self.mean.fde
-        return d
+        return {**d, **self.extras.as_dict()}
+
+
+KDE_CHUNK = 1 << 22  # samples x pedestrian-steps per KDE call (bounds memory with many samples)
+
+
+def _add_kde(extras: Extras, samples: torch.Tensor, batch: Batch) -> None:
+    """Add the batch's per-pedestrian KDE-NLL, a few windows at a time."""
+    k, b, n, t = samples.shape[:4]
+    step = max(1, KDE_CHUNK // (k * n * t))
+    for w in range(0, b, step):
+        mask = batch.mask[w:w + step]
+        nll = kde_nll(samples[:, w:w + step], batch.fut[w:w + step], mask)[mask]  # (P,)
+        finite = nll.isfinite()
+        extras.kde_sum += float(nll[finite].sum())
+        extras.kde_peds += int(finite.sum())
+        extras.kde_nan += int((~finite).sum())
 
 
 def evaluate(predictor: Predictor, windows: Windows, scene: str, num_samples: int = NUM_SAMPLES,
-             seed: int = 0, batch_size: int = EVAL_BATCH_WINDOWS) -> SceneResult:
-    """Best-of-``num_samples`` ADE/FDE of ``predictor`` on ``windows``."""
-    best, best_ped, mean = Totals(), Totals(), Totals()
-    has_mean = True
+             seed: int = 0, batch_size: int = EVAL_BATCH_WINDOWS, metrics: Iterable[str] = (),
+             kde_samples: int | None = None) -> SceneResult:
+    """Best-of-``num_samples`` ADE/FDE of ``predictor`` on ``windows`` (both protocols), and ``metrics``.
+
+    Miss rate and collisions use the same ``num_samples`` samples; KDE-NLL uses them too unless
+    ``kde_samples`` asks for another number, drawn in a second pass over the windows (same seed).
+    A deterministic predictor (one sample) gets no KDE-NLL.
+    """
+    metrics = set(metrics)
+    best, best_ped, mean, extras = Totals(), Totals(), Totals(), Extras()
+    if "miss" in metrics:
+        extras.miss_ped = extras.miss_window = 0
+    if "collision" in metrics:
+        extras.collisions = {}
+    has_mean, k_drawn = True, None
+    reuse = "kde" in metrics and kde_samples in (None, num_samples)
     for batch, pred in predict_windows(predictor, windows, num_samples, seed, batch_size):
         best.add(*best_of_k_window(pred.samples, batch.fut, batch.mask), batch.mask)
         best_ped.add(*best_of_k_pedestrian(pred.samples, batch.fut, batch.mask), batch.mask)
+        k_drawn = pred.samples.shape[0]
+        extras.peds += int(batch.mask.sum())
         if pred.mean is None:
             has_mean = False
         else:
             mean.add(*single(pred.mean, batch.fut, batch.mask), batch.mask)
-    return SceneResult(scene, best, best_ped, mean if has_mean else None)
-
+        if extras.miss_ped is not None:
+            per_ped, per_window = misses(pred.samples, batch.fut, batch.mask)
+            extras.miss_ped += int(per_ped.sum())
+            extras.miss_window += int(per_window.sum())
+        if extras.collisions is not None:
+            for key, n in collision_counts(pred.samples, batch.fut, batch.mask).items():
+                extras.collisions[key] = extras.collisions.get(key, 0) + n
+        if reuse and k_drawn >= KDE_MIN_SAMPLES:
+            _add_kde(extras, pred.samples, batch)
+    deterministic = k_drawn == 1 and num_samples > 1  # e.g. constant velocity: no density to estimate
+    if "kde" in metrics and not deterministic:
+        if reuse:
+            extras.kde_samples = num_samples if num_samples >= KDE_MIN_SAMPLES else None
+        elif kde_samples >= KDE_MIN_SAMPLES:
+            extras.kde_samples = kde_samples
+            for batch, pred in predict_windows(predictor, windows, kde_samples, seed, batch_size):
+                _add_kde(extras, pred.samples, batch)
+    return SceneResult(scene, best, best_ped, mean if has_mean else None, extras)

@@ -93,13 +93,18 @@ def min_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     Both move linearly between steps, so on each interval their offset d(s) = d_t + s (d_{t+1} - d_t),
     s in [0, 1], is closest to 0 at s* = clamp(-d_t . delta / |delta|^2, 0, 1): exact, not sampled.
     """
-    d = a - b  # (..., T, 2)
+    return _min_sq_distance(a - b).sqrt()
+
+
+def _min_sq_distance(d: torch.Tensor) -> torch.Tensor:
+    """Smallest |d(s)|^2 of the offsets d (..., T, 2), linear between steps -> (...)."""
     if d.shape[-2] == 1:
-        return torch.linalg.vector_norm(d[..., 0, :], dim=-1)
+        return (d[..., 0, :] ** 2).sum(dim=-1)
     d0, delta = d[..., :-1, :], d[..., 1:, :] - d[..., :-1, :]
     dd = (delta * delta).sum(dim=-1)
-    s = torch.where(dd > 0, -(d0 * delta).sum(dim=-1) / dd.clamp_min(1e-12), 0.0).clamp(0.0, 1.0)
-    return torch.linalg.vector_norm(d0 + s[..., None] * delta, dim=-1).amin(dim=-1)  # min over the T-1 intervals
+    s = (-(d0 * delta).sum(dim=-1) / dd.clamp_min(1e-12)).clamp(0.0, 1.0)  # 0 where the offset does not change
+    closest = d0 + s[..., None] * delta
+    return (closest * closest).sum(dim=-1).amin(dim=-1)  # min over the T-1 intervals
 
 
 def collisions(tracks: torch.Tensor, others: torch.Tensor, mask: torch.Tensor,
@@ -107,13 +112,26 @@ def collisions(tracks: torch.Tensor, others: torch.Tensor, mask: torch.Tensor,
     """(..., B, N) bool: pedestrian i comes closer than ``distance`` to another real pedestrian j != i
     of its window at some time of the horizon (interpolated between steps).
 
-    ``tracks`` (..., B, N, T, 2) are i's positions, ``others`` (..., B, N, T, 2) (broadcast against
-    ``tracks``) those of the j it is checked against: the same sample's predictions (Col-I), the
-    ground truth (Col-II), or ``tracks`` itself on the ground truth (the data's own rate).
+    ``tracks`` (..., B, N, T, 2) are i's positions, ``others`` (same shape) those of the j it is
+    checked against: the same sample's predictions (Col-I), the ground truth (Col-II), or the ground
+    truth itself (the data's own rate). Only pairs whose bounding boxes (grown by ``distance``)
+    overlap can collide, since a track between steps stays inside its box; just those pairs are
+    measured exactly (each pair once when ``others`` is ``tracks``).
     """
-    near = min_distance(tracks[..., :, None, :, :], others[..., None, :, :, :]) < distance  # (..., B, N, N)
-    pair = mask[:, :, None] & mask[:, None, :] & ~torch.eye(mask.shape[1], dtype=torch.bool)
-    return (near & pair).any(dim=-1)
+    lead, (n, t) = tracks.shape[:-3], tracks.shape[-3:-1]
+    same = others is tracks
+    a, o = tracks.reshape(-1, n, t, 2), others.expand_as(tracks).reshape(-1, n, t, 2)  # (R, N, T, 2)
+    real = mask.expand(*lead, n).reshape(-1, n)  # (R, N)
+    lo_a, hi_a, lo_o, hi_o = a.amin(dim=2), a.amax(dim=2), o.amin(dim=2), o.amax(dim=2)  # (R, N, 2)
+    overlap = ((lo_a[:, :, None] < hi_o[:, None] + distance) & (lo_o[:, None] < hi_a[:, :, None] + distance)).all(dim=-1)
+    others_of = torch.ones(n, n, dtype=torch.bool).triu(1) if same else ~torch.eye(n, dtype=torch.bool)
+    r, i, j = (overlap & real[:, :, None] & real[:, None, :] & others_of).nonzero(as_tuple=True)  # candidates
+    near = _min_sq_distance(a[r, i] - o[r, j]) < distance * distance
+    out = torch.zeros(a.shape[0], n, dtype=torch.bool)
+    out[r[near], i[near]] = True
+    if same:  # a pair measured once collides for both
+        out[r[near], j[near]] = True
+    return out.view(*lead, n)
 
 
 def collision_counts(pred: torch.Tensor, fut: torch.Tensor, mask: torch.Tensor,
@@ -121,13 +139,11 @@ def collision_counts(pred: torch.Tensor, fut: torch.Tensor, mask: torch.Tensor,
     """Colliding (sample, pedestrian) pairs of each view: ``col_i`` (each sample's predictions against
     the same sample's other predictions), ``col_ii`` (against the others' ground truth), with
     ``samples`` = K x pedestrians their denominator; ``gt`` colliding pedestrians of the ground truth
-    itself (denominator ``pedestrians``). One sample at a time (memory: B N^2 T)."""
-    col_i = col_ii = 0
-    for k in range(pred.shape[0]):
-        col_i += int(collisions(pred[k], pred[k], mask, distance).sum())
-        col_ii += int(collisions(pred[k], fut, mask, distance).sum())
+    itself (denominator ``pedestrians``)."""
     peds = int(mask.sum())
-    return {"col_i": col_i, "col_ii": col_ii, "samples": pred.shape[0] * peds,
+    return {"col_i": int(collisions(pred, pred, mask, distance).sum()),  # the same tensor: each pair once
+            "col_ii": int(collisions(pred, fut.expand_as(pred), mask, distance).sum()),
+            "samples": pred.shape[0] * peds,
             "gt": int(collisions(fut, fut, mask, distance).sum()), "pedestrians": peds}
 
 

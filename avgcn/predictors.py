@@ -18,14 +18,15 @@ from avgcn.models.base import ModelError, Prediction, Predictor
 from avgcn.models.baseline import ConstantVelocity
 from avgcn.models.predictor import AvgcnPredictor
 from avgcn.models.sgan import sgan_model_names, sgan_predictor
+from avgcn.models.stgcnn import stgcnn_predictor
 
 __all__ = ["ModelError", "Prediction", "Predictor", "make_predictor", "expand_models", "predict_windows", "MODELS",
            "OPTIONS", "EXTRA_OPTIONS"]
 
-MODELS = ("cv", "sgan", "avgcn")  # the names make_predictor takes (sgan: its checkpoint sets too; avgcn:VARIANT)
+MODELS = ("cv", "sgan", "stgcnn", "avgcn")  # the names make_predictor takes (sgan: its checkpoint sets too; avgcn:VARIANT)
 # the options make_predictor's models take beyond those `avgcn eval` has flags for (-o KEY=VALUE)
-EXTRA_OPTIONS = ("sgan_set", "sgan_checkpoint")
-OPTIONS = ("variant", "checkpoint", "allow_other_fold", "sgan_dir", *EXTRA_OPTIONS)
+EXTRA_OPTIONS = ("sgan_set", "sgan_checkpoint", "stgcnn_checkpoint")
+OPTIONS = ("variant", "checkpoint", "allow_other_fold", "sgan_dir", "stgcnn_dir", *EXTRA_OPTIONS)
 
 
 def make_predictor(model: str, scene: str, **options) -> Predictor:
@@ -40,6 +41,10 @@ def make_predictor(model: str, scene: str, **options) -> Predictor:
         # a released Social-GAN generator: ``model`` is sgan, sgan-models or sgan-p-models; options
         # sgan_dir (else $AVGCN_SGAN_DIR), sgan_set, sgan_checkpoint (one file)
         return sgan_predictor(model, scene, **options)
+    if model == "stgcnn":
+        # the released Social-STGCNN of the fold: options stgcnn_dir (else $AVGCN_STGCNN_DIR, else
+        # social-stgcnn/ beside the Social-GAN checkpoints), stgcnn_checkpoint (one file)
+        return stgcnn_predictor(scene, **options)
     if model == "avgcn" or model.startswith("avgcn:"):
         variant = model.partition(":")[2] or options.get("variant") or None  # None: the checkpoint file's
         return AvgcnPredictor.from_checkpoint(scene, variant, options.get("checkpoint"),

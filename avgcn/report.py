@@ -12,15 +12,19 @@ from pathlib import Path
 
 import numpy as np
 
-from avgcn.config import SCENES, SPLITS
+from avgcn.config import COLLISION_DISTANCE, KDE_LOG_PDF_MIN, MISS_DISTANCE, PRED_LEN, SCENES, SPLITS
 from avgcn.data import DataError, check_scene, load_split
 from avgcn.evaluate import evaluate
 from avgcn.predictors import EXTRA_OPTIONS, ModelError, expand_models, make_predictor
 from avgcn.progress import Progress
-from avgcn.reference import PAPER
+from avgcn.reference import PAPER, STGCNN_OFFICIAL
 from avgcn.release import IDENTICAL, compare_with_release
 
 PROTOCOL = "best-of-K, min per window (Social-GAN)"
+PEDESTRIAN_PROTOCOL = "best-of-K, min per pedestrian (Social-STGCNN, Trajectron++)"
+PROTOCOLS = ("window", "pedestrian", "both")  # what the table shows; the JSON always holds both
+# published per-pedestrian figures shown beside a model in the per-pedestrian table
+PEDESTRIAN_REFERENCE = {"stgcnn": ("official script", STGCNN_OFFICIAL)}
 
 
 # ----------------------------------------------------------------------------- parsing
@@ -97,15 +101,18 @@ def _mean_std(runs: list[dict]) -> dict:
 
 def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
              samples: int, seeds: Sequence[int], options: dict | None = None,
-             progress: bool = False) -> dict:
+             progress: bool = False, metrics: Sequence[str] = (), kde_samples: int | None = None) -> dict:
     """Evaluate every model on the test split of every scene; returns the JSON document.
 
-    ``{"protocol", "samples", "seeds", "data", "scenes", "results": {label: {scene: {...},
-    "average": {"ade", "fde", ...}}}}``; a scene entry holds ``ade``/``fde`` (mean over seeds),
-    ``ade_std``/``fde_std``, ``windows``, ``pedestrians``, the per-pedestrian and deterministic
-    (``mean_ade``) variants where available, and ``meta`` when the predictor exposes one. The
-    label is the predictor's ``label`` attribute if it has one, else its ``name``. ``progress``
-    draws a bar on stderr.
+    ``{"protocol", "per_pedestrian_protocol", "samples", "seeds", "data", "scenes", "metrics",
+    "results": {label: {scene: {...}, "average": {...}}}}``; a scene entry holds ``ade``/``fde``
+    (best-of-K, min per window: the headline; mean over seeds), ``ade_std``/``fde_std``,
+    ``windows``, ``pedestrians``, ``per_window`` and ``per_pedestrian`` (both protocols, always),
+    the deterministic prediction's ``mean_ade``/``mean_fde`` where the model has one, the
+    ``metrics`` asked for (``miss_rate``, ``collision``, ``kde_nll``: see avgcn.evaluate) and
+    ``meta`` when the predictor exposes one; ``average`` is the unweighted mean over the scenes of
+    every figure. The label is the predictor's ``label`` attribute if it has one, else its
+    ``name``. ``progress`` draws a bar on stderr.
     """
     options = dict(options or {})
     models = expand_models(list(models), **options)  # 'sgan' -> each checkpoint set
@@ -122,7 +129,8 @@ def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
                 if getattr(predictor, "meta", None) is not None:
                     metas[(label, scene)] = dict(predictor.meta)
                 for seed in seeds:
-                    res = evaluate(predictor, windows, scene, num_samples=samples, seed=seed)
+                    res = evaluate(predictor, windows, scene, num_samples=samples, seed=seed, metrics=metrics,
+                                   kde_samples=kde_samples)
                     per_seed.setdefault(label, {}).setdefault(scene, []).append(res.as_dict())
                     if bar is not None:
                         bar.update(1, model=label, scene=scene, seed=seed, ade=res.best.ade)
@@ -133,8 +141,7 @@ def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
             if (label, scene) in metas:
                 entry[scene]["meta"] = metas[(label, scene)]
         # the average over scenes of each seed, then mean/std over seeds
-        avg_runs = [{k: float(np.mean([by_scene[s][i][k] for s in by_scene])) for k in ("ade", "fde")}
-                    for i in range(len(seeds))]
+        avg_runs = [_scene_mean([by_scene[s][i] for s in by_scene]) for i in range(len(seeds))]
         entry["average"] = _mean_std(avg_runs)
         paper = PAPER.get(label, {})
         for scene in by_scene:
@@ -142,32 +149,108 @@ def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
                 entry[scene]["paper"] = dict(zip(("ade", "fde"), paper[scene]))
         if paper and all(scene in paper for scene in by_scene):  # the paper's mean over the same scenes
             entry["average"]["paper"] = {k: float(np.mean([paper[s][i] for s in by_scene])) for i, k in enumerate(("ade", "fde"))}
+        if label in PEDESTRIAN_REFERENCE:
+            source, figures = PEDESTRIAN_REFERENCE[label]
+            for scene in [*by_scene, "average"]:
+                if scene in figures and (scene != "average" or len(by_scene) == len(SCENES)):
+                    entry[scene]["per_pedestrian"]["reference"] = {"source": source, **dict(zip(("ade", "fde"), figures[scene]))}
         results[label] = entry
-    return {"protocol": PROTOCOL, "samples": samples, "seeds": list(seeds), "data": str(data_dir),
-            "scenes": list(scenes), "results": results}
+    return {"protocol": PROTOCOL, "per_pedestrian_protocol": PEDESTRIAN_PROTOCOL, "samples": samples,
+            "seeds": list(seeds), "data": str(data_dir), "scenes": list(scenes), "metrics": list(metrics),
+            "kde_samples": kde_samples or samples if "kde" in metrics else None, "results": results}
 
 
-def eval_table(report: dict) -> str:
-    """Rows: scenes and AVG; columns: windows, pedestrians, then ADE/FDE of each model."""
+def _scene_mean(entries: list[dict]) -> dict:
+    """The unweighted mean over scenes of every float figure present in all of them (nested dicts too)."""
+    out: dict = {}
+    for key, first in entries[0].items():
+        if key in ("meta", "paper") or not all(key in e for e in entries):
+            continue
+        if isinstance(first, dict):
+            if sub := _scene_mean([e[key] for e in entries]):
+                out[key] = sub
+        elif isinstance(first, float):
+            out[key] = float(np.mean([e[key] for e in entries]))
+    return out
+
+
+def eval_table(report: dict, protocol: str = "window") -> str:
+    """The text report: ADE/FDE under the ``protocol`` asked for (window, pedestrian or both; rows
+    scenes and AVG, columns windows, pedestrians, then each model), then one table per other
+    figure the report holds (mean prediction, miss rate, collisions, KDE-NLL)."""
+    if protocol not in PROTOCOLS:
+        raise ModelError(f"unknown protocol {protocol!r}; valid: {', '.join(PROTOCOLS)}")
     results, scenes, seeds = report["results"], report["scenes"], report["seeds"]
     labels = list(results)
     first = results[labels[0]] if labels else {}
-    columns = [(m, key) for m in labels for key in ("ours", "paper")
-               if key == "ours" or any("paper" in results[m][s] for s in scenes)]
-
-    def cell(m: str, key: str, scene: str) -> str:
-        r = results[m][scene] if key == "ours" else results[m][scene].get("paper")
-        return "" if r is None else f"{r['ade']:.3f}/{r['fde']:.3f}"
-
-    rows = [[scene, first[scene]["windows"], first[scene]["pedestrians"], *(cell(m, k, scene) for m, k in columns)]
-            for scene in scenes]
-    rows.append(["AVG", "", "", *(cell(m, k, "average") for m, k in columns)])
+    k = report["samples"]
     seed_txt = f"seed {seeds[0]}" if len(seeds) == 1 else f"mean over seeds {seeds[0]}..{seeds[-1]}"
-    title = (f"ADE/FDE (m) on the test split, best-of-{report['samples']}, minimum per window "
-             f"(Social-GAN protocol), {seed_txt}")
-    headers = [m if k == "ours" else f"{m} (paper)" for m, k in columns]
+    rows = [[scene, first[scene]["windows"], first[scene]["pedestrians"]] for scene in scenes] + [["AVG", "", ""]]
+    places = [*scenes, "average"]
+
+    def pair(r: dict | None, a: str = "ade", f: str = "fde") -> str:
+        return "" if r is None or a not in r else f"{r[a]:.3f}/{r[f]:.3f}"
+
+    def table(title: str, columns: list[tuple[str, object]]) -> str:
+        """``columns``: (header, place -> cell text)."""
+        body = [row + [get(place) for _, get in columns] for row, place in zip(rows, places)]
+        return "\n".join([title, text_table(["scene", "windows", "peds", *(h for h, _ in columns)], body)])
+
+    parts = []
+    if protocol in ("window", "both"):
+        columns = []
+        for m in labels:
+            columns.append((m, lambda p, m=m: pair(results[m][p])))
+            if any("paper" in results[m][s] for s in scenes):
+                columns.append((f"{m} (paper)", lambda p, m=m: pair(results[m][p].get("paper"))))
+        parts.append(table(f"ADE/FDE (m) on the test split, best-of-{k}, minimum per window "
+                           f"(Social-GAN protocol{', the headline' if protocol == 'both' else ''}), {seed_txt}", columns))
+    if protocol in ("pedestrian", "both"):
+        columns = []
+        for m in labels:
+            columns.append((m, lambda p, m=m: pair(results[m][p].get("per_pedestrian"))))
+            if any("reference" in results[m][s].get("per_pedestrian", {}) for s in scenes):
+                source = PEDESTRIAN_REFERENCE[m][0]
+                columns.append((f"{m} ({source})", lambda p, m=m: pair(results[m][p].get("per_pedestrian", {}).get("reference"))))
+        parts.append(table(f"ADE/FDE (m) on the test split, best-of-{k}, minimum per pedestrian "
+                           f"(Social-STGCNN / Trajectron++ protocol), {seed_txt}", columns))
+    parts += _metric_tables(report, labels, table, pair)
     notes = [note for m in labels if (note := model_note(m, results[m]))]
-    return "\n".join([title, text_table(["scene", "windows", "peds", *headers], rows), *notes])
+    return "\n\n".join(parts) + ("\n" + "\n".join(notes) if notes else "")
+
+
+def _metric_tables(report: dict, labels: list[str], table, pair) -> list[str]:
+    """The tables of the figures beyond best-of-K ADE/FDE, for the models that have them."""
+    results, k = report["results"], report["samples"]
+    with_key = lambda key: [m for m in labels if key in results[m]["average"]]  # noqa: E731
+    pct = lambda x: "" if x is None else f"{100 * x:.1f}"  # noqa: E731
+    parts = []
+    if "mean" in report.get("metrics", ()) and (models := with_key("mean_ade")):
+        parts.append(table("ADE/FDE (m) of the deterministic prediction (constant velocity; Social-STGCNN: the "
+                           "mean of its Gaussians; AVGCN: z = mu_z); Social-GAN has none",
+                           [(m, lambda p, m=m: pair(results[m][p], "mean_ade", "mean_fde")) for m in models]))
+    if models := with_key("miss_rate"):
+        parts.append(table(f"Miss rate (%): no sample within {MISS_DISTANCE:g} m of the last true position; "
+                           f"per window (the sample best-of-{k} per window picks) / per pedestrian (any sample)",
+                           [(m, lambda p, m=m: f"{pct(results[m][p]['miss_rate']['per_window'])} / "
+                                               f"{pct(results[m][p]['miss_rate']['per_pedestrian'])}") for m in models]))
+    if models := with_key("collision"):
+        gt = results[models[0]]
+        columns = [(m, lambda p, m=m: f"{pct(results[m][p]['collision']['col_i'])} / "
+                                      f"{pct(results[m][p]['collision']['col_ii'])}") for m in models]
+        columns.append(("ground truth", lambda p: pct(gt[p]["collision"]["ground_truth"])))
+        parts.append(table(f"Collisions (%) of (sample, pedestrian) pairs: closer than {COLLISION_DISTANCE:g} m to "
+                           f"another pedestrian of the window at some time of the {PRED_LEN} predicted steps "
+                           "(linear between steps); Col-I (vs the same sample's other predictions) / Col-II "
+                           "(vs the others' ground truth); the ground truth's own rate is the floor", columns))
+    if models := with_key("kde_nll"):
+        m_kde = report.get("kde_samples") or k
+        weak = f" ({m_kde}: a weak estimate; Trajectron++ uses 2000, see docs/fair_comparison.md)" if m_kde < 100 else ""
+        parts.append(table(f"KDE-NLL (nats, lower is better) of the true position under a Gaussian KDE of "
+                           f"{m_kde} samples per pedestrian and step{weak}, log-density clipped at "
+                           f"{KDE_LOG_PDF_MIN:g}, mean over steps and pedestrians (Trajectron++)",
+                           [(m, lambda p, m=m: f"{results[m][p]['kde_nll']:.3f}") for m in models]))
+    return parts
 
 
 def model_note(label: str, entry: dict) -> str:

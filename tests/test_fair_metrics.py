@@ -127,3 +127,19 @@ def test_kde_matches_scipy_gaussian_kde():
     for i in range(3):
         want = stats.gaussian_kde(samples[:, i].double().numpy().T).logpdf(x[i].double().numpy()[:, None])[0]
         assert float(got[i]) == pytest.approx(want, abs=1e-9)
+
+
+def test_collisions_each_pair_once_equals_both_ways():
+    g = torch.Generator().manual_seed(1)
+    tracks = torch.rand(3, 2, 6, 12, 2, generator=g) * 3  # (K, B, N, T, 2): many near pairs
+    mask = torch.tensor([[True] * 6, [True] * 4 + [False] * 2])
+    once = collisions(tracks, tracks, mask)  # the same tensor: pairs measured once
+    both = collisions(tracks, tracks.clone(), mask)  # another tensor: i against j and j against i
+    assert torch.equal(once, both) and once.any() and not once.all()
+    brute = torch.zeros_like(once)
+    for k in range(3):
+        for b in range(2):
+            for i in range(6):
+                brute[k, b, i] = any(bool(mask[b, i] and mask[b, j] and j != i and
+                                          min_distance(tracks[k, b, i], tracks[k, b, j]) < 0.2) for j in range(6))
+    assert torch.equal(once, brute)

@@ -12,8 +12,10 @@ import torch
 
 from avgcn.config import REPRODUCTION_TOLERANCE
 from avgcn.data import load_split, make_batch
-from avgcn.evaluate import ModelError, evaluate
-from avgcn.models.stgcnn import (STGCNN_DIR_ENV, StgcnnPredictor, kernel_adjacency, load_stgcnn,
+from avgcn.evaluate import evaluate
+from avgcn.predictors import ModelError
+from avgcn.config import STGCNN_DIR_ENV
+from avgcn.models.stgcnn import (StgcnnPredictor, kernel_adjacency, load_stgcnn,
                                  sample_displacements, stgcnn_predictor, weights_path)
 from avgcn.reference import STGCNN_OFFICIAL
 from tests.badfiles import assert_one_line, evil_file

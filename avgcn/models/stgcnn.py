@@ -29,18 +29,18 @@ Weights are read with ``torch.load(weights_only=True)``: no pickled code is ever
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import torch
 from torch import nn
 
 from avgcn.checkpoint import load_weights_only, sha256_file
-from avgcn.config import OBS_LEN, PRED_LEN, SCENES
+from avgcn.config import OBS_LEN, PRED_LEN, SCENES, STGCNN_DIR_ENV
 from avgcn.data import Batch, user_cache_dir
-from avgcn.evaluate import ModelError, Prediction
+from avgcn.models.base import ModelError, Prediction
+from avgcn.models.sgan import locate_sgan_dir
+from avgcn.userconfig import locate
 
-STGCNN_DIR_ENV = "AVGCN_STGCNN_DIR"
 WEIGHTS_FILE = "val_best.pth"
 DOWNLOAD_HINT = (
     "get them from github.com/abduallahmohamed/Social-STGCNN (commit 333d3a5, "
@@ -267,15 +267,15 @@ def weights_path(root: Path, scene: str) -> Path | None:
 
 
 def stgcnn_root(stgcnn_dir: str | Path | None = None, sgan_dir: str | Path | None = None) -> Path:
-    """``stgcnn_dir``, else $AVGCN_STGCNN_DIR, else social-stgcnn/ beside the Social-GAN checkpoints
-    (``sgan_dir`` or $AVGCN_SGAN_DIR) if there is one, else the per-user cache's ``social-stgcnn``."""
-    given = stgcnn_dir or os.environ.get(STGCNN_DIR_ENV)
-    if given:
-        return Path(given).expanduser()
-    beside = sgan_dir or os.environ.get("AVGCN_SGAN_DIR")
-    if beside and (Path(beside).expanduser() / "social-stgcnn").is_dir():
-        return Path(beside).expanduser() / "social-stgcnn"
-    return user_cache_dir() / "social-stgcnn"
+    """``stgcnn_dir``, else $AVGCN_STGCNN_DIR, else the user config's ``stgcnn_dir``, else
+    social-stgcnn/ in the Social-GAN folder (``sgan_dir``, $AVGCN_SGAN_DIR or the user config) if it
+    holds one, else the per-user cache's ``social-stgcnn``."""
+    default = user_cache_dir() / "social-stgcnn"
+    where = locate("stgcnn_dir", stgcnn_dir, STGCNN_DIR_ENV, default)
+    if where.path != default:
+        return where.path
+    beside = locate_sgan_dir(sgan_dir).path / "social-stgcnn"
+    return beside if beside.is_dir() else default
 
 
 def stgcnn_predictor(scene: str, stgcnn_dir: str | Path | None = None, stgcnn_checkpoint: str | Path | None = None,
