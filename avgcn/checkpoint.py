@@ -57,6 +57,18 @@ def atomic_save(obj: dict, path: str | Path) -> None:
         tmp.unlink(missing_ok=True)
 
 
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """Write ``text`` to a temporary file beside ``path``, then rename (never a half-written file)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def save_checkpoint(path: str | Path, kind: str, config: dict, state_dict: dict, meta: dict, **extra) -> None:
     """Write a checkpoint of ``kind`` ('attention' | 'predictor') with its metadata."""
     meta = {"package_version": avgcn.__version__, "git_commit": git_commit(), **meta}

@@ -1,15 +1,17 @@
 #!/usr/bin/env bash
 # Regenerate the committed results/ tables from the committed checkpoints.
-#   bash scripts/make_results.sh DATA_DIR SGAN_DIR
+#   bash scripts/make_results.sh DATA_DIR SGAN_DIR [STGCNN_DIR]   (STGCNN_DIR default: SGAN_DIR/social-stgcnn)
 set -euo pipefail
-data=${1:?usage: make_results.sh DATA_DIR SGAN_DIR}
-sgan=${2:?usage: make_results.sh DATA_DIR SGAN_DIR}
+data=${1:?usage: make_results.sh DATA_DIR SGAN_DIR [STGCNN_DIR]}
+sgan=${2:?usage: make_results.sh DATA_DIR SGAN_DIR [STGCNN_DIR]}
+stgcnn=${3:-$sgan/social-stgcnn}
 mkdir -p results
-run() {  # run NAME CMD...: the JSON document in NAME.json, its table (and the command) in NAME.md
+run() {  # [TABLE_PROTOCOL=both] run NAME CMD...: the JSON document in NAME.json, its table (and the command) in NAME.md
   local name=$1; shift
   "$@" --format json > "results/$name.json"
   { echo "\`$*\`"; echo; echo '```'
-    python -c 'import json, sys; from avgcn.report import eval_table; print(eval_table(json.load(open(sys.argv[1]))))' "results/$name.json"
+    python -c 'import json, sys; from avgcn.report import eval_table; print(eval_table(json.load(open(sys.argv[1])), sys.argv[2]))' \
+      "results/$name.json" "${TABLE_PROTOCOL:-window}"
     echo '```'; } > "results/$name.md"
 }
 # Table 2 / Table 3: AVGCN and its ablations, paper numbers beside ours
@@ -21,5 +23,10 @@ run table2_3_canonical avgcn eval --model avgcn --variant avgcn --scene all --sa
   --checkpoint results/checkpoints-canonical --data "$data"
 # every model side by side: constant velocity, both Social-GAN sets, AVGCN
 run comparison avgcn eval --model cv,sgan,avgcn --sgan-dir "$sgan" --scene all --samples 20 --seed 0 --data "$data"
+# the fair table: every released model and ours on the same windows, both best-of-20 protocols, the
+# deterministic prediction, miss rate, collisions, KDE-NLL (docs/fair_comparison.md)
+TABLE_PROTOCOL=both run fair_comparison avgcn eval --model cv,sgan,stgcnn,avgcn --scene all --protocol both \
+  --metrics all --sgan-dir "$sgan" --stgcnn-dir "$stgcnn" --data "$data"
+python scripts/reproduce_stgcnn.py --stgcnn-dir "$stgcnn" --data "$data"
 python scripts/table1.py --data "$data"
 python scripts/sweep_field_angle.py --data "$data"

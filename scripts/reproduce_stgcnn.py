@@ -12,16 +12,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import platform
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from avgcn.checkpoint import atomic_write_text
 from avgcn.config import NUM_SAMPLES, REPRODUCTION_TOLERANCE, SCENES
 from avgcn.data import load_split, resolve_data_dir
 from avgcn.evaluate import evaluate
@@ -102,15 +101,6 @@ def to_markdown(doc: dict) -> str:
     return "\n".join(lines)
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to a temporary file beside ``path``, then rename it over ``path``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--stgcnn-dir", help="folder holding <scene>/val_best.pth (default $AVGCN_STGCNN_DIR)")
@@ -123,8 +113,8 @@ def main(argv: list[str] | None = None) -> int:
     doc = reproduce(args.stgcnn_dir, resolve_data_dir(args.data), list(range(args.seeds)),
                     [s.strip() for s in args.scenes.split(",") if s.strip()])
     out = Path(args.out)
-    write_atomic(out.with_suffix(".json"), json.dumps(doc, indent=2) + "\n")
-    write_atomic(out.with_suffix(".md"), to_markdown(doc))
+    atomic_write_text(out.with_suffix(".json"), json.dumps(doc, indent=2) + "\n")
+    atomic_write_text(out.with_suffix(".md"), to_markdown(doc))
     print(f"wrote {out.with_suffix('.md')} and {out.with_suffix('.json')}", file=sys.stderr)
     return 0 if doc["all_pass"] else 1
 

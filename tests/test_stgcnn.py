@@ -10,13 +10,12 @@ import numpy as np
 import pytest
 import torch
 
-from avgcn.config import REPRODUCTION_TOLERANCE
+from avgcn.config import REPRODUCTION_TOLERANCE, STGCNN_DIR_ENV
 from avgcn.data import load_split, make_batch
 from avgcn.evaluate import evaluate
+from avgcn.models.stgcnn import (StgcnnPredictor, kernel_adjacency, load_stgcnn, sample_displacements,
+                                 stgcnn_predictor, weights_path)
 from avgcn.predictors import ModelError
-from avgcn.config import STGCNN_DIR_ENV
-from avgcn.models.stgcnn import (StgcnnPredictor, kernel_adjacency, load_stgcnn,
-                                 sample_displacements, stgcnn_predictor, weights_path)
 from avgcn.reference import STGCNN_OFFICIAL
 from tests.badfiles import assert_one_line, evil_file
 

@@ -1,0 +1,85 @@
+"""How KDE-NLL depends on the number of samples it is estimated from (why 20 is a weak estimate).
+
+For each sampling model and scene: Trajectron++'s KDE-NLL from M samples per window for each M of
+--samples (Trajectron++ itself uses 2000), seed 0. Writes ``OUT.md`` and ``OUT.json``.
+
+    python scripts/kde_samples.py --data ../shared/datasets/eth_ucy --sgan-dir ../shared/external
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+from avgcn.checkpoint import atomic_write_text
+from avgcn.config import EVAL_BATCH_WINDOWS, NUM_SAMPLES
+from avgcn.data import load_split, resolve_data_dir
+from avgcn.evaluate import evaluate
+from avgcn.predictors import expand_models, make_predictor
+
+SAMPLES = (20, 100, 500, 2000)
+
+
+def measure(models: list[str], scenes: list[str], data_dir: Path, samples: list[int], options: dict) -> dict:
+    """{label: {scene: {M: KDE-NLL}}} and the seconds each took."""
+    results: dict = {}
+    for scene in scenes:
+        windows = load_split(data_dir, scene, "test")
+        for model in expand_models(models, **options):
+            predictor = make_predictor(model, scene, **options)
+            for m in samples:
+                t0 = time.perf_counter()
+                batch = max(1, EVAL_BATCH_WINDOWS * NUM_SAMPLES // m)  # same memory as the 20-sample evaluation
+                res = evaluate(predictor, windows, scene, metrics=("kde",), kde_samples=m, batch_size=batch).as_dict()
+                results.setdefault(predictor.name, {}).setdefault(scene, {})[str(m)] = {
+                    "kde_nll": res["kde_nll"], "singular_pedestrians": res["kde"]["singular_pedestrians"],
+                    "seconds": time.perf_counter() - t0}
+                print(f"{predictor.name:13s} {scene:5s} M={m:5d} KDE-NLL {res['kde_nll']:.3f}", file=sys.stderr)
+    return results
+
+
+def to_markdown(doc: dict) -> str:
+    ms = doc["samples"]
+    lines = ["# KDE-NLL against the number of samples", "",
+             "Trajectron++'s KDE-NLL (nats; Gaussian KDE with Scott's bandwidth over the M samples per pedestrian "
+             "and step, log-density clipped at -20, mean over steps and pedestrians) on the test split, seed 0, "
+             f"for M in {ms}. Written by `scripts/kde_samples.py`; command: `{doc['command']}`.", "",
+             "| model | scene | " + " | ".join(f"M={m}" for m in ms) + f" | M={ms[0]} minus M={ms[-1]} |",
+             "|---|---|" + "---:|" * (len(ms) + 1)]
+    for label, by_scene in doc["results"].items():
+        for scene, by_m in by_scene.items():
+            vals = [by_m[str(m)]["kde_nll"] for m in ms]
+            lines.append(f"| {label} | {scene} | " + " | ".join(f"{v:.3f}" for v in vals) + f" | {vals[0] - vals[-1]:+.3f} |")
+    return "\n".join(lines + [""])
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", help="ETH/UCY folder (default $AVGCN_DATA or the per-user cache)")
+    ap.add_argument("--sgan-dir", help="Social-GAN checkpoints folder (default $AVGCN_SGAN_DIR)")
+    ap.add_argument("--stgcnn-dir", help="Social-STGCNN weights folder (default $AVGCN_STGCNN_DIR)")
+    ap.add_argument("--models", default="sgan,stgcnn,avgcn", help="comma-separated sampling models")
+    ap.add_argument("--scenes", default="eth,hotel", help="comma-separated scenes (default: the two smallest)")
+    ap.add_argument("--samples", default=",".join(map(str, SAMPLES)), help="comma-separated M")
+    ap.add_argument("--out", default="results/kde_samples", help="output path without suffix")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    samples = [int(m) for m in args.samples.split(",")]
+    options = {"sgan_dir": args.sgan_dir, "stgcnn_dir": args.stgcnn_dir}
+    results = measure(args.models.split(","), args.scenes.split(","), resolve_data_dir(args.data), samples, options)
+    command = "python scripts/kde_samples.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    doc = {"samples": samples, "seed": 0, "data": str(resolve_data_dir(args.data)), "command": command.strip(),
+           "results": results}
+    out = Path(args.out)
+    atomic_write_text(out.with_suffix(".json"), json.dumps(doc, indent=2) + "\n")
+    atomic_write_text(out.with_suffix(".md"), to_markdown(doc))
+    print(f"wrote {out.with_suffix('.md')} and {out.with_suffix('.json')}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
