@@ -514,7 +514,12 @@ def sweep_train_cmd(
                "epochs": epochs, "set": list(set_ or []), "gaze": gaze}
     typer.echo(f"{len(trials)} trials ({sum(t.kind == 'attention' for t in trials)} attention networks) into {out}; "
                f"Ray: {address or 'local instance'}", err=True)
-    result = sweep.run_sweep(trials, resolve_data_dir(data), out, opts, request=request)
+    try:
+        result = sweep.run_sweep(trials, resolve_data_dir(data), out, opts, request=request)
+    except KeyboardInterrupt:
+        typer.echo(f"interrupted; the same command resumes every trial from its last reported epoch "
+                   f"(`avgcn sweep status {out}`)", err=True)
+        raise typer.Exit(130) from None
     typer.echo(result.summary())
     if result.failed:
         raise typer.Exit(1)

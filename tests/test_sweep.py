@@ -6,6 +6,9 @@ from __future__ import annotations
 
 import json
 import os
+import socket
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -15,7 +18,8 @@ from typer.testing import CliRunner
 from avgcn.checkpoint import load_checkpoint
 from avgcn.config import CACHE_ENV
 from avgcn.models.predictor import AvgcnPredictor
-from avgcn.sweep import CRASH_ENV, SweepError, SweepOptions, parse_sets, plan, run_sweep, sweep_eval, sweep_status
+from avgcn.sweep import (CRASH_ENV, SweepError, SweepOptions, merge_manifest, parse_sets, plan, run_sweep, sweep_eval,
+                         sweep_status)
 from cli import app
 
 ray = pytest.importorskip("ray")
@@ -196,6 +200,18 @@ def test_set_keys_and_values_are_checked(tmp_path):
     assert len(result.stderr.strip().splitlines()) == 1
     result = CliRunner().invoke(app, ["sweep", "status", str(tmp_path)])
     assert result.exit_code == 1 and "not a sweep folder" in result.stderr and "Traceback" not in result.output
+
+
+def test_status_of_a_sweep_that_stopped(tmp_path):
+    trials = plan(["univ"], ["gcn", "vgcn"], [0], sets=parse_sets(TINY), epochs=1)
+    merge_manifest(tmp_path, trials, {})
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    (tmp_path / "state.json").write_text(json.dumps({
+        "pid": int(dead.stdout), "host": socket.gethostname(),
+        "trials": {trials[0].id: {"state": "running", "host": "node-a"}, trials[1].id: {"state": "failed", "error": "E: x"}}}))
+    rows = {r["id"]: r for r in sweep_status(tmp_path)}
+    assert rows[trials[0].id]["state"] == "interrupted" and "run it again to resume" in rows[trials[0].id]["detail"]
+    assert rows[trials[1].id] == {"id": trials[1].id, "state": "failed", "detail": "E: x"}
 
 
 @pytest.mark.parametrize("command", [["sweep"], ["sweep", "train"], ["sweep", "eval"], ["sweep", "status"]])
