@@ -27,7 +27,7 @@ from avgcn.evaluate import METRICS, parse_metrics
 from avgcn.predictors import EXTRA_OPTIONS, ModelError
 from avgcn.models.sgan import find_sets
 from avgcn.userconfig import ConfigError, keep
-from avgcn.gaze import gaze_label, gaze_source
+from avgcn.gaze import gaze_label, gaze_source, parse_sigma
 from avgcn.models.frame import FRAME_RULES
 
 # Typer's own usage errors are click exceptions; found through the MRO so that both the click
@@ -285,8 +285,17 @@ TrainRecipeOpt = Annotated[Optional[Recipe], typer.Option(
 TrainAsWrittenOpt = Annotated[bool, typer.Option("--as-written", help="Same as --recipe as-written.")]
 TrainGazeOpt = Annotated[str, typer.Option(
     help="Gaze of the attention loss: proxy (computed from the observed tracks: PROXY gaze, NOT "
-    "human gaze), none (beta = 0: motion loss only) or file:PATH (recorded gaze, CSV "
+    "human gaze: the neighbours at collision risk), shuffled (control: the proxy gaze of another window "
+    "of the split, fixed by --seed), none (beta = 0: motion loss only) or file:PATH (recorded gaze, CSV "
     "recording,frame_id,ped_id,x,y; see avgcn/gaze.py).")]
+TrainSigmaOpt = Annotated[Optional[str], typer.Option(
+    show_default=False, help="Width sigma of the gaze Gaussians of the attention loss: learned (the paper's: "
+    "from the network, trained through the KL; it runs away and flattens the target), detached (from the "
+    "network, no gradient through the KL), fixed:S (S metres) or bounded:LO,HI (learned within LO..HI m); "
+    "default: the recipe's.")]
+TrainPatienceOpt = Annotated[Optional[int], typer.Option(
+    min=0, show_default=False, help="Early stopping of the attention network: stop after this many epochs "
+    "without a better val loss (0: never; default: the recipe's).")]
 TrainSeedOpt = Annotated[int, typer.Option(help="Random seed (initial weights, batch order, samples).")]
 TrainResumeOpt = Annotated[bool, typer.Option(
     "--resume", help="Continue from OUT.last (the latest finished epoch, with optimiser and RNG "
@@ -310,6 +319,8 @@ def train_attention_cmd(
     scene: TrainSceneOpt,
     gaze: TrainGazeOpt = "proxy",
     beta: Annotated[float, typer.Option(min=0.0, help=f"Weight of the KL to the gaze attention (paper: {BETA:g}).")] = BETA,
+    sigma: TrainSigmaOpt = None,
+    patience: TrainPatienceOpt = None,
     recipe: TrainRecipeOpt = None,
     as_written: TrainAsWrittenOpt = False,
     epochs: TrainEpochsOpt = None,
@@ -329,12 +340,16 @@ def train_attention_cmd(
     torch.set_num_threads(threads)
     data_dir = train.fold_data_dir(data, scene)
     gaze_source(gaze)  # a bad gaze source fails before anything else
+    if sigma is not None:
+        parse_sigma(sigma)
     out = train.default_out(out, f"{scene}-attention.pt")
     train.check_resume(out, resume)
-    settings = train.recipe_settings(_recipe(recipe, as_written), train.ATTENTION_RECIPES, epochs=epochs, lr=lr)
+    settings = train.recipe_settings(_recipe(recipe, as_written), train.ATTENTION_RECIPES, epochs=epochs, lr=lr,
+                                     sigma=sigma, patience=patience)
     cfg = train.AttentionTrainConfig(scene, gaze=gaze, beta=beta, seed=seed, max_batches=max_batches, **settings)
+    stop = f" (early stopping, patience {cfg.patience})" if cfg.patience else ""
     typer.echo(f"attention network, fold {scene}; gaze: {gaze_label(gaze)}; "
-               f"beta {beta if gaze != 'none' else 0.0}, lr {cfg.lr:g}, epochs {cfg.epochs}")
+               f"beta {beta if gaze != 'none' else 0.0}, sigma {cfg.sigma}, lr {cfg.lr:g}, epochs {cfg.epochs}{stop}")
     best = train.train_attention(cfg, data_dir, out, resume=resume)
     typer.echo(train.trained_summary("attention", out, best))
 
@@ -416,6 +431,7 @@ def train_fold_cmd(
     as_written: TrainAsWrittenOpt = False,
     variants: Annotated[str, typer.Option(help="Predictor variants, comma-separated.")] = ",".join(VARIANTS),
     gaze: TrainGazeOpt = "proxy",
+    sigma: TrainSigmaOpt = None,
     epochs: Annotated[Optional[int], typer.Option(
         min=1, show_default=False, help="Epochs of every training (default: the recipe's).")] = None,
     seed: TrainSeedOpt = 0,
@@ -438,14 +454,17 @@ def train_fold_cmd(
     data_dir = [train.fold_data_dir(data, s) for s in scenes][0]  # every fold's data is checked first
     names = train.check_variants(report.split_list(variants))
     gaze_source(gaze)  # a bad gaze file fails before any training
+    if sigma is not None:
+        parse_sigma(sigma)
     out_dir = out if out is not None else train.default_out(None, "x.pt").parent
     recipe_name = _recipe(recipe, as_written)
     typer.echo(f"recipe {recipe_name}; gaze: {gaze_label(gaze)}; into {out_dir}")
     for s in scenes:
-        res = train.train_fold(s, data_dir, out_dir, recipe_name, tuple(names), gaze=gaze,
+        res = train.train_fold(s, data_dir, out_dir, recipe_name, tuple(names), gaze=gaze, sigma=sigma,
                                seed=seed, resume=resume, epochs=epochs, max_batches=max_batches)
         for kind, best in res.items():
-            typer.echo(f"{s} " + train.trained_summary(kind, out_dir / f"{s}-{kind}.pt", best))
+            for line in train.trained_summary(kind, out_dir / f"{s}-{kind}.pt", best).splitlines():
+                typer.echo(f"{s} {line}")
 
 
 # ----------------------------------------------------------------------------- sweeps (Ray)
@@ -597,6 +616,11 @@ def eval_cmd(
         "samples of best-of-K; 20 is a weak estimate, Trajectron++ uses 2000).")] = None,
     fmt: Annotated[Format, typer.Option(
         "--format", help="table: text table; json: one JSON document on stdout.")] = Format.table,
+    train_seeds: Annotated[Optional[str], typer.Option(
+        show_default=False, help="Training seeds of the avgcn checkpoints, comma-separated (e.g. 0,1,2): the "
+        "checkpoint folder (--checkpoint, default the package's) holds seed 0, its seedN/ subfolders seed N. "
+        "Reports per scene and on average the mean ± std over training seeds, each seed's value and the "
+        "paired differences AGCN - GCN and AVGCN - VGCN per fold.")] = None,
     threads: ThreadsOpt = 1,
 ) -> None:
     """Evaluate models on the test split of each scene (best-of-K ADE/FDE, and --metrics).
@@ -616,6 +640,12 @@ def eval_cmd(
         raise ModelError("--kde-samples is for KDE-NLL: add --metrics kde (or all)")
     options = {"variant": variant, "checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir,
                "allow_other_fold": allow_other_fold, **report.parse_options(opt or [])}
+    if train_seeds is not None:
+        result = report.run_train_seeds_eval(models, report.parse_scenes(scene), resolve_data_dir(data), samples,
+                                             list(range(seed, seed + seeds)), report.parse_seeds(train_seeds),
+                                             options, progress=True)
+        typer.echo(report.to_json(result) if fmt is Format.json else report.train_seeds_table(result))
+        return
     result = report.run_eval(models, report.parse_scenes(scene), resolve_data_dir(data), samples,
                              list(range(seed, seed + seeds)), options, progress=True, metrics=chosen,
                              kde_samples=kde_samples)

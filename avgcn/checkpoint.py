@@ -149,6 +149,11 @@ def first_line(e: BaseException) -> str:
     return text.splitlines()[0][:120] if text else e.__class__.__name__
 
 
+def seed_root(root: str | Path, seed: int) -> Path:
+    """The folder of training seed ``seed``'s checkpoints: ROOT itself for seed 0, ROOT/seedN otherwise."""
+    return Path(root) if seed == 0 else Path(root) / f"seed{seed}"
+
+
 def default_checkpoint(scene: str, variant: str) -> Path:
     """The committed checkpoint of the fold whose test scene is ``scene``."""
     name = "attention" if variant == "attention" else variant

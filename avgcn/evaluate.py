@@ -11,6 +11,7 @@ import torch
 
 from avgcn.config import EVAL_BATCH_WINDOWS, NUM_SAMPLES
 from avgcn.data import Batch, Windows
+from avgcn.health import RowStats
 from avgcn.metrics import Totals, best_of_k_pedestrian, best_of_k_window, collision_counts, kde_nll, misses, single
 from avgcn.predictors import ModelError, Predictor, predict_windows
 
@@ -67,6 +68,7 @@ class SceneResult:
     best_ped: Totals  # best-of-K, minimum per pedestrian (Social-STGCNN, Trajectron++)
     mean: Totals | None  # the deterministic prediction, if the predictor has one
     extras: Extras = field(default_factory=Extras)
+    health: dict | None = None  # attention health of the rows the predictor used (avgcn/health.py), if it has them
 
     def as_dict(self) -> dict:
         d = {"ade": self.best.ade, "fde": self.best.fde, "windows": self.best.windows,
@@ -110,12 +112,16 @@ def evaluate(predictor: Predictor, windows: Windows, scene: str, num_samples: in
     if "collision" in metrics:
         extras.collisions = {}
     has_mean, k_drawn = True, None
+    rows = {"adjacency": RowStats(), "attention": RowStats()}
     reuse = "kde" in metrics and kde_samples in (None, num_samples)
     for batch, pred in predict_windows(predictor, windows, num_samples, seed, batch_size):
         best.add(*best_of_k_window(pred.samples, batch.fut, batch.mask), batch.mask)
         best_ped.add(*best_of_k_pedestrian(pred.samples, batch.fut, batch.mask), batch.mask)
         k_drawn = pred.samples.shape[0]
         extras.peds += int(batch.mask.sum())
+        for key, stats in rows.items():
+            if key in pred.extras:
+                stats.add(pred.extras[key], batch.mask)
         if pred.mean is None:
             has_mean = False
         else:
@@ -137,4 +143,5 @@ def evaluate(predictor: Predictor, windows: Windows, scene: str, num_samples: in
             extras.kde_samples = kde_samples
             for batch, pred in predict_windows(predictor, windows, kde_samples, seed, batch_size):
                 _add_kde(extras, pred.samples, batch)
-    return SceneResult(scene, best, best_ped, mean if has_mean else None, extras)
+    health = {key: stats.summary() for key, stats in rows.items() if stats.tv} or None
+    return SceneResult(scene, best, best_ped, mean if has_mean else None, extras, health)

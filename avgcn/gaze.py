@@ -4,13 +4,33 @@ a_gt_j(sigma) is the density at pedestrian j's position of a Gaussian mixture wi
 sigma^2 placed on the gaze points, normalised over the window's pedestrians (paper Eq. 12, with
 the sign of the exponent as a density needs).
 
+The width sigma (``--sigma``, stored in the checkpoint's ``train_config``):
+
+- ``learned``: the paper's formula, log sigma^2 = mean_j q_ij from the network, trained through
+  the KL. The KL is driven to zero by inflating sigma (a flat a_gt): the attention collapses to
+  uniform (issue #11). Kept for the as-written recipe.
+- ``detached``: sigma from the network with the gradient stopped at the KL. q then receives no
+  gradient at all (it enters nothing else), so sigma stays what the initialised network gives
+  (about 1 m, varying with the input).
+- ``fixed:S``: sigma = S metres (as in the gaze-attention work the paper builds on).
+- ``bounded:LO,HI``: sigma = exp of log LO + (log HI - log LO) * sigmoid(mean_j q_ij), trained
+  through the KL but kept within [LO, HI] metres.
+
 Gaze sources (named in the CLI, checkpoint metadata, evaluation output and README):
 
 - ``none``: beta = 0, motion loss only (the paper's "without attention loss").
-- ``proxy``: **not human gaze.** Gaze points computed from the observed trajectories: the focal
-  pedestrian's own position plus the positions of up to ``PROXY_TOP_K`` neighbours whose closest
-  approach under constant velocity over the prediction horizon is below ``PROXY_RADIUS`` (the
-  collision-risk cue used in crowd navigation). Observed frames only.
+- ``proxy``: **not human gaze.** Gaze points computed from the observed trajectories: the
+  positions at t_obs of up to ``PROXY_TOP_K`` neighbours whose closest approach under constant
+  velocity over the prediction horizon is below ``PROXY_RADIUS`` (the collision-risk cue used in
+  crowd navigation). Observed frames only. The focal pedestrian's own position is **not** a gaze
+  point (it pulled the target onto self, where the attention's self weight already is). A focal
+  pedestrian with no risky neighbour has no gaze point and does not enter the attention loss
+  (no collision risk: the proxy says nothing about where it looks; its row is trained by the
+  motion loss only). The fraction of rows with gaze is reported by ``gaze_coverage``.
+- ``shuffled``: the control. Each window gets the proxy gaze points of another window of the same
+  split (a random derangement of the split's windows, fixed by the training seed): focal
+  pedestrian k of window w takes the gaze of pedestrian k mod n' of window pi(w). The target keeps
+  the proxy's form (Gaussians on world positions) but loses its content.
 - ``file:PATH``: recorded gaze in the documented CSV format below.
 
 Gaze file format (CSV with a header line)::
@@ -25,6 +45,7 @@ whose gaze it is. Focal pedestrians without gaze rows do not enter the attention
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,7 +54,7 @@ import pandas as pd
 import torch
 
 from avgcn.config import DT, OBS_LEN, PRED_LEN
-from avgcn.data import Batch, DataError, Windows
+from avgcn.data import Batch, DataError, Windows, make_batch
 from avgcn.models.attention import NEG
 
 PROXY_RADIUS = 1.0  # m: closest approach under which a neighbour is a collision risk
@@ -52,6 +73,48 @@ class GazePoints:
     def has_gaze(self) -> torch.Tensor:
         """(B, N) focal pedestrians with at least one gaze point."""
         return self.mask.any(-1)
+
+
+SIGMA_HELP = "learned | detached | fixed:S | bounded:LO,HI (metres)"
+
+
+@dataclass(frozen=True)
+class Sigma:
+    """How the width sigma of the gaze Gaussians is obtained (see the module doc)."""
+
+    mode: str  # learned | detached | fixed | bounded
+    lo: float = 0.0  # fixed: the value; bounded: the lower bound (m)
+    hi: float = 0.0  # bounded: the upper bound (m)
+
+    def log_sigma2(self, net_log_sigma2: torch.Tensor) -> torch.Tensor:
+        """The log sigma^2 (B, N_i) that a_gt uses, from the network's log sigma^2 (B, N_i)."""
+        if self.mode == "learned":
+            return net_log_sigma2
+        if self.mode == "detached":
+            return net_log_sigma2.detach()
+        if self.mode == "fixed":
+            return torch.full_like(net_log_sigma2, 2 * math.log(self.lo)).detach()
+        lo, hi = 2 * math.log(self.lo), 2 * math.log(self.hi)
+        return lo + (hi - lo) * torch.sigmoid(net_log_sigma2)
+
+
+def parse_sigma(spec: str) -> Sigma:
+    """``learned`` | ``detached`` | ``fixed:S`` | ``bounded:LO,HI`` -> Sigma; DataError naming the value."""
+    name, _, arg = spec.partition(":")
+    try:
+        if name in ("learned", "detached") and not arg:
+            return Sigma(name)
+        if name == "fixed":
+            s = float(arg)
+            if math.isfinite(s) and s > 0:
+                return Sigma("fixed", s)
+        if name == "bounded":
+            lo, hi = (float(v) for v in arg.split(","))
+            if math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi:
+                return Sigma("bounded", lo, hi)
+    except ValueError:
+        pass
+    raise DataError(f"bad --sigma {spec!r}; valid: {SIGMA_HELP}, with 0 < LO < HI and S > 0")
 
 
 def gt_log_attention(pos: torch.Tensor, mask: torch.Tensor, gaze: GazePoints, log_sigma2: torch.Tensor) -> torch.Tensor:
@@ -87,9 +150,40 @@ def proxy_gaze(obs: torch.Tensor, mask: torch.Tensor) -> GazePoints:
     k = min(PROXY_TOP_K, n)
     top = score.topk(k, dim=-1).indices  # (B, Ni, k)
     chosen = torch.zeros_like(risky).scatter(-1, top, True) & risky
-    gmask = chosen | (eye & mask[:, :, None])  # own position always gazed at
     points = pos[:, None, :, :].expand(-1, n, -1, -1)
-    return GazePoints(points, gmask)
+    return GazePoints(points, chosen)  # the focal pedestrian's own position is never a gaze point
+
+
+def gaze_coverage(gaze: GazePoints, mask: torch.Tensor) -> tuple[int, int]:
+    """(focal pedestrians with at least one gaze point, focal pedestrians) of a batch."""
+    return int((gaze.has_gaze & mask).sum()), int(mask.sum())
+
+
+class ShuffledGaze:
+    """The control ``shuffled``: the proxy gaze of another window of the same split (module doc)."""
+
+    def __init__(self, seed: int = 0) -> None:
+        self.seed = seed
+        self._partner: dict[int, tuple[Windows, np.ndarray]] = {}  # id(windows) -> (windows, pi)
+
+    def partner(self, windows: Windows) -> np.ndarray:
+        """(W,) pi(w): a derangement of the windows (a random order shifted by one), fixed by the seed."""
+        known = self._partner.get(id(windows))
+        if known is None or known[0] is not windows:
+            order = np.random.default_rng(self.seed).permutation(windows.num_windows)
+            pi = np.empty_like(order)
+            pi[order] = np.roll(order, -1)  # pi(order[i]) = order[i + 1]: no window keeps its own
+            known = self._partner[id(windows)] = (windows, pi)
+        return known[1]
+
+    def __call__(self, batch: Batch, windows: Windows) -> GazePoints:
+        other = make_batch(windows, self.partner(windows)[batch.windows])
+        g = proxy_gaze(other.obs, other.mask)  # (B, N', N', 2) gaze of the partner windows
+        b, n = batch.mask.shape
+        sizes = other.mask.sum(1)  # (B,) pedestrians of each partner window
+        k = torch.arange(n)[None, :] % sizes.clamp_min(1)[:, None]  # (B, N): whose gaze focal k takes
+        rows = torch.arange(b)[:, None]
+        return GazePoints(g.points[rows, k], g.mask[rows, k] & batch.mask[..., None])
 
 
 def recording_name(file: str) -> str:
@@ -149,6 +243,8 @@ def gaze_label(name: str) -> str:
     """How a gaze source is named to the user (proxy gaze is never passed off as human gaze)."""
     if name == "proxy":
         return "PROXY gaze — not human gaze (collision-risk cue from observed tracks)"
+    if name == "shuffled":
+        return "SHUFFLED proxy gaze (control: the gaze points of another window of the split)"
     if name == "none":
         return "none (beta = 0: motion loss only)"
     if name.startswith("file:"):
@@ -156,12 +252,15 @@ def gaze_label(name: str) -> str:
     return name
 
 
-def gaze_source(name: str):
-    """'none' | 'proxy' | 'file:PATH' -> callable (batch, windows) -> GazePoints, or None for 'none'."""
+def gaze_source(name: str, seed: int = 0):
+    """'none' | 'proxy' | 'shuffled' | 'file:PATH' -> callable (batch, windows) -> GazePoints, or
+    None for 'none'; ``seed`` fixes the shuffled control's pairing of windows."""
     if name == "none":
         return None
     if name == "proxy":
         return lambda batch, windows: proxy_gaze(batch.obs, batch.mask)
+    if name == "shuffled":
+        return ShuffledGaze(seed)
     if name.startswith("file:"):
         return GazeFile(name[5:])
-    raise DataError(f"unknown gaze source {name!r}; valid: none, proxy, file:PATH")
+    raise DataError(f"unknown gaze source {name!r}; valid: none, proxy, shuffled, file:PATH")

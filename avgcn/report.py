@@ -12,12 +12,14 @@ from pathlib import Path
 
 import numpy as np
 
+from avgcn.checkpoint import PACKAGE_CHECKPOINTS, seed_root
 from avgcn.config import COLLISION_DISTANCE, KDE_LOG_PDF_MIN, MISS_DISTANCE, PRED_LEN, SCENES, SPLITS
 from avgcn.data import DataError, check_scene, load_split
 from avgcn.evaluate import evaluate
 from avgcn.predictors import EXTRA_OPTIONS, ModelError, expand_models, make_predictor
 from avgcn.progress import Progress
 from avgcn.reference import PAPER, STGCNN_OFFICIAL
+from avgcn.seedstats import paired_difference, seed_stats
 from avgcn.release import IDENTICAL, compare_with_release
 
 PROTOCOL = "best-of-K, min per window (Social-GAN)"
@@ -43,6 +45,14 @@ def parse_scenes(value: str) -> list[str]:
     if not names:
         raise DataError(f"no scene given; use 'all' or some of: {', '.join(SCENES)}")
     return [check_scene(n) for n in names]
+
+
+def parse_seeds(value: str) -> list[int]:
+    """``"0,1,2"`` -> ``[0, 1, 2]``: non-negative integers, each once."""
+    names = split_list(value)
+    if not names or not all(n.isdigit() for n in names):
+        raise ModelError(f"bad --train-seeds {value!r}: expected non-negative integers, comma-separated (e.g. 0,1,2)")
+    return [int(n) for n in names]
 
 
 def parse_options(items: Iterable[str], valid: Sequence[str] = EXTRA_OPTIONS) -> dict[str, object]:
@@ -120,6 +130,7 @@ def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
     per_seed: dict[str, dict[str, list[dict]]] = {}  # label -> scene -> one dict per seed
     labels: dict[str, str] = {}  # model name -> label
     metas: dict[tuple[str, str], dict] = {}
+    healths: dict[tuple[str, str], dict] = {}  # test-split attention health (the first seed's: it has no noise)
     with Progress(total, "eval") if progress else nullcontext() as bar:
         for scene in scenes:
             windows = load_split(data_dir, scene, "test")
@@ -132,6 +143,8 @@ def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
                     res = evaluate(predictor, windows, scene, num_samples=samples, seed=seed, metrics=metrics,
                                    kde_samples=kde_samples)
                     per_seed.setdefault(label, {}).setdefault(scene, []).append(res.as_dict())
+                    if res.health is not None:
+                        healths.setdefault((label, scene), res.health)
                     if bar is not None:
                         bar.update(1, model=label, scene=scene, seed=seed, ade=res.best.ade)
     results = {}
@@ -140,6 +153,9 @@ def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
         for scene in entry:
             if (label, scene) in metas:
                 entry[scene]["meta"] = metas[(label, scene)]
+            if (label, scene) in healths:  # test split here; the val split's is in the checkpoint (meta)
+                val = metas.get((label, scene), {}).get("val_health")
+                entry[scene]["health"] = {"test": healths[(label, scene)], **({"val": val} if val else {})}
         # the average over scenes of each seed, then mean/std over seeds
         avg_runs = [_scene_mean([by_scene[s][i] for s in by_scene]) for i in range(len(seeds))]
         entry["average"] = _mean_std(avg_runs)
@@ -158,6 +174,97 @@ def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
     return {"protocol": PROTOCOL, "per_pedestrian_protocol": PEDESTRIAN_PROTOCOL, "samples": samples,
             "seeds": list(seeds), "data": str(data_dir), "scenes": list(scenes), "metrics": list(metrics),
             "kde_samples": kde_samples or samples if "kde" in metrics else None, "results": results}
+
+
+def is_trained_model(model: str) -> bool:
+    """Whether ``model`` names trained AVGCN checkpoints (those that have training seeds)."""
+    return model == "avgcn" or model.startswith("avgcn:")
+
+
+PAIRS = (("agcn", "gcn"), ("avgcn", "vgcn"))  # the paper's claims: attention helps, with and without the field
+
+
+def run_train_seeds_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path, samples: int,
+                         seeds: Sequence[int], train_seeds: Sequence[int], options: dict | None = None,
+                         progress: bool = False) -> dict:
+    """Evaluate the AVGCN checkpoints of each training seed (layout: ROOT/SCENE-VARIANT.pt is seed 0,
+    ROOT/seedN/SCENE-VARIANT.pt seed N; ROOT is the ``checkpoint`` option, else the package's).
+
+    Returns ``{"protocol", "samples", "seeds", "train_seeds", "checkpoints", "scenes", "results":
+    {label: {scene | "average": {"ade": stats, "fde": stats}}}, "paired": {"agcn-gcn" | "avgcn-vgcn":
+    {scene | "average": {"ade": diff, "fde": diff}}}, "baselines": {label: run_eval entry},
+    "per_seed": {seed: run_eval document}}``: stats as :func:`avgcn.seedstats.seed_stats` over the
+    training seeds (each seed's value: the mean over the evaluation ``seeds``), the average over
+    scenes taken per training seed first; diffs as :func:`avgcn.seedstats.paired_difference` (a - b per
+    seed). Other models (cv, sgan) have no training seed and are evaluated once into ``baselines``.
+    """
+    options = dict(options or {})
+    trained = [m for m in models if is_trained_model(m)]
+    if not trained:
+        raise ModelError("--train-seeds needs a trained model (avgcn); cv and sgan have no training seeds")
+    root = Path(options.get("checkpoint") or PACKAGE_CHECKPOINTS)
+    if not root.is_dir():
+        raise ModelError(f"{root}: --train-seeds needs a checkpoint folder (ROOT/SCENE-VARIANT.pt, ROOT/seedN/...)")
+    for s in train_seeds:  # every folder is checked before any evaluation
+        if not seed_root(root, s).is_dir():
+            raise ModelError(f"{seed_root(root, s)}: no checkpoints of training seed {s}")
+    per_seed = {s: run_eval(trained, scenes, data_dir, samples, seeds, {**options, "checkpoint": seed_root(root, s)}, progress)
+                for s in train_seeds}
+    others = [m for m in models if not is_trained_model(m)]
+    baselines = run_eval(others, scenes, data_dir, samples, seeds, options, progress)["results"] if others else {}
+    labels = list(per_seed[train_seeds[0]]["results"])
+    results: dict = {}
+    for label in labels:
+        entry = {}
+        for scene in [*scenes, "average"]:
+            entry[scene] = {k: seed_stats({s: d["results"][label][scene][k] for s, d in per_seed.items()}) for k in ("ade", "fde")}
+        results[label] = entry
+    paired = {}
+    for a, b in PAIRS:
+        if a in results and b in results:
+            paired[f"{a}-{b}"] = {scene: {k: paired_difference(results[a][scene][k]["seeds"], results[b][scene][k]["seeds"])
+                                          for k in ("ade", "fde")} for scene in [*scenes, "average"]}
+    return {"protocol": PROTOCOL, "samples": samples, "seeds": list(seeds), "train_seeds": list(train_seeds),
+            "checkpoints": str(root), "data": str(data_dir), "scenes": list(scenes), "results": results,
+            "paired": paired, "baselines": baselines, "per_seed": per_seed}
+
+
+def train_seeds_table(report: dict) -> str:
+    """Mean ± std over training seeds per scene and on average, each seed's value, then the paired differences."""
+    scenes, results, base = report["scenes"], report["results"], report["baselines"]
+    labels = list(results)
+    rows = [["AVG" if scene == "average" else scene,
+             *(f"{base[m][scene]['ade']:.3f}/{base[m][scene]['fde']:.3f}" for m in base),
+             *(f"{_mean_pm(results[m][scene]['ade'])} / {_mean_pm(results[m][scene]['fde'])}" for m in labels)]
+            for scene in [*scenes, "average"]]
+    ts = report["train_seeds"]
+    lines = [f"ADE/FDE (m) on the test split, best-of-{report['samples']}, minimum per window (Social-GAN protocol); "
+             f"trained models: mean ± std over training seeds {','.join(map(str, ts))} (std over seeds, ddof 1), "
+             f"each the mean over evaluation seeds {','.join(map(str, report['seeds']))}; checkpoints {report['checkpoints']}",
+             text_table(["scene", *base, *labels], rows), "", "each training seed's ADE/FDE:"]
+    seed_rows = [["AVG" if scene == "average" else scene, *(", ".join(f"s{s} {results[m][scene]['ade']['seeds'][s]:.3f}/{results[m][scene]['fde']['seeds'][s]:.3f}"
+                                     for s in results[m][scene]["ade"]["seeds"]) for m in labels)]
+                 for scene in [*scenes, "average"]]
+    lines.append(text_table(["scene", *labels], seed_rows))
+    if report["paired"]:
+        lines += ["", "paired differences per fold (seed by seed, a - b; negative: a better), ADE and FDE: "
+                  "mean ± std over seeds, and in how many seeds a wins"]
+        prow = [["AVG" if scene == "average" else scene, *(f"{_diff(p[scene]['ade'])} / {_diff(p[scene]['fde'])}" for p in report["paired"].values())]
+                for scene in [*scenes, "average"]]
+        lines.append(text_table(["scene", *(k.replace("-", " - ").upper() for k in report["paired"])], prow))
+    return "\n".join(lines)
+
+
+def _mean_pm(stats: dict) -> str:
+    """``0.412 ± 0.013`` (a single seed: ``0.412``)."""
+    return f"{stats['mean']:.3f}" + ("" if stats["std"] is None else f" ± {stats['std']:.3f}")
+
+
+def _diff(d: dict | None) -> str:
+    if d is None:
+        return "n/a"
+    spread = "" if d["std"] is None else f" ± {d['std']:.3f}"
+    return f"{d['mean']:+.3f}{spread} ({d['wins']}/{d['n']})"
 
 
 def _scene_mean(entries: list[dict]) -> dict:

@@ -18,7 +18,8 @@ from avgcn.checkpoint import PACKAGE_CHECKPOINTS, CheckpointError, load_checkpoi
 from avgcn.config import ALPHA, ATTENTION_VARIANTS, BETA, EVAL_BATCH_WINDOWS, FIELD_ANGLE_DEG, NUM_SAMPLES, VARIANTS
 from avgcn.data import (Batch, Windows, check_holdout, holdout_splits, iter_batches, load_split, resolve_data_dir,
                         seen_test_location, split_dir)
-from avgcn.gaze import gaze_source, gt_log_attention, kl_attention
+from avgcn.gaze import Sigma, gaze_coverage, gaze_source, gt_log_attention, kl_attention, parse_sigma
+from avgcn.health import RowStats, collapse_warning, health_line, predictor_health
 from avgcn.metrics import Totals, best_of_k_window, single
 from avgcn.models.attention import AttentionConfig, AttentionNet, load_attention, next_motion_target
 from avgcn.models.predictor import AvgcnPredictor, GCNPredictor, PredictorConfig, kl_standard_normal
@@ -31,8 +32,10 @@ class AttentionTrainConfig:
     """Paper: Adam 1e-3, 100 epochs, beta 0.5."""
 
     scene: str
-    gaze: str = "proxy"  # none | proxy | file:PATH
+    gaze: str = "proxy"  # none | proxy | shuffled | file:PATH
     beta: float = BETA
+    sigma: str = "learned"  # width of the gaze Gaussians: learned | detached | fixed:S | bounded:LO,HI (avgcn/gaze.py)
+    patience: int = 0  # early stopping: stop after this many epochs without a better val loss (0: never)
     epochs: int = 100
     lr: float = 1e-3
     batch_size: int = 64
@@ -92,7 +95,7 @@ def _load_splits(data_dir: str | Path, scene: str, holdout: str = "") -> tuple[W
 EpochHook = Callable[[dict, bool], None]
 
 # settings a resumed training may change: the length of the schedule and where files are
-RESUMABLE_CHANGES = ("epochs", "max_batches", "attention_checkpoint", "extra")
+RESUMABLE_CHANGES = ("epochs", "max_batches", "attention_checkpoint", "extra", "patience")
 
 
 def last_path(out: str | Path) -> Path:
@@ -121,9 +124,18 @@ def _resume_state(out: Path, kind: str, resume: bool, cfg):
 # ----------------------------------------------------------------------------- attention network
 
 
-def attention_losses(net: AttentionNet, batch: Batch, windows: Windows, gaze, beta: float):
-    """(total loss, motion squared error, KL) of one batch; the motion target is t_obs + 1."""
+LEARNED = Sigma("learned")
+
+
+def attention_losses(net: AttentionNet, batch: Batch, windows: Windows, gaze, beta: float, sigma: Sigma = LEARNED,
+                     outputs: dict | None = None):
+    """(total loss, motion squared error, KL) of one batch; the motion target is t_obs + 1.
+
+    ``outputs``, if given, receives the network's outputs and the gaze (for validation figures).
+    """
     a, log_sigma2, motion = net(batch.obs, batch.mask)
+    if outputs is not None:
+        outputs.update(a=a, motion=motion, log_sigma2=sigma.log_sigma2(log_sigma2), gaze=None)
     target = next_motion_target(batch.obs, batch.fut)
     m = batch.mask.float()
     se = ((motion - target) ** 2).sum(-1)
@@ -132,7 +144,9 @@ def attention_losses(net: AttentionNet, batch: Batch, windows: Windows, gaze, be
     if gaze is not None and beta > 0:
         g = gaze(batch, windows)
         has = (g.has_gaze & batch.mask).float()
-        log_gt = gt_log_attention(batch.obs[..., -1, :], batch.mask, g, log_sigma2)
+        log_gt = gt_log_attention(batch.obs[..., -1, :], batch.mask, g, sigma.log_sigma2(log_sigma2))
+        if outputs is not None:
+            outputs["gaze"] = g
         kl = (kl_attention(a, log_gt, batch.mask) * has).sum() / has.sum().clamp_min(1)
     return motion_loss + beta * kl, motion_loss, kl
 
@@ -150,10 +164,23 @@ def motion_mae(net: AttentionNet, windows: Windows, batch_size: int = EVAL_BATCH
 
 
 @torch.no_grad()
-def attention_val_loss(net: AttentionNet, windows: Windows, gaze, beta: float) -> float:
-    losses = [float(attention_losses(net, b, windows, gaze, beta)[0]) * b.mask.shape[0]
-              for b in iter_batches(windows, EVAL_BATCH_WINDOWS, by_size=True)]
-    return sum(losses) / windows.num_windows
+def attention_validation(net: AttentionNet, windows: Windows, gaze, beta: float, sigma: Sigma = LEARNED) -> dict:
+    """One pass over ``windows``: ``val_loss`` (per window), ``val_motion_mae`` (as motion_mae),
+    ``val_health`` (avgcn/health.py; sigma quantiles when the loss uses gaze) and
+    ``val_gaze_coverage`` (fraction of focal pedestrians with gaze points)."""
+    loss, abs_err, n, with_gaze = 0.0, 0.0, 0, 0
+    stats = RowStats()
+    for batch in iter_batches(windows, EVAL_BATCH_WINDOWS, by_size=True):
+        out: dict = {}
+        loss += float(attention_losses(net, batch, windows, gaze, beta, sigma, outputs=out)[0]) * batch.mask.shape[0]
+        err = (out["motion"] - next_motion_target(batch.obs, batch.fut)).abs()
+        abs_err += float((err * batch.mask[..., None]).sum())
+        n += int(batch.mask.sum())
+        stats.add(out["a"], batch.mask, out["log_sigma2"] if out["gaze"] is not None else None)
+        if out["gaze"] is not None:
+            with_gaze += gaze_coverage(out["gaze"], batch.mask)[0]
+    return {"val_loss": loss / windows.num_windows, "val_motion_mae": abs_err / max(4 * n, 1),
+            "val_health": stats.summary(), "val_gaze_coverage": with_gaze / max(n, 1)}
 
 
 def train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: str | Path, resume: bool = False,
@@ -161,7 +188,8 @@ def train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: str | 
     """Train the attention network of fold ``cfg.scene``; returns the best checkpoint's metadata.
     ``on_epoch(meta, improved)`` is called after each epoch's files are written."""
     out = Path(out)
-    gaze = gaze_source(cfg.gaze)
+    gaze = gaze_source(cfg.gaze, cfg.seed)
+    sigma = parse_sigma(cfg.sigma)
     train, val = _load_splits(data_dir, cfg.scene)
     beta = cfg.beta if gaze is not None else 0.0
     torch.manual_seed(cfg.seed)
@@ -175,29 +203,31 @@ def train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: str | 
         opt.load_state_dict(state["optimizer"])
         rng.bit_generator.state = state["rng"]
         start, best = state["meta"]["epoch"], state["best"]
-    meta_base = {"gaze_source": cfg.gaze, "beta": beta, "train_config": asdict(cfg),
+    meta_base = {"gaze_source": cfg.gaze, "beta": beta, "sigma": cfg.sigma, "train_config": asdict(cfg),
                  "data_sha256": train.data_sha256, "val_sha256": val.data_sha256}
     n_batches = math.ceil(train.num_windows / cfg.batch_size)
     if cfg.max_batches:
         n_batches = min(n_batches, cfg.max_batches)
     with Progress((cfg.epochs - start) * n_batches, f"attention {cfg.scene}", stream=None if not quiet else _Null()) as bar:
         for epoch in range(start, cfg.epochs):
+            if cfg.patience and epoch - best.get("epoch", 0) >= cfg.patience:
+                break  # early stopping: no better val loss for ``patience`` epochs
             t0 = time.perf_counter()
             net.train()
             for i, batch in enumerate(iter_batches(train, cfg.batch_size, shuffle=True, generator=rng, by_size=True)):
                 if i >= n_batches:
                     break
-                loss, _, _ = attention_losses(net, batch, train, gaze, beta)
+                loss, _, _ = attention_losses(net, batch, train, gaze, beta, sigma)
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
                 bar.update(1, epoch=epoch + 1, loss=loss.item())
             t_train = time.perf_counter() - t0  # the training pass, validation excluded (as for the predictor)
             net.eval()
-            val_loss = attention_val_loss(net, val, gaze, beta)
-            meta = {**meta_base, "epoch": epoch + 1, "val_loss": val_loss, "val_motion_mae": motion_mae(net, val),
-                    "seconds_per_epoch": t_train}
-            bar.update(0, val_loss=val_loss)
+            v = attention_validation(net, val, gaze, beta, sigma)
+            val_loss = v["val_loss"]
+            meta = {**meta_base, "epoch": epoch + 1, **v, "seconds_per_epoch": t_train}
+            bar.update(0, val_loss=val_loss, val_tv=v["val_health"]["tv_uniform"])
             if val_loss < best["val_loss"]:
                 best = meta
                 save_checkpoint(out, "attention", asdict(net.cfg), net.state_dict(), meta)
@@ -304,6 +334,8 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
                     "seconds_per_epoch": t_train}
             bar.update(0, val_ade=v["ade"], val_fde=v["fde"])
             if v["ade"] < best["val_ade"]:
+                if att is not None:
+                    meta["val_health"] = predictor_health(model, val)
                 best = meta
                 save_checkpoint(out, "predictor", model.cfg.as_dict(), model.state_dict(), meta)
             save_checkpoint(last_path(out), "predictor", model.cfg.as_dict(), model.state_dict(),
@@ -338,8 +370,9 @@ RECIPES: dict[str, dict] = {
              "shared_noise": True, "frame": "auto"},
 }
 ATTENTION_RECIPES: dict[str, dict] = {
-    "as-written": {"lr": 1e-3, "epochs": 100},
-    "fast": {"lr": 1e-3, "epochs": 20},
+    # the paper's: learned sigma (log sigma^2 = mean_j q_ij, trained through the KL)
+    "as-written": {"lr": 1e-3, "epochs": 100, "sigma": "learned", "patience": 0},
+    "fast": {"lr": 1e-3, "epochs": 20, "sigma": "learned", "patience": 0},
 }
 
 
@@ -352,7 +385,8 @@ def describe_recipe(recipe: str) -> str:
             "residual decoder" if r["residual_decoder"] else "plain decoder",
             "rotation" if r["rotate"] else "no rotation",
             "canonical frame for a new test place, else world" if r["frame"] == "auto" else f"{r['frame']} frame"]
-    return f"predictors: {', '.join(opts)}; attention: Adam {a['lr']:g}, {a['epochs']} epochs"
+    stop = f", early stopping after {a['patience']} epochs without progress" if a["patience"] else ""
+    return f"predictors: {', '.join(opts)}; attention: Adam {a['lr']:g}, {a['epochs']} epochs{stop}, sigma {a['sigma']}"
 
 
 def recipe_settings(recipe: str, table: dict[str, dict], **given) -> dict:
@@ -365,6 +399,7 @@ def recipe_settings(recipe: str, table: dict[str, dict], **given) -> dict:
 
 def train_fold(scene: str, data_dir: str | Path, out_dir: str | Path, recipe: str = "fast",
                variants: tuple[str, ...] = VARIANTS, gaze: str = "proxy",
+               sigma: str | None = None,
                seed: int = 0, resume: bool = False, epochs: int | None = None,
                max_batches: int | None = None, quiet: bool = False,
                attention_dir: str | Path | None = None) -> dict[str, dict]:
@@ -382,7 +417,7 @@ def train_fold(scene: str, data_dir: str | Path, out_dir: str | Path, recipe: st
     if attention_dir is None and any(v in ATTENTION_VARIANTS for v in variants):
         if not (resume and att_path.exists() and not last_path(att_path).exists()):
             acfg = AttentionTrainConfig(scene, gaze=gaze, seed=seed,
-                                        **recipe_settings(recipe, ATTENTION_RECIPES, **schedule))
+                                        **recipe_settings(recipe, ATTENTION_RECIPES, **schedule, sigma=sigma))
             results["attention"] = train_attention(acfg, data_dir, att_path, quiet=quiet,
                                                    resume=resume and last_path(att_path).exists())
     for v in variants:
@@ -453,9 +488,16 @@ def default_attention(variant: str, scene: str, out: Path, attention: str | Path
 
 
 def trained_summary(kind: str, out: Path, best: dict) -> str:
-    """One summary line of a finished training: best epoch, its validation metrics, the files."""
+    """Summary lines of a finished training: best epoch, its validation metrics, the files, then the
+    attention health on val and the warning line when the attention collapsed to uniform."""
     if "epoch" not in best:
         raise ModelError(f"{kind}: no epoch gave a finite validation score; {out} not written")
     scores = " ".join(f"{k} {v:.4f}" for k, v in best.items() if k.startswith("val_") and isinstance(v, float))
     total = best["train_config"]["epochs"]
-    return f"{kind}: best epoch {best['epoch']}/{total}: {scores}; wrote {out} and {last_path(out)} (--resume)"
+    lines = [f"{kind}: best epoch {best['epoch']}/{total}: {scores}; wrote {out} and {last_path(out)} (--resume)"]
+    health = best.get("val_health", {})  # an attention network's, or a predictor's {adjacency, attention}
+    for name, h in ([("attention", health)] if "tv_uniform" in health else list(health.items())):
+        lines.append(f"{kind}: val {name} health: {health_line(h)}")
+        if (warning := collapse_warning(h)) is not None and name == "attention":
+            lines.append(f"{kind}: {warning}")
+    return "\n".join(lines)

@@ -101,7 +101,8 @@ def test_fold(data_dir, tmp_path):
     result = run("train", "fold", *FAST, "--variants", "gcn,agcn", "--data", str(data_dir), "--out", str(tmp_path))
     assert result.exit_code == 0, result.output
     assert PROXY in result.stdout
-    assert [ln.split(":")[0] for ln in result.stdout.splitlines()[1:]] == ["univ attention", "univ gcn", "univ agcn"]
+    assert [ln.split(":")[0] for ln in result.stdout.splitlines()[1:] if "best epoch" in ln] == \
+        ["univ attention", "univ gcn", "univ agcn"]
     assert {p.name for p in tmp_path.glob("*.pt")} == {"univ-attention.pt", "univ-gcn.pt", "univ-agcn.pt"}
 
 
@@ -185,3 +186,37 @@ def test_frame_auto_resolves_per_fold(data_dir, tmp_path):
     ck = load_checkpoint(out, "predictor")
     assert ck["config"]["frame"] == "world" and ck["meta"]["frame"] == "world"
     assert ck["meta"]["train_config"]["frame"] == "auto"
+
+
+def test_attention_sigma_and_health(data_dir, tmp_path):
+    out = tmp_path / "univ-attention.pt"
+    result = run("train", "attention", *FAST, "--sigma", "fixed:1", "--patience", "3", "--data", str(data_dir),
+                 "--out", str(out))
+    assert result.exit_code == 0, result.output
+    assert "sigma fixed:1" in result.stdout and "patience 3" in result.stdout
+    assert "val attention health: TV to uniform" in result.stdout and "sigma q10/q50/q90 1.00/1.00/1.00 m" in result.stdout
+    meta = load_checkpoint(out, "attention")["meta"]
+    assert meta["sigma"] == meta["train_config"]["sigma"] == "fixed:1" and meta["train_config"]["patience"] == 3
+    h = meta["val_health"]
+    assert 0 <= h["tv_uniform"] <= 1 and h["rows"] > 0 and 0 < meta["val_gaze_coverage"] < 1
+    assert ("attention collapsed to uniform" in result.stdout) == (h["tv_uniform"] < 0.05)
+
+
+@pytest.mark.parametrize("args", [("--sigma", "bounded:3,1"), ("--sigma", "fixed:-1"), ("--gaze", "shuffle")])
+def test_attention_bad_sigma_or_gaze(data_dir, tmp_path, args):
+    result = run("train", "attention", *FAST, *args, "--data", str(data_dir), "--out", str(tmp_path / "a.pt"))
+    assert_one_line_error(result, args[1])
+    assert not (tmp_path / "a.pt").exists()
+
+
+def test_fold_sigma_and_shuffled_gaze(data_dir, tmp_path):
+    result = run("train", "fold", *FAST, "--variants", "agcn", "--gaze", "shuffled", "--sigma", "bounded:0.5,2",
+                 "--data", str(data_dir), "--out", str(tmp_path))
+    assert result.exit_code == 0, result.output
+    assert "SHUFFLED proxy gaze" in result.stdout and "val adjacency health" in result.stdout
+    att = load_checkpoint(tmp_path / "univ-attention.pt", "attention")["meta"]
+    assert att["gaze_source"] == "shuffled" and att["sigma"] == "bounded:0.5,2"
+    sig = [att["val_health"][f"sigma_q{q}"] for q in (10, 50, 90)]
+    assert 0.5 < sig[0] <= sig[1] <= sig[2] < 2
+    pred = load_checkpoint(tmp_path / "univ-agcn.pt", "predictor")["meta"]
+    assert {"adjacency", "attention"} <= set(pred["val_health"])

@@ -8,7 +8,8 @@ import pytest
 import torch
 
 from avgcn.data import DataError, make_batch
-from avgcn.gaze import GazeFile, GazePoints, gaze_label, gaze_source, gt_log_attention, kl_attention, proxy_gaze
+from avgcn.gaze import (GazeFile, GazePoints, gaze_label, gaze_source, gt_log_attention, kl_attention, parse_sigma,
+                        proxy_gaze)
 from tests.synthetic import straight, windows_of
 
 
@@ -58,10 +59,11 @@ def test_proxy_gaze_picks_colliding_neighbour():
     passing = straight((2, 3), (0, 1))  # ahead but moving off: never closer than 3 m
     batch = make_batch(windows_of([[focal, colliding, diverging, passing]]), [0])
     g = proxy_gaze(batch.obs, batch.mask)
-    assert g.mask[0, 0].tolist() == [True, True, False, False]
+    assert g.mask[0, 0].tolist() == [False, True, False, False]
     assert torch.equal(g.points[0, 0, 1], batch.obs[0, 1, -1])  # gaze at the neighbour's position at t_obs
-    assert g.mask[0].diagonal().all()  # every pedestrian gazes at its own position
-    assert g.mask[0, 1].tolist() == [True, True, False, False]  # symmetric risk
+    assert not g.mask[0].diagonal().any()  # never at one's own position
+    assert g.mask[0, 1].tolist() == [True, False, False, False]  # symmetric risk
+    assert not g.mask[0, 2].any() and not g.has_gaze[0, 2]  # no risky neighbour: no gaze, not in the KL
 
 
 def test_proxy_gaze_ignores_future_and_padding():
@@ -69,7 +71,7 @@ def test_proxy_gaze_ignores_future_and_padding():
     win = windows_of([tracks, tracks + [straight((1, 0.1), (1, 0))]])
     batch = make_batch(win, [0, 1])
     g = proxy_gaze(batch.obs, batch.mask)
-    assert g.mask[0, :2, :2].all() and not g.mask[0, 2].any() and not g.mask[0, :, 2].any()
+    assert g.mask[0, 0, 1] and g.mask[0, 1, 0] and not g.mask[0, 2].any() and not g.mask[0, :, 2].any()
     batch.fut += 5.0
     assert torch.equal(proxy_gaze(batch.obs, batch.mask).mask, g.mask)
 
@@ -126,3 +128,41 @@ def test_gaze_source_names():
         gaze_source("bogus")
     assert "PROXY gaze — not human gaze" in gaze_label("proxy")
     assert "human" not in gaze_label("file:g.csv") and "g.csv" in gaze_label("file:g.csv")
+
+
+def test_sigma_modes():
+    net_ls2 = torch.tensor([[-3.0, 0.0, 5.0]], requires_grad=True)
+    assert parse_sigma("learned").log_sigma2(net_ls2) is net_ls2
+    d = parse_sigma("detached").log_sigma2(net_ls2)
+    assert torch.equal(d, net_ls2) and not d.requires_grad  # no gradient through the KL
+    f = parse_sigma("fixed:0.5").log_sigma2(net_ls2)
+    assert torch.allclose(f, torch.full((1, 3), 2 * math.log(0.5))) and not f.requires_grad
+    b = parse_sigma("bounded:0.5,2").log_sigma2(net_ls2)
+    sig = (0.5 * b).exp()
+    assert b.requires_grad and (sig > 0.5).all() and (sig < 2).all()
+    assert sig[0, 1].item() == pytest.approx(1.0)  # q = 0: the geometric middle
+    for bad in ("fixed:0", "fixed:x", "bounded:2,1", "bounded:1", "learned:1", "wide", "fixed:nan"):
+        with pytest.raises(DataError, match="bad --sigma"):
+            parse_sigma(bad)
+
+
+def test_shuffled_gaze_is_another_windows_proxy_gaze_fixed_by_the_seed():
+    from tests.synthetic import random_windows
+
+    win = random_windows([3, 5, 4, 6, 2], seed=2)
+    batch = make_batch(win, [0, 1, 2, 3, 4])
+    g = gaze_source("shuffled", seed=7)
+    pi = g.partner(win)
+    assert sorted(pi.tolist()) == list(range(5)) and (pi != np.arange(5)).all()  # a derangement
+    assert np.array_equal(gaze_source("shuffled", seed=7).partner(win), pi)
+    out = g(batch, win)
+    for w in range(5):
+        other = make_batch(win, [pi[w]])
+        ref = proxy_gaze(other.obs, other.mask)
+        n_other = int(other.mask.sum())
+        for k in range(int(batch.mask[w].sum())):
+            src = k % n_other
+            m = ref.mask[0, src]
+            assert torch.equal(out.mask[w, k, :len(m)], m)
+            assert torch.equal(out.points[w, k, :len(m)][m], ref.points[0, src][m])
+    assert not out.mask[~batch.mask].any()  # padded focal slots have no gaze
