@@ -100,17 +100,39 @@ def _min_sq_distance(d: torch.Tensor) -> torch.Tensor:
     """Smallest |d(s)|^2 of the offsets d (..., T, 2), linear between steps -> (...)."""
     if d.shape[-2] == 1:
         return (d[..., 0, :] ** 2).sum(dim=-1)
+    return _interval_min_sq(d).amin(dim=-1)
+
+
+def _interval_min_sq(d: torch.Tensor) -> torch.Tensor:
+    """Smallest |d(s)|^2 on each interval between steps, (..., T, 2) -> (..., T-1)."""
     d0, delta = d[..., :-1, :], d[..., 1:, :] - d[..., :-1, :]
     dd = (delta * delta).sum(dim=-1)
     s = (-(d0 * delta).sum(dim=-1) / dd.clamp_min(1e-12)).clamp(0.0, 1.0)  # 0 where the offset does not change
     closest = d0 + s[..., None] * delta
-    return (closest * closest).sum(dim=-1).amin(dim=-1)  # min over the T-1 intervals
+    return (closest * closest).sum(dim=-1)
 
 
-def collisions(tracks: torch.Tensor, others: torch.Tensor, mask: torch.Tensor,
-               distance: float = COLLISION_DISTANCE) -> torch.Tensor:
-    """(..., B, N) bool: pedestrian i comes closer than ``distance`` to another real pedestrian j != i
-    of its window at some time of the horizon (interpolated between steps).
+def _entry_time(d: torch.Tensor, distance: float) -> torch.Tensor:
+    """When the offsets d (P, T, 2), linear between steps, first come closer than ``distance``: in steps
+    from the first (t + s on the interval [t, t+1]); inf where they never do."""
+    r2 = distance * distance
+    if d.shape[-2] == 1:
+        return torch.where((d[:, 0] ** 2).sum(dim=-1) < r2, 0.0, math.inf)
+    inside = _interval_min_sq(d) < r2  # (P, T-1)
+    t = torch.where(inside.any(dim=-1), inside.float().argmax(dim=-1), 0)  # the first interval that gets inside
+    d0 = d[torch.arange(len(d)), t]
+    delta = d[torch.arange(len(d)), t + 1] - d0
+    a, b, c = (delta * delta).sum(dim=-1), 2 * (d0 * delta).sum(dim=-1), (d0 * d0).sum(dim=-1) - r2
+    root = (-b - (b * b - 4 * a * c).clamp_min(0).sqrt()) / (2 * a).clamp_min(1e-12)  # |d0 + s delta| = distance
+    s = torch.where(c <= 0, 0.0, root.clamp(0.0, 1.0))
+    return torch.where(inside.any(dim=-1), t + s, math.inf)
+
+
+def collision_times(tracks: torch.Tensor, others: torch.Tensor, mask: torch.Tensor,
+                    distance: float = COLLISION_DISTANCE) -> torch.Tensor:
+    """(..., B, N) float: when pedestrian i first comes closer than ``distance`` to another real
+    pedestrian j != i of its window (in steps from the first step of the tracks, interpolated between
+    steps; inf if never).
 
     ``tracks`` (..., B, N, T, 2) are i's positions, ``others`` (same shape) those of the j it is
     checked against: the same sample's predictions (Col-I), the ground truth (Col-II), or the ground
@@ -126,12 +148,21 @@ def collisions(tracks: torch.Tensor, others: torch.Tensor, mask: torch.Tensor,
     overlap = ((lo_a[:, :, None] < hi_o[:, None] + distance) & (lo_o[:, None] < hi_a[:, :, None] + distance)).all(dim=-1)
     others_of = torch.ones(n, n, dtype=torch.bool).triu(1) if same else ~torch.eye(n, dtype=torch.bool)
     r, i, j = (overlap & real[:, :, None] & real[:, None, :] & others_of).nonzero(as_tuple=True)  # candidates
-    near = _min_sq_distance(a[r, i] - o[r, j]) < distance * distance
-    out = torch.zeros(a.shape[0], n, dtype=torch.bool)
-    out[r[near], i[near]] = True
+    d = a[r, i] - o[r, j]
+    near = _min_sq_distance(d) < distance * distance
+    r, i, j, when = r[near], i[near], j[near], _entry_time(d[near], distance)
+    out = torch.full((a.shape[0] * n,), math.inf, dtype=tracks.dtype)
+    out.scatter_reduce_(0, r * n + i, when.to(out.dtype), "amin")
     if same:  # a pair measured once collides for both
-        out[r[near], j[near]] = True
+        out.scatter_reduce_(0, r * n + j, when.to(out.dtype), "amin")
     return out.view(*lead, n)
+
+
+def collisions(tracks: torch.Tensor, others: torch.Tensor, mask: torch.Tensor,
+               distance: float = COLLISION_DISTANCE) -> torch.Tensor:
+    """(..., B, N) bool: pedestrian i comes closer than ``distance`` to another real pedestrian j != i
+    of its window at some time of the horizon (interpolated between steps); see :func:`collision_times`."""
+    return collision_times(tracks, others, mask, distance).isfinite()
 
 
 def collision_counts(pred: torch.Tensor, fut: torch.Tensor, mask: torch.Tensor,

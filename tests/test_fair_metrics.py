@@ -7,7 +7,8 @@ import math
 import pytest
 import torch
 
-from avgcn.metrics import collision_counts, collisions, kde_log_density, kde_nll, min_distance, misses
+from avgcn.metrics import (collision_counts, collision_times, collisions, kde_log_density, kde_nll, min_distance,
+                           misses)
 
 
 def track(*points) -> torch.Tensor:
@@ -143,3 +144,18 @@ def test_collisions_each_pair_once_equals_both_ways():
                 brute[k, b, i] = any(bool(mask[b, i] and mask[b, j] and j != i and
                                           min_distance(tracks[k, b, i], tracks[k, b, j]) < 0.2) for j in range(6))
     assert torch.equal(once, brute)
+
+
+def test_collision_times_by_hand():
+    # crossing: offset (-2 + 4s, -0.1) on the interval; |offset| < 0.2 from s = (2 - sqrt(0.03)) / 4 = 0.4567
+    tracks = torch.stack([track((-1, 0), (1, 0)), track((1, 0.1), (-1, 0.1)), track((5, 5), (5, 5))])[None]
+    mask = torch.tensor([[True, True, True]])
+    got = collision_times(tracks, tracks, mask)
+    assert got[0, :2].tolist() == pytest.approx([(2 - math.sqrt(0.03)) / 4] * 2, abs=1e-5)
+    assert math.isinf(float(got[0, 2]))
+    # already 0.15 m apart at the first step: 0; getting within 0.2 m only on the second interval: 1 + s
+    near = torch.stack([track((0, 0), (0, 0), (0, 0)), track((0.15, 0), (1, 0), (1, 0))])[None]
+    assert collision_times(near, near, mask[:, :2]).tolist() == [[0.0, 0.0]]
+    late = torch.stack([track((0, 0), (0, 0), (0, 0)), track((2, 0), (1, 0), (0, 0))])[None]
+    assert collision_times(late, late, mask[:, :2])[0].tolist() == pytest.approx([1.8, 1.8])  # 1 m -> 0 m: 0.2 at 1.8
+    assert torch.equal(collisions(tracks, tracks, mask), collision_times(tracks, tracks, mask).isfinite())
