@@ -691,8 +691,6 @@ from viz.runs import DEFAULT_RULE, VizError, parse_window_list  # noqa: E402
 viz_app = typer.Typer(help="Rerun dashboard: record a scene's windows, predictions, attention and visual "
                       "fields into one .rrd (open it with `rerun FILE`).", no_args_is_help=True)
 app.add_typer(viz_app, name="viz")
-compare_app = typer.Typer(help="Side-by-side Rerun recordings of AVGCN and another model.", no_args_is_help=True)
-app.add_typer(compare_app, name="compare")
 
 SceneArg = Annotated[str, typer.Argument(help="Test scene: eth, hotel, univ, zara1 or zara2.", show_default=False)]
 UrlArg = Annotated[Optional[str], typer.Argument(
@@ -776,34 +774,42 @@ def viz_scene_cmd(
     typer.echo(result.message())
 
 
-@compare_app.command("sgan")
+@app.command("compare")
 @user_errors
-def compare_sgan_cmd(
+def compare_cmd(
+    models: Annotated[str, typer.Argument(
+        metavar="MODELS", show_default=False,
+        help="Models to record beside AVGCN, comma-separated: sgan (or sgan-models, sgan-p-models), stgcnn, cv; "
+        "name avgcn too to choose its place (the first view is the one the others are compared with).")],
     scene: SceneArg, url: UrlArg = None,
     sgan_checkpoint: Annotated[Optional[Path], typer.Option(
         show_default=False, help="One Social-GAN generator file instead of the fold's in --sgan-dir.")] = None,
     sgan_dir: SganDirOpt = None,
     sgan_set: Annotated[Optional[str], typer.Option(
-        show_default=False, help="Checkpoint set: sgan-models or sgan-p-models (default sgan-models where the "
-        "folder holds it, else the set it holds).")] = None,
+        show_default=False, help="Checkpoint set of sgan: sgan-models or sgan-p-models (default sgan-models where "
+        "the folder holds it, else the set it holds).")] = None,
+    stgcnn_dir: StgcnnDirOpt = None,
     window: WindowOpt = None, frames: FramesOpt = None, all_: AllOpt = False, variant: VizVariantOpt = None,
     checkpoint: VizCheckpointOpt = None, samples: VizSamplesOpt = NUM_SAMPLES, seed: SeedOpt = 0,
     focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
     cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
     allow_other_fold: OtherFoldOpt = False,
 ) -> None:
-    """Record AVGCN and Social-GAN side by side on the same windows into one .rrd.
+    """Record AVGCN and other models side by side on the same windows into one .rrd.
 
-    Two 2D views share the observed and ground-truth tracks, each with its model's samples; the
-    ADE/FDE of both per window; the notes rank the windows where AVGCN wins or loses most.
-    Window choice as in `avgcn viz scene`.
+    `avgcn compare sgan SCENE`, `avgcn compare sgan,stgcnn SCENE`: one 2D view per model on the
+    same timelines, sharing the observed and ground-truth tracks, each with its model's samples;
+    samples that come closer than 0.2 m to another pedestrian's prediction in the same sample
+    (Col-I) are marked red at the step where they collide; the ADE/FDE of every model per window;
+    the notes rank the windows where the first model wins or loses most. Window choice as in
+    `avgcn viz scene`.
     """
     from viz import commands
 
     scene, viewer = commands.connect_target(scene, connect, url)
-    result = commands.compare_sgan(scene, _selection(window, frames, all_, focal), variant, checkpoint, sgan_set,
-                                   sgan_dir, sgan_checkpoint, samples, seed, out, viewer, data,
-                                   _drawing(cones, samples_for, relative, scenes), allow_other_fold)
+    result = commands.compare_models(scene, report.split_list(models), _selection(window, frames, all_, focal), variant,
+                                     checkpoint, sgan_set, sgan_dir, sgan_checkpoint, stgcnn_dir, samples, seed, out,
+                                     viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold)
     typer.echo(result.message())
 
 

@@ -1,7 +1,8 @@
 """The dashboard commands as plain functions (cli.py only parses options and prints).
 
-``viz_scene``: one model's dashboard of a scene; ``compare_sgan``: the same recording with
-Social-GAN as a second model; ``screenshot``: a PNG of a recording in a headless viewer.
+``viz_scene``: one model's dashboard of a scene; ``compare_models``: the same recording with
+other models beside AVGCN, one view each (``compare_sgan``: with Social-GAN); ``screenshot``: a
+PNG of a recording in a headless viewer.
 """
 from __future__ import annotations
 
@@ -185,19 +186,44 @@ def viz_scene(scene: str, sel: Selection, variant: str | None = None, checkpoint
     return record(scene, [model], sel, samples, seed, out, connect, data, drawing)
 
 
+def compare_models(scene: str, models: list[str], sel: Selection, variant: str | None = None,
+                   checkpoint: str | Path | None = None, sgan_set: str | None = None, sgan_dir: str | Path | None = None,
+                   sgan_checkpoint: str | Path | None = None, stgcnn_dir: str | Path | None = None,
+                   samples: int = NUM_SAMPLES, seed: int = 0, out: Path | None = None, connect: str | None = None,
+                   data: str | Path | None = None, drawing: Drawing | None = None, other_fold: bool = False) -> Result:
+    """`avgcn compare MODELS SCENE`: AVGCN and ``models`` side by side on the same windows, one view each
+    (AVGCN first unless ``models`` places it): cv, sgan / sgan-models / sgan-p-models, stgcnn, avgcn."""
+    check_scene(scene)
+    names = list(dict.fromkeys(models))
+    if not names:
+        raise VizError("no model to compare; e.g. `avgcn compare sgan,stgcnn SCENE`")
+    if "avgcn" not in names:
+        names.insert(0, "avgcn")
+    built = []
+    for name in names:
+        if name == "avgcn":
+            built.append(avgcn_model(scene, variant, checkpoint, other_fold))
+        elif name == "sgan" or name in SGAN_SETS:
+            built.append(sgan_model(scene, name if name in SGAN_SETS else sgan_set, sgan_dir, sgan_checkpoint))
+        else:  # cv, stgcnn (an unknown name: one line listing the valid ones)
+            predictor = make_predictor(name, scene, stgcnn_dir=stgcnn_dir, sgan_dir=sgan_dir)
+            built.append((predictor.name, predictor))
+    labels = [label for label, _ in built]
+    if len(set(labels)) != len(labels):
+        raise VizError(f"two models are labelled {next(x for x in labels if labels.count(x) > 1)!r}")
+    if out is None and connect is None:
+        out = default_out(scene, *labels)
+    return record(scene, built, sel, samples, seed, out, connect, data, drawing)
+
+
 def compare_sgan(scene: str, sel: Selection, variant: str | None = None, checkpoint: str | Path | None = None,
                  sgan_set: str | None = None, sgan_dir: str | Path | None = None,
                  sgan_checkpoint: str | Path | None = None, samples: int = NUM_SAMPLES, seed: int = 0,
                  out: Path | None = None, connect: str | None = None, data: str | Path | None = None,
                  drawing: Drawing | None = None, other_fold: bool = False) -> Result:
-    """`avgcn compare sgan`: AVGCN and Social-GAN side by side on the same windows (one recording)."""
-    check_scene(scene)
-    models = [avgcn_model(scene, variant, checkpoint, other_fold), sgan_model(scene, sgan_set, sgan_dir, sgan_checkpoint)]
-    if models[0][0] == models[1][0]:
-        raise VizError(f"both models are labelled {models[0][0]!r}")
-    if out is None and connect is None:
-        out = default_out(scene, models[0][0], models[1][0])
-    return record(scene, models, sel, samples, seed, out, connect, data, drawing)
+    """`avgcn compare sgan SCENE`: AVGCN and Social-GAN side by side on the same windows (one recording)."""
+    return compare_models(scene, ["sgan"], sel, variant, checkpoint, sgan_set, sgan_dir, sgan_checkpoint, None,
+                          samples, seed, out, connect, data, drawing, other_fold)
 
 
 def screenshot(rrd: Path, png: Path, frame: int | None = None, timeline: str = "frame",

@@ -52,6 +52,7 @@ import avgcn
 from avgcn.config import DT, OBS_LEN, PRED_LEN, SEQ_LEN, STATIONARY_SPEED
 from avgcn.data import make_batch
 from avgcn.gaze import proxy_gaze
+from avgcn.metrics import collision_times
 from avgcn.models.visual_field import heading
 from avgcn.scenes import CREDIT, ScenePhoto
 from viz import DEFAULT_VIEWER_URL, style
@@ -596,6 +597,48 @@ def log_prediction_lines(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRu
          rr.LineStrips2D.columns(strips=strips(run.mean, PRED_LEN), colors=ped_colors(sw, "mean")))
 
 
+def collision_steps(sw: SceneWindows, run: ModelRun, chunk: int = 64) -> np.ndarray:
+    """(P, K) int: for each sample of each pedestrian, the predicted step (0 .. PRED_LEN - 1) nearest to
+    when it first comes closer than COLLISION_DISTANCE to another pedestrian's prediction in the same
+    sample (Col-I, avgcn.metrics.collision_times); -1 if it never does."""
+    sizes, start = sw.windows.sizes, sw.windows.start
+    k = run.samples.shape[1]
+    out = np.full((run.samples.shape[0], k), -1, np.int64)
+    for group in np.array_split(np.arange(sw.num_windows), max(1, math.ceil(sw.num_windows / chunk))):
+        n = int(sizes[group].max()) if len(group) else 0
+        pad = np.zeros((k, len(group), n, PRED_LEN, 2), np.float32)
+        mask = np.zeros((len(group), n), bool)
+        for b, w in enumerate(group.tolist()):
+            pad[:, b, :sizes[w]] = run.samples[start[w]:start[w + 1]].transpose(1, 0, 2, 3)
+            mask[b, :sizes[w]] = True
+        tracks = torch.from_numpy(pad)
+        when = collision_times(tracks, tracks, torch.from_numpy(mask)).numpy()  # (K, b, n), inf: never
+        steps = np.where(np.isfinite(when), np.rint(np.nan_to_num(when, posinf=0.0)), -1).astype(np.int64)
+        for b, w in enumerate(group.tolist()):
+            out[start[w]:start[w + 1]] = steps[:, b, :sizes[w]].T
+    return out
+
+
+def log_collisions(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun) -> None:
+    """Colliding samples (Col-I) marked where and when they collide: a red dot on the sample at the step of
+    ``collision_steps``, from that step to the window's end."""
+    steps = collision_steps(sw, run)
+    ped, sample = np.nonzero(steps >= 0)
+    step = steps[ped, sample]
+    window_of = np.repeat(np.arange(sw.num_windows), sw.windows.sizes)[ped]
+    order = np.lexsort((step, window_of))  # by window, then by step
+    ped, sample, step, window_of = ped[order], sample[order], step[order], window_of[order]
+    bounds = np.searchsorted(window_of, np.arange(sw.num_windows + 1))
+    win, at = step_grid(sw, T_OBS + 1)  # one row per shown step of every window
+    picked = [np.arange(bounds[w], bounds[w] + np.searchsorted(step[bounds[w]:bounds[w + 1]], s - T_OBS - 1, "right"))
+              for w, s in zip(win.tolist(), at.tolist())]
+    rows = np.concatenate(picked) if picked else np.zeros(0, np.int64)
+    path = f"{model_root(run.label)}/collisions"
+    static_style(rec, path, rr.Points2D, style.COLLISION, style.COLLISION_RGB)
+    send(rec, path, step_times(sw, win, at), [len(p) for p in picked],
+         rr.Points2D.columns(positions=run.samples[ped[rows], sample[rows], step[rows]].reshape(-1, 2)))
+
+
 # ----------------------------------------------------------------------------- metrics
 
 
@@ -1007,6 +1050,7 @@ def log_everything(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRu
             log_labels(rec, sw, run)
         log_samples(rec, sw, run, shown, settings.focal)
         log_prediction_lines(rec, sw, run)
+        log_collisions(rec, sw, run)
     log_metrics(rec, sw, runs, settings.samples)
     log_scores(rec, sw, runs, settings.samples)
 

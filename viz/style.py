@@ -52,6 +52,7 @@ LABEL = Kind(25, "label", 0.0, 0.0, 9.5)
 GRID = Kind(26, "1 m grid", 0.0, 0.5, -5.0)
 SCALE = Kind(27, "scale bar (1 m)", 0.0, 2.0, 9.0)
 READOUT = Kind(28, "step and time", 0.0, 0.0, 9.5)
+COLLISION = Kind(29, "sample colliding with another pedestrian's (closer than 0.2 m)", 0.0, 4.5, 8.8)
 PHOTO_ORDER = -10.0
 
 ATTENTION_RGB = (205, 20, 20)
@@ -61,6 +62,7 @@ PROXY_RGB = (235, 170, 0)
 FIELD_RGB = (120, 120, 120)
 GRID_RGB = (205, 205, 205)
 TEXT_RGB = (30, 30, 30)
+COLLISION_RGB = (230, 0, 0)
 # attention line width (UI points) = ATTENTION_MIN + ATTENTION_WIDTH * weight: a 0.02 weight stays visible
 ATTENTION_MIN, ATTENTION_WIDTH = 0.8, 14.0
 SHOWN_WEIGHT = 0.005  # weights below this (outside the visual field) get no line and no value
@@ -110,7 +112,8 @@ def series_color(model_index: int, mean: bool) -> RGBA:
 def annotation_context() -> rr.AnnotationContext:
     """The one annotation context of a recording: class id -> name (and the fixed colours)."""
     fixed = {ATTENTION.id: ATTENTION_RGB, NETWORK.id: NETWORK_RGB, FOCAL.id: FOCAL_RGB, PROXY.id: PROXY_RGB,
-             FIELD.id: FIELD_RGB, GRID.id: GRID_RGB, SCALE.id: TEXT_RGB, READOUT.id: TEXT_RGB, LABEL.id: TEXT_RGB}
-    kinds = list(KIND.values()) + [ATTENTION, NETWORK, FOCAL, PROXY, FIELD, LABEL, GRID, SCALE, READOUT]
+             FIELD.id: FIELD_RGB, GRID.id: GRID_RGB, SCALE.id: TEXT_RGB, READOUT.id: TEXT_RGB, LABEL.id: TEXT_RGB,
+             COLLISION.id: COLLISION_RGB}
+    kinds = list(KIND.values()) + [ATTENTION, NETWORK, FOCAL, PROXY, FIELD, LABEL, GRID, SCALE, READOUT, COLLISION]
     return rr.AnnotationContext([rr.ClassDescription(info=rr.AnnotationInfo(
         id=k.id, label=k.label, color=fixed.get(k.id, (90, 90, 90)))) for k in kinds])
