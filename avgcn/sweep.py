@@ -353,6 +353,21 @@ def _maybe_crash(trial_id: str, reporter) -> None:
     os._exit(1)
 
 
+def _scratch(trial_id: str) -> Path:
+    """A fresh scratch folder of this trial and process on this node; the folders that attempts of
+    the same trial left here when their process died (a killed worker cannot clean up) are removed."""
+    root = Path(tempfile.gettempdir()) / "avgcn-sweep-scratch"
+    prefix = trial_id.replace("/", "__") + "-pid"
+    for old in root.glob(prefix + "*"):
+        pid = old.name.removeprefix(prefix)
+        if pid.isdigit() and not _pid_alive(int(pid)):
+            shutil.rmtree(old, ignore_errors=True)
+    scratch = root / f"{prefix}{os.getpid()}"
+    shutil.rmtree(scratch, ignore_errors=True)
+    scratch.mkdir(parents=True)
+    return scratch
+
+
 def run_trial(trial: dict, data: dict, reporter, cpus: int, resume: dict[str, bytes],
               attention: dict | None = None) -> dict:
     """Train one trial in a scratch folder of this node (the body of the Ray task).
@@ -367,7 +382,7 @@ def run_trial(trial: dict, data: dict, reporter, cpus: int, resume: dict[str, by
     torch.set_num_threads(cpus)  # one torch thread per CPU of the trial
     t = _trial_from(trial)
     data_dir = _materialise(data)
-    scratch = Path(tempfile.mkdtemp(prefix="avgcn-trial-"))
+    scratch = _scratch(t.id)
     cwd = os.getcwd()
     os.chdir(scratch)  # the configs' paths are relative to the sweep folder; scratch mirrors it
     try:

@@ -43,11 +43,15 @@ def tiny_data(data_dir, tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def local_ray(_session_cache, tmp_path_factory):
-    """One local Ray instance for the module; its workers cache windows in the tests' cache and read
-    the crash markers of CRASH_ENV. Stopped at the end (no process left behind)."""
-    crash = tmp_path_factory.mktemp("crash")
-    saved = {k: os.environ.get(k) for k in (CACHE_ENV, CRASH_ENV)}
-    os.environ.update({CACHE_ENV: str(_session_cache), CRASH_ENV: str(crash)})
+    """One local Ray instance for the module; its workers cache windows in the tests' cache, keep
+    their scratch folders in a tmp folder of the tests and read the crash markers of CRASH_ENV.
+    Stopped at the end (no process left behind)."""
+    crash, scratch = tmp_path_factory.mktemp("crash"), tmp_path_factory.mktemp("worker-tmp")
+    saved = {k: os.environ.get(k) for k in (CACHE_ENV, CRASH_ENV, "TMPDIR", "RAY_TMPDIR")}
+    # the workers' scratch and data folders in the test's tmp; Ray's own sockets where they were
+    ray_tmp = os.environ.get("RAY_TMPDIR") or os.environ.get("TMPDIR") or "/tmp"
+    os.environ.update({CACHE_ENV: str(_session_cache), CRASH_ENV: str(crash), "TMPDIR": str(scratch),
+                       "RAY_TMPDIR": ray_tmp})
     ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
     try:
         yield crash
@@ -158,6 +162,8 @@ def test_killed_worker_is_retried(local_ray, pair, tiny_data, tmp_path):
     assert not marker.exists() and crashed.trials[0].state == "done" and crashed.trials[0].attempts == 2
     # Ray's retry runs the task again with its arguments: from the state the run began with
     assert "start attempt 2" in (tmp_path / "crashed" / "logs" / trials[0].log_name).read_text()
+    # the retry removed the scratch folder that the killed attempt left on this node
+    assert not list(Path(os.environ["TMPDIR"]).glob(f"avgcn-sweep-scratch/{trials[0].id.replace('/', '__')}-*"))
     for suffix in ("", ".last"):
         assert_same_weights(tmp_path / "crashed" / (trials[0].path + suffix), pair[1] / (trials[0].path + suffix))
 
