@@ -20,7 +20,7 @@ from avgcn import __version__, release, report, sweep, train
 from avgcn.checkpoint import CheckpointError
 from avgcn.config import (ALPHA, BETA, CACHE_ENV, DATA_ENV, FIELD_ANGLE_DEG, NUM_SAMPLES, SGAN_DIR_ENV, STGCNN_DIR_ENV,
                           VARIANTS)
-from avgcn.data import (LOCATIONS, DataError, bench_cache, check_data_folder, clear_cache, locate_data_dir,
+from avgcn.data import (LOCATIONS, DataError, bench_cache, check_data_folder, check_scene, clear_cache, locate_data_dir,
                         resolve_data_dir, windows_cache_dir)
 from avgcn.models.attention import load_attention
 from avgcn.evaluate import METRICS, parse_metrics
@@ -133,11 +133,16 @@ def main(version: Annotated[bool, typer.Option(
 
 @data_app.command("check")
 @user_errors
-def data_check(data: DataOpt = None) -> None:
+def data_check(
+    data: DataOpt = None,
+    strict: Annotated[bool, typer.Option(
+        "--strict", help="Also exit 1 when any file differs from the Social-GAN release (changed, extra or missing).")] = False,
+) -> None:
     """Validate all folds/splits and compare every file with the Social-GAN release.
 
-    Prints windows and pedestrians per fold and split, then for each file whether it is
-    byte-identical (sha256) to the release. Exits 1 if any split is invalid.
+    Prints where the data folder came from, windows and pedestrians per fold and split, then for
+    each file whether it is byte-identical (sha256) to the release. Exits 1 if any file is invalid
+    (unreadable, or ending without a newline: cut short), with --strict also on any difference.
     """
     where = locate_data_dir(data)
     text, errors, identical = report.check_data(where.path)
@@ -147,8 +152,17 @@ def data_check(data: DataOpt = None) -> None:
     if errors:
         raise typer.Exit(1)
     if not identical:
-        typer.echo("note: not every file is the Social-GAN release's; numbers are not comparable "
-                   "with published ones", err=True)
+        typer.echo(f"{'error' if strict else 'note'}: not every file is the Social-GAN release's; numbers are not "
+                   "comparable with published ones", err=True)
+        if strict:
+            raise typer.Exit(1)
+
+
+def _warn_if_not_release(data: Optional[Path], scenes: list[str]) -> None:
+    """One warning line on stderr when the test files of ``scenes`` are not the Social-GAN release's."""
+    warning = release.data_warning(resolve_data_dir(data), scenes)
+    if warning:
+        typer.echo(f"warning: {warning}", err=True)
 
 
 @data_app.command("download")
@@ -156,7 +170,7 @@ def data_check(data: DataOpt = None) -> None:
 def data_download(
     data: DataOpt = None,
     url: Annotated[Optional[str], typer.Option(
-        help="Archive to fetch instead of the Social-GAN release (a mirror of datasets.zip).",
+        help="Archive instead of the Social-GAN release's: a mirror's URL, or the path of a local copy of datasets.zip.",
         show_default=False)] = None,
     force: Annotated[bool, typer.Option(
         "--force", help="Download even if the folder already holds the identical release.")] = False,
@@ -300,6 +314,7 @@ TrainSeedOpt = Annotated[int, typer.Option(help="Random seed (initial weights, b
 TrainResumeOpt = Annotated[bool, typer.Option(
     "--resume", help="Continue from OUT.last (the latest finished epoch, with optimiser and RNG "
     "state: the result equals an uninterrupted run); same settings, a larger --epochs allowed.")]
+TrainForceOpt = Annotated[bool, typer.Option("--force", help="Overwrite an existing OUT (and OUT.last) instead of refusing.")]
 TrainEpochsOpt = Annotated[Optional[int], typer.Option(min=1, show_default=False, help="Epochs (default: the recipe's).")]
 TrainLrOpt = Annotated[Optional[float], typer.Option(min=0.0, show_default=False, help="Adam learning rate (default: the recipe's).")]
 TrainMaxBatchesOpt = Annotated[Optional[int], typer.Option(min=1, hidden=True, help="At most this many batches per epoch (tests).")]
@@ -307,6 +322,11 @@ TrainOutOpt = Annotated[Optional[Path], typer.Option(
     show_default=False, help="Best checkpoint (default ./checkpoints/SCENE-attention.pt or "
     "SCENE-VARIANT.pt in the current folder; to replace the package's committed checkpoints pass "
     "--out avgcn/checkpoints/... explicitly).")]
+
+
+def _say(line: Optional[str]) -> None:
+    if line:
+        typer.echo(line)
 
 
 def _recipe(recipe: Optional[Recipe], as_written: bool) -> str:
@@ -328,6 +348,7 @@ def train_attention_cmd(
     seed: TrainSeedOpt = 0,
     out: TrainOutOpt = None,
     resume: TrainResumeOpt = False,
+    force: TrainForceOpt = False,
     data: DataOpt = None,
     threads: ThreadsOpt = 1,
     max_batches: TrainMaxBatchesOpt = None,
@@ -343,7 +364,7 @@ def train_attention_cmd(
     if sigma is not None:
         parse_sigma(sigma)
     out = train.default_out(out, f"{scene}-attention.pt")
-    train.check_resume(out, resume)
+    _say(train.check_output(out, resume, force))
     settings = train.recipe_settings(_recipe(recipe, as_written), train.ATTENTION_RECIPES, epochs=epochs, lr=lr,
                                      sigma=sigma, patience=patience)
     cfg = train.AttentionTrainConfig(scene, gaze=gaze, beta=beta, seed=seed, max_batches=max_batches, **settings)
@@ -388,6 +409,7 @@ def train_predictor_cmd(
     seed: TrainSeedOpt = 0,
     out: TrainOutOpt = None,
     resume: TrainResumeOpt = False,
+    force: TrainForceOpt = False,
     data: DataOpt = None,
     threads: ThreadsOpt = 1,
     max_batches: TrainMaxBatchesOpt = None,
@@ -401,7 +423,7 @@ def train_predictor_cmd(
     data_dir = train.fold_data_dir(data, scene, holdout or "")
     train.check_variants([variant])
     out = train.default_out(out, f"{scene}-{variant}.pt")
-    train.check_resume(out, resume)
+    _say(train.check_output(out, resume, force))
     recipe_name = _recipe(recipe, as_written)
     settings = train.recipe_settings(recipe_name, train.RECIPES, epochs=epochs, lr=lr, variety_k=variety_k, rotate=rotate,
                                        shared_noise=None if noise is None else noise == Noise.shared,
@@ -441,6 +463,7 @@ def train_fold_cmd(
         "explicitly).")] = None,
     resume: Annotated[bool, typer.Option(
         "--resume", help="Continue every training that has a .last file; start the others.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite the fold's existing files instead of refusing.")] = False,
     data: DataOpt = None,
     threads: ThreadsOpt = 1,
     max_batches: TrainMaxBatchesOpt = None,
@@ -457,6 +480,8 @@ def train_fold_cmd(
     if sigma is not None:
         parse_sigma(sigma)
     out_dir = out if out is not None else train.default_out(None, "x.pt").parent
+    for s in scenes:
+        train.check_fold_outputs(s, out_dir, tuple(names), resume, force)
     recipe_name = _recipe(recipe, as_written)
     typer.echo(f"recipe {recipe_name}; gaze: {gaze_label(gaze)}; into {out_dir}")
     for s in scenes:
@@ -640,15 +665,18 @@ def eval_cmd(
         raise ModelError("--kde-samples is for KDE-NLL: add --metrics kde (or all)")
     options = {"variant": variant, "checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir,
                "allow_other_fold": allow_other_fold, **report.parse_options(opt or [])}
+    scenes = report.parse_scenes(scene)
     if train_seeds is not None:
-        result = report.run_train_seeds_eval(models, report.parse_scenes(scene), resolve_data_dir(data), samples,
+        result = report.run_train_seeds_eval(models, scenes, resolve_data_dir(data), samples,
                                              list(range(seed, seed + seeds)), report.parse_seeds(train_seeds),
                                              options, progress=True)
+        _warn_if_not_release(data, scenes)
         typer.echo(report.to_json(result) if fmt is Format.json else report.train_seeds_table(result))
         return
-    result = report.run_eval(models, report.parse_scenes(scene), resolve_data_dir(data), samples,
+    result = report.run_eval(models, scenes, resolve_data_dir(data), samples,
                              list(range(seed, seed + seeds)), options, progress=True, metrics=chosen,
                              kde_samples=kde_samples)
+    _warn_if_not_release(data, scenes)
     typer.echo(report.to_json(result) if fmt is Format.json else report.eval_table(result, protocol.value))
 
 
@@ -769,6 +797,7 @@ def viz_scene_cmd(
     from viz import commands
 
     scene, viewer = commands.connect_target(scene, connect, url)
+    _warn_if_not_release(data, [check_scene(scene)])
     result = commands.viz_scene(scene, _selection(window, frames, all_, focal), variant, checkpoint, samples, seed,
                                 out, viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold)
     typer.echo(result.message())
@@ -807,6 +836,7 @@ def compare_cmd(
     from viz import commands
 
     scene, viewer = commands.connect_target(scene, connect, url)
+    _warn_if_not_release(data, [check_scene(scene)])
     result = commands.compare_models(scene, report.split_list(models), _selection(window, frames, all_, focal), variant,
                                      checkpoint, sgan_set, sgan_dir, sgan_checkpoint, stgcnn_dir, samples, seed, out,
                                      viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold)

@@ -4,10 +4,11 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import shutil
 import tempfile
 import urllib.request
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from contextlib import AbstractContextManager, nullcontext
 from pathlib import Path
 
@@ -61,6 +62,38 @@ def compare_with_release(data_dir: str | Path) -> dict[str, str]:
     return dict(sorted(status.items()))
 
 
+def unterminated(data_dir: str | Path) -> list[str]:
+    """Keys of the files that do not end with a newline: likely cut short (every release file ends
+    with one; a last line cut in the middle of a number still parses)."""
+    out = []
+    for key in data_files(data_dir):
+        with open(Path(data_dir) / key, "rb") as f:
+            f.seek(0, os.SEEK_END)
+            if f.tell() and not (f.seek(-1, os.SEEK_END), f.read(1))[1] == b"\n":
+                out.append(key)
+    return out
+
+
+def release_differences(data_dir: str | Path, scenes: Iterable[str] = SCENES,
+                        splits: Iterable[str] = SPLITS) -> dict[str, str]:
+    """{scene/split/name.txt: status} of the files of those splits that are not the release's
+    (changed, extra or missing)."""
+    prefixes = tuple(f"{s}/{sp}/" for s in scenes for sp in splits)
+    return {k: v for k, v in compare_with_release(data_dir).items() if k.startswith(prefixes) and v != IDENTICAL}
+
+
+def data_warning(data_dir: str | Path, scenes: Iterable[str], splits: Iterable[str] = ("test",)) -> str | None:
+    """One line when the files of ``scenes``/``splits`` are not the Social-GAN release's, else None."""
+    diff = release_differences(data_dir, scenes, splits)
+    cut = [k for k in unterminated(data_dir) if k.startswith(tuple(f"{s}/{sp}/" for s in scenes for sp in splits))]
+    if not diff and not cut:
+        return None
+    parts = [f"{k} {v}" for k, v in list(diff.items())[:3]] + [f"{k} ends without a newline (cut short?)" for k in cut[:2]]
+    more = len(diff) + len(cut) - len(parts)
+    return (f"data in {data_dir} differs from the Social-GAN release ({'; '.join(parts)}"
+            f"{f'; {more} more' if more > 0 else ''}): these numbers are not the benchmark's; `avgcn data check` lists all")
+
+
 def _offline_error(url: str, reason: object) -> DataError:
     return DataError(
         f"cannot download {url} ({reason}); without network, point --data or ${DATA_ENV} at a "
@@ -111,22 +144,34 @@ def extract(archive: Path, data_dir: Path) -> list[str]:
     return written
 
 
-def download(data_dir: str | Path, url: str | None = None,
+def download(data_dir: str | Path, url: str | Path | None = None,
              progress: ProgressFactory | None = None) -> dict[str, str]:
-    """Fetch the release into ``data_dir``, extract it and check every file's sha256.
+    """Fetch the release (or ``url``: another URL, or the path of a local copy of datasets.zip) into
+    ``data_dir``, extract it and check every file's sha256.
 
-    Returns :func:`compare_with_release` of the result; raises DataError when a release file is
-    missing or differs after extraction.
+    Returns :func:`compare_with_release` of the result; raises DataError when the archive cannot be
+    had or read, or a release file is missing or differs after extraction. A failure leaves no
+    folder behind that was not there before.
     """
     data_dir = Path(data_dir)
-    archive = fetch(url or DATASETS_URL, data_dir / "datasets.zip", progress)
+    new = [p for p in (data_dir, *data_dir.parents) if not p.exists()]  # folders this download would create
+    local = Path(str(url)).expanduser() if url and "://" not in str(url) else None
+    if local is not None and not local.is_file():
+        raise DataError(f"{local}: no such archive (give a URL or the path of a local datasets.zip)")
     try:
-        extract(archive, data_dir)
-    finally:
-        archive.unlink(missing_ok=True)
-    status = compare_with_release(data_dir)
-    bad = [k for k, v in status.items() if v in (DIFFERENT, MISSING)]
-    if bad:
-        raise DataError(f"{len(bad)} file(s) do not match the release after download, "
-                        f"e.g. {bad[0]}: {status[bad[0]]}")
+        archive = local or fetch(str(url or DATASETS_URL), data_dir / "datasets.zip", progress)
+        try:
+            extract(archive, data_dir)
+        finally:
+            if local is None:
+                archive.unlink(missing_ok=True)
+        status = compare_with_release(data_dir)
+        bad = [k for k, v in status.items() if v in (DIFFERENT, MISSING)]
+        if bad:
+            raise DataError(f"{len(bad)} file(s) do not match the release after download, "
+                            f"e.g. {bad[0]}: {status[bad[0]]}")
+    except BaseException:
+        if new:  # the outermost folder this call made, with everything in it
+            shutil.rmtree(new[-1], ignore_errors=True)
+        raise
     return status

@@ -13,14 +13,14 @@ from pathlib import Path
 import numpy as np
 
 from avgcn.checkpoint import PACKAGE_CHECKPOINTS, seed_root
-from avgcn.config import COLLISION_DISTANCE, KDE_LOG_PDF_MIN, MISS_DISTANCE, PRED_LEN, SCENES, SPLITS
+from avgcn.config import COLLISION_DISTANCE, DATA_ENV, KDE_LOG_PDF_MIN, MISS_DISTANCE, PRED_LEN, SCENES, SPLITS
 from avgcn.data import DataError, check_scene, load_split
 from avgcn.evaluate import evaluate
 from avgcn.predictors import EXTRA_OPTIONS, ModelError, expand_models, make_predictor
 from avgcn.progress import Progress
 from avgcn.reference import PAPER, STGCNN_OFFICIAL
 from avgcn.seedstats import paired_difference, seed_stats
-from avgcn.release import IDENTICAL, compare_with_release
+from avgcn.release import IDENTICAL, compare_with_release, release_differences, unterminated
 
 PROTOCOL = "best-of-K, min per window (Social-GAN)"
 PEDESTRIAN_PROTOCOL = "best-of-K, min per pedestrian (Social-STGCNN, Trajectron++)"
@@ -172,7 +172,9 @@ def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
                     entry[scene]["per_pedestrian"]["reference"] = {"source": source, **dict(zip(("ade", "fde"), figures[scene]))}
         results[label] = entry
     return {"protocol": PROTOCOL, "per_pedestrian_protocol": PEDESTRIAN_PROTOCOL, "samples": samples,
-            "seeds": list(seeds), "data": str(data_dir), "scenes": list(scenes), "metrics": list(metrics),
+            "seeds": list(seeds), "data": str(data_dir),
+            "data_matches_release": not release_differences(data_dir, scenes, ("test",)),
+            "scenes": list(scenes), "metrics": list(metrics),
             "kde_samples": kde_samples or samples if "kde" in metrics else None, "results": results}
 
 
@@ -396,7 +398,7 @@ def check_data(data_dir: str | Path) -> tuple[str, list[str], bool]:
     Returns (text report, one-line errors, whether every file is identical to the release).
     """
     if not Path(data_dir).is_dir():
-        raise DataError(f"data folder {data_dir} does not exist; point --data (or $AVGCN_DATA) at "
+        raise DataError(f"data folder {data_dir} does not exist; point --data (or ${DATA_ENV}) at "
                         "an ETH/UCY copy in the Social-GAN layout, or run `avgcn data download`")
     rows, errors = [], []
     for scene in SCENES:
@@ -410,6 +412,10 @@ def check_data(data_dir: str | Path) -> tuple[str, list[str], bool]:
             rows.append([scene, split, len(w.files), w.num_windows, w.num_peds,
                          int(w.sizes.max()) if w.num_windows else 0])
     status = compare_with_release(data_dir)
+    for key in unterminated(data_dir):
+        errors.append(f"{Path(data_dir) / key}: ends without a newline: probably cut short (a last line cut "
+                      "in the middle of a number still parses)")
+        status[key] += ", ends without a newline"
     counts: dict[str, int] = {}
     for s in status.values():
         counts[s] = counts.get(s, 0) + 1

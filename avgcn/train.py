@@ -6,6 +6,7 @@ and ``OUT.last`` (the latest epoch with optimiser and RNG state, what ``--resume
 from __future__ import annotations
 
 import math
+import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import MISSING, asdict, dataclass, field, fields
@@ -469,10 +470,35 @@ def fold_data_dir(data: str | Path | None, scene: str, holdout: str = "") -> Pat
     return data_dir
 
 
-def check_resume(out: Path, resume: bool) -> None:
-    """With ``resume``, ``OUT.last`` must exist."""
-    if resume and not last_path(out).is_file():
-        raise CheckpointError(f"{last_path(out)}: nothing to resume from (train without --resume first)")
+def check_output(out: Path, resume: bool, force: bool = False) -> str | None:
+    """Checked before the first epoch: with ``resume``, ``OUT.last`` exists (returned: the line that
+    says from which epoch the training goes on); without, ``OUT`` and ``OUT.last`` are not there
+    unless ``force``; and OUT's folder is writable (made if missing)."""
+    last = last_path(out)
+    if resume:
+        if not last.is_file():
+            raise CheckpointError(f"{last}: nothing to resume from (train without --resume first)")
+        done = load_checkpoint(last)["meta"].get("epoch", "?")
+    elif not force and (out.exists() or last.exists()):
+        raise CheckpointError(f"{out if out.exists() else last} exists: pass --force to overwrite it "
+                              "(or --resume to continue its training)")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out.parent, prefix=f".{out.name}.probe"):
+            pass
+    except OSError as e:
+        raise CheckpointError(f"cannot write {out}: {out.parent} is not a writable folder ({e.strerror or e})") from None
+    return f"resuming from epoch {done} ({last}); the next epoch is {done + 1}" if resume and isinstance(done, int) else (
+        f"resuming from {last}" if resume else None)
+
+
+def check_fold_outputs(scene: str, out_dir: Path, variants: tuple[str, ...], resume: bool, force: bool) -> None:
+    """:func:`check_output` for every file ``train_fold`` writes (a file with a ``.last`` is resumed
+    with ``resume``; one without is then kept as finished)."""
+    names = ([f"{scene}-attention.pt"] if any(v in ATTENTION_VARIANTS for v in variants) else [])
+    for name in names + [f"{scene}-{v}.pt" for v in variants]:
+        out = out_dir / name
+        check_output(out, resume and last_path(out).exists(), force or (resume and out.exists()))
 
 
 def default_attention(variant: str, scene: str, out: Path, attention: str | Path | None) -> Path | None:

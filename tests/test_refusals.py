@@ -80,3 +80,125 @@ def test_sgan_dir_may_be_one_set_folder(data_dir, tmp_path):
               "--format", "json")
     assert doc.exit_code == 0, doc.output
     assert list(json.loads(doc.stdout)["results"]) == ["sgan-p-models"]
+
+
+# ----------------------------------------------------------------------------- data that is not the release
+
+
+@pytest.fixture(scope="module")
+def changed_data(data_dir, tmp_path_factory) -> Path:
+    """A copy of the data whose zara1 test file lost its second half, cut in the middle of a number."""
+    import shutil
+
+    copy = tmp_path_factory.mktemp("changed") / "eth_ucy"
+    shutil.copytree(data_dir, copy)
+    f = copy / "zara1" / "test" / "crowds_zara01.txt"
+    raw = f.read_bytes()
+    cut = raw.index(b".", len(raw) // 2) + 2  # inside a number
+    f.write_bytes(raw[:cut])
+    return copy
+
+
+def test_eval_warns_once_and_says_so_in_json(changed_data, data_dir):
+    result = run("eval", "--model", "cv", "--scene", "zara1", "--data", str(changed_data), "--format", "json")
+    assert result.exit_code == 0, result.output
+    warnings = [ln for ln in result.stderr.splitlines() if ln.startswith("warning:")]
+    assert len(warnings) == 1, result.stderr
+    assert "zara1/test/crowds_zara01.txt DIFFERS" in warnings[0] and "ends without a newline" in warnings[0]
+    doc = json.loads(result.stdout)
+    assert doc["data_matches_release"] is False and doc["results"]["cv"]["zara1"]["windows"] < 602
+    clean = run("eval", "--model", "cv", "--scene", "zara1", "--data", str(data_dir), "--format", "json")
+    assert json.loads(clean.stdout)["data_matches_release"] is True and "warning:" not in clean.stderr
+
+
+def test_viz_warns_once(changed_data, tmp_path):
+    result = run("viz", "scene", "zara1", "-w", "0", "--data", str(changed_data), "--out", str(tmp_path / "x.rrd"))
+    assert result.exit_code == 0, result.output
+    assert sum(ln.startswith("warning: data in") for ln in result.stderr.splitlines()) == 1
+
+
+def test_data_check_invalid_and_strict(changed_data, data_dir, tmp_path):
+    cut = run("data", "check", "--data", str(changed_data))
+    assert cut.exit_code == 1 and "crowds_zara01.txt: ends without a newline" in cut.stderr
+    f = changed_data / "zara1" / "test" / "crowds_zara01.txt"
+    f.write_bytes(f.read_bytes() + b"\n")  # a changed file that is valid
+    try:
+        assert run("data", "check", "--data", str(changed_data)).exit_code == 0
+        strict = run("data", "check", "--strict", "--data", str(changed_data))
+        assert strict.exit_code == 1 and "error: not every file is the Social-GAN release's" in strict.stderr
+    finally:
+        f.write_bytes(f.read_bytes()[:-1])
+    assert run("data", "check", "--strict", "--data", str(data_dir)).exit_code == 0
+
+
+# ----------------------------------------------------------------------------- training outputs
+
+FAST = ("--scene", "univ", "--epochs", "1", "--max-batches", "1")
+
+
+def test_training_refuses_to_overwrite_without_force(data_dir, tmp_path):
+    out = tmp_path / "p.pt"
+    args = ("train", "predictor", *FAST, "--variant", "gcn", "--data", str(data_dir), "--out", str(out))
+    assert run(*args).exit_code == 0
+    before = out.read_bytes()
+    assert_one_line_error(run(*args), str(out), "exists", "--force", "--resume")
+    assert out.read_bytes() == before
+    assert run(*args, "--force").exit_code == 0
+    fold = run("train", "fold", *FAST, "--variants", "gcn", "--data", str(data_dir), "--out", str(tmp_path))
+    assert fold.exit_code == 0, fold.output
+    assert_one_line_error(run("train", "fold", *FAST, "--variants", "gcn", "--data", str(data_dir), "--out",
+                              str(tmp_path)), "univ-gcn.pt", "--force")
+
+
+def test_resume_says_from_which_epoch(data_dir, tmp_path):
+    out = tmp_path / "p.pt"
+    args = ("train", "predictor", "--scene", "univ", "--max-batches", "1", "--variant", "gcn", "--data", str(data_dir),
+            "--out", str(out))
+    assert run(*args, "--epochs", "1").exit_code == 0
+    again = run(*args, "--epochs", "2", "--resume")
+    assert again.exit_code == 0, again.output
+    assert f"resuming from epoch 1 ({out}.last); the next epoch is 2" in again.stdout
+
+
+def test_unwritable_output_fails_before_the_first_epoch(data_dir, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("a file where a folder should be")
+    result = run("train", "predictor", *FAST, "--variant", "gcn", "--data", str(data_dir), "--out",
+                 str(blocker / "p.pt"))
+    assert_one_line_error(result, "cannot write", str(blocker / "p.pt"))
+    assert "best epoch" not in result.stdout
+
+
+def test_default_checkpoints_folder_is_ignored_by_git():
+    assert "/checkpoints/" in (Path(__file__).resolve().parents[1] / ".gitignore").read_text().splitlines()
+
+
+# ----------------------------------------------------------------------------- data download
+
+
+def test_failed_download_leaves_nothing(tmp_path, monkeypatch):
+    import avgcn.release as release
+
+    monkeypatch.setattr(release, "DATASETS_URL", "http://127.0.0.1:9/")
+    target = tmp_path / "new" / "eth_ucy"
+    assert_one_line_error(run("data", "download", "--data", str(target)), "127.0.0.1:9")
+    assert not (tmp_path / "new").exists()
+    not_zip = tmp_path / "datasets.zip"
+    not_zip.write_text("not an archive")
+    assert_one_line_error(run("data", "download", "--data", str(target), "--url", str(not_zip)), "not a zip archive")
+    assert not (tmp_path / "new").exists() and not_zip.exists()
+
+
+def test_download_from_a_local_zip(data_dir, tmp_path):
+    import zipfile
+
+    archive = tmp_path / "datasets.zip"
+    with zipfile.ZipFile(archive, "w") as z:
+        for f in sorted(data_dir.glob("*/*/*.txt")):
+            z.write(f, f"datasets/{f.relative_to(data_dir)}")
+    target = tmp_path / "copy"
+    result = run("data", "download", "--data", str(target), "--url", str(archive))
+    assert result.exit_code == 0, result.output
+    assert "all identical to the Social-GAN release" in result.stdout and archive.is_file()
+    assert_one_line_error(run("data", "download", "--data", str(tmp_path / "x"), "--url", str(tmp_path / "nope.zip")),
+                          "nope.zip", "no such archive")
