@@ -861,6 +861,25 @@ def viz_screenshot_cmd(
     typer.echo(f"wrote {png}")
 
 
+@viz_app.command("serve")
+@user_errors
+def viz_serve_cmd(
+    rrd: Annotated[Path, typer.Argument(help="A recording made by `avgcn viz` or `avgcn compare`.")],
+    web_port: Annotated[Optional[int], typer.Option(
+        "--web-port", show_default=False, help="HTTP port of the web viewer (default: a free one).")] = None,
+    port: Annotated[Optional[int], typer.Option(
+        "--port", show_default=False, help="gRPC port the recording is served on (default: a free one).")] = None,
+) -> None:
+    """Serve a recording in Rerun's web viewer (bundled with the package: works offline) on 127.0.0.1.
+
+    Prints the URL to open; runs until Ctrl-C. To share with someone on another machine, send the
+    .rrd itself (it names files relative to the data folder and package, with sha256) or forward the ports.
+    """
+    from viz import commands
+
+    commands.serve(rrd, web_port, port, echo=typer.echo)
+
+
 @viz_app.command("bench")
 @user_errors
 def viz_bench_cmd(

@@ -228,7 +228,7 @@ def test_attention_is_the_models_output(rrd, windows, checkpoint):
             order = np.argsort(lines[frame]["weight"])
             assert np.all(np.diff(-np.array(lines[frame]["LineStrips2D:radii"])[order]) >= 0)
         assert len(network.get(frame, {}).get("weight") or []) == sum(
-            1 for j, x in enumerate(net) if j != me and x >= style.SHOWN_WEIGHT)
+            1 for j, x in enumerate(net) if j != me and x >= max(style.SHOWN_WEIGHT, 1 / len(ids)))
         # drawn where the pedestrians are at that step
         k = frame - min(fr for fr, r in labels.items() if r["window"] == w) + OBS_LEN - 1
         track = np.concatenate([windows.obs, windows.fut], 1)[windows.window_slice(w)]
@@ -281,6 +281,15 @@ def test_cone_angles_are_the_field_angle(rrd, windows, checkpoint):
         else:
             assert angle == 360.0
     assert checked > 0
+
+
+def test_velocity_only_at_t_obs(rrd, windows):
+    chunks = RrdReader(str(rrd)).stream().filter(content=f"{DATA}/velocity").to_chunks()
+    table = [r for c in chunks if not c.is_static for r in c.to_record_batch().to_pylist()]
+    shown = [r for r in table if r.get("Arrows2D:vectors")]
+    assert [r["window"] for r in shown] == [3, 10, 44]
+    emptied = [r for r in table if r.get("Arrows2D:vectors") == []]
+    assert len(emptied) == 3 and all(r["Arrows2D:origins"] == [] for r in emptied)  # nothing left to draw
 
 
 def test_cones_full_circle_when_stationary():
@@ -568,7 +577,7 @@ def viz_cli(*args: str):
     return runner.invoke(app, ["viz", "scene", *args])
 
 
-@pytest.mark.parametrize("command", [["viz"], ["viz", "scene"], ["viz", "screenshot"], ["viz", "bench"],
+@pytest.mark.parametrize("command", [["viz"], ["viz", "scene"], ["viz", "screenshot"], ["viz", "bench"], ["viz", "serve"],
                                      ["compare"], ["compare", "sgan"]])
 def test_help(command):
     result = runner.invoke(app, [*command, "--help"])
@@ -664,6 +673,61 @@ def test_connect_cli_with_url_and_file(viewer, checkpoint, data_dir, tmp_path):
     assert len(client.get_state().recordings) >= 2
     result = viz_cli(SCENE, url, "--window", "10", "--checkpoint", str(checkpoint), "--data", str(data_dir))
     assert_one_line_error(result, "--connect")
+
+
+def scene_drawn(png: bytes) -> float:
+    """Share of coloured pixels (tracks, attention: saturated) in the left half of a screenshot, where the
+    scene view is; the loading screen, the empty view and the legend (right) have none there."""
+    import io
+
+    from PIL import Image
+
+    pixels = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+    left = pixels[pixels.shape[0] // 10:, : pixels.shape[1] // 2].reshape(-1, 3)
+    return float(((left.max(1) - left.min(1)) > 60).mean())
+
+
+def test_web_viewer_in_chromium(rrd, tmp_path):
+    """`avgcn viz serve`'s server opened in headless Chromium (software WebGL): the recording loads and
+    draws, the page logs no error but the failed calls to the internet the viewer makes offline; the
+    screenshot is kept in the test's folder."""
+    import time
+
+    from tests.chromium import Chromium, chromium_binary
+    from viz.viewer import web_viewer
+
+    if chromium_binary() is None:
+        pytest.skip("headless Chromium not installed (Debian package `chromium`): the web-viewer test needs it")
+    png, share = b"", 0.0
+    with web_viewer(rrd) as (url, _):
+        assert url.startswith("http://127.0.0.1:")
+        browser = Chromium()
+        try:
+            browser.open(url + "&renderer=webgl")
+            deadline = time.monotonic() + 240  # the wasm viewer compiles in real time: about a minute here
+            while time.monotonic() < deadline and share < 0.005:
+                browser.pump(3.0)
+                png = browser.screenshot()
+                share = scene_drawn(png)
+            browser.pump(2.0)
+            png = browser.screenshot()
+        finally:
+            browser.close()
+    (tmp_path / "web-viewer.png").write_bytes(png)
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    assert share >= 0.005, f"the scene was not drawn within 240 s; console: {browser.console[-5:]}"
+    # offline, the bundled viewer's own calls out (fonts, latest-release check, examples list, telemetry)
+    # fail, each followed by a "Failed to fetch": those are expected; anything else is an error
+    outside = [e for e in browser.errors if "net::ERR_" in e and "://127.0.0.1" not in e and "://localhost" not in e]
+    fetches = [e for e in browser.errors if e.startswith("TypeError: Failed to fetch")]
+    others = [e for e in browser.errors if e not in outside and e not in fetches]
+    assert others == [], others
+    assert len(fetches) <= len(outside), browser.errors
+
+
+def test_serve_cli_refuses_missing_file(tmp_path):
+    result = runner.invoke(app, ["viz", "serve", str(tmp_path / "none.rrd")])
+    assert_one_line_error(result, "none.rrd", "not found")
 
 
 # ----------------------------------------------------------------------------- comparison with Social-GAN

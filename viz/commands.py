@@ -226,6 +226,19 @@ def compare_sgan(scene: str, sel: Selection, variant: str | None = None, checkpo
                           samples, seed, out, connect, data, drawing, other_fold)
 
 
+def serve(rrd: Path, web_port: int | None = None, grpc_port: int | None = None, echo=print) -> None:
+    """Serve ``rrd`` in Rerun's web viewer on 127.0.0.1 until interrupted (Ctrl-C); ``echo`` gets the URL."""
+    from viz.viewer import web_viewer
+
+    with web_viewer(Path(rrd), web_port, grpc_port) as (url, proc):
+        echo(f"serving {rrd} at {url}")
+        echo("open it in a browser on this machine (or forward the two ports); Ctrl-C stops")
+        try:
+            proc.wait()
+        except KeyboardInterrupt:
+            pass
+
+
 def screenshot(rrd: Path, png: Path, frame: int | None = None, timeline: str = "frame",
                size: str = "1600x1000") -> list[str]:
     """Open ``rrd`` in a headless viewer, set the time, save a PNG; returns the views' error reports."""

@@ -16,7 +16,7 @@ import numpy as np
 
 from avgcn.scenes import ScenePhoto
 
-WARP_RESOLUTION = 0.025  # m per pixel of a warped photo
+WARP_RESOLUTION = 0.035  # m per pixel of a warped photo (about the source photo's own detail)
 WARP_MAX_SIDE = 1400  # pixels: a coarser raster beyond this
 WARP_MARGIN = 2.0  # m around the split's tracks
 JPEG_QUALITY = 85

@@ -347,8 +347,9 @@ def log_velocity(rec: rr.RecordingStream, sw: SceneWindows) -> None:
     static_style(rec, path, rr.Arrows2D, style.KIND["velocity"])
     send(rec, path, window_times(sw, T_OBS), sw.windows.sizes,
          rr.Arrows2D.columns(origins=sw.windows.obs[:, -1], vectors=velocities(sw), colors=ped_colors(sw, "velocity")))
+    none = np.zeros((0, 2), np.float32)  # every component emptied: latest-at would combine old vectors with no origins
     rec.send_columns(path, indexes=window_times(sw, T_OBS + 1),
-                     columns=rr.Arrows2D.columns(origins=np.zeros((0, 2), np.float32)).partition(
+                     columns=rr.Arrows2D.columns(origins=none, vectors=none, colors=np.zeros((0, 4), np.uint8)).partition(
                          np.zeros(sw.num_windows, np.int64)))
 
 
@@ -425,8 +426,8 @@ def log_attention(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, sett
     ``labels``: every pedestrian's id with the weight the model used ("89 · 0.33"; the focal one
     "FOCAL 89 · self 0.20"), the plain row as ``weight`` (after the visual field) and
     ``network_weight`` (before it); ``lines``: focal -> neighbour, width by the weight used (none for
-    the self-weight or weights below 0.005); ``network``: the attention network's own weights (light,
-    underneath); ``focal``: a ring and ``focal_id``; ``proxy_gaze``: stars on the proxy gaze points
+    the self-weight or weights below 0.005); ``network``: the attention network's own weights above uniform
+    (w > 1/N; light, underneath); ``focal``: a ring and ``focal_id``; ``proxy_gaze``: stars on the proxy gaze points
     (when the attention network was trained against proxy gaze; their labels end in "PROXY")."""
     root = f"{model_root(run.label)}/attention"
     rows = focal_rows(sw, settings.focal)
@@ -458,8 +459,8 @@ def log_attention(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, sett
          rr.Points2D.columns(positions=pos, labels=labels),
          rr.AnyValues.columns(**values))
 
-    def lines(path: str, w: np.ndarray, kind: style.Kind, rgb) -> None:
-        keep = ~is_self & (w >= style.SHOWN_WEIGHT)
+    def lines(path: str, w: np.ndarray, kind: style.Kind, rgb, floor: np.ndarray | float) -> None:
+        keep = ~is_self & (w >= floor)
         counts = np.add.reduceat(keep.astype(np.int64), np.concatenate([[0], np.cumsum(rows.sizes)[:-1]])) \
             if len(keep) else np.zeros(0, np.int64)
         static_style(rec, path, rr.LineStrips2D, kind, rgb + (255,), radius=False)
@@ -468,9 +469,9 @@ def log_attention(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, sett
                                      radii=style.ui(1) * (style.ATTENTION_MIN + style.ATTENTION_WIDTH * w[keep])),
              rr.AnyValues.columns(weight=pa.array(w[keep])))
 
-    lines(f"{root}/lines", weight, style.ATTENTION, style.ATTENTION_RGB)
-    if network is not None:
-        lines(f"{root}/network", network, style.NETWORK, style.NETWORK_RGB)
+    lines(f"{root}/lines", weight, style.ATTENTION, style.ATTENTION_RGB, style.SHOWN_WEIGHT)
+    if network is not None:  # only above uniform: in a crowd, 50 near-uniform lines would hide everything
+        lines(f"{root}/network", network, style.NETWORK, style.NETWORK_RGB, np.maximum(style.SHOWN_WEIGHT, 1.0 / n_of))
     ids = sw.windows.ped_ids[rows.focal]
     static_style(rec, f"{root}/focal", rr.Ellipses2D, style.FOCAL, style.FOCAL_RGB + (255,), radius=2.5)
     ring = 0.45 / np.sqrt(frame_scale[rows.win])  # m: about the same size on screen whatever the zoom
@@ -663,19 +664,19 @@ def log_metrics(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRun],
     for i, run in enumerate(runs):
         for path, name, values, is_mean in metric_series(run, num_samples):
             rec.log(path, rr.SeriesPoints(colors=style.series_color(i, is_mean), names=name,
-                                          markers="circle" if not is_mean else "diamond", marker_sizes=3.0),
+                                          markers="circle" if not is_mean else "diamond", marker_sizes=5.0),
                     static=True)
             rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=values))
     first = runs[0].per_window()["ade"]
     for i, run in enumerate(runs[1:], start=1):
         path = f"/metrics/ade_difference/{rr.escape_entity_path_part(run.label)}"
-        rec.log(path, rr.SeriesPoints(colors=style.series_color(i, False), markers="circle", marker_sizes=3.0,
+        rec.log(path, rr.SeriesPoints(colors=style.series_color(i, False), markers="circle", marker_sizes=5.0,
                                       names=f"{runs[0].label} - {run.label} (best-of-{num_samples} ADE)"), static=True)
         rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=first - run.per_window()["ade"]))
 
 
 def log_scores(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRun], num_samples: int) -> None:
-    """Per window, bottom right of each model's view: its ADE/FDE there and, in a comparison, who wins."""
+    """Per window, under the readout of each model's view: its ADE/FDE there and, in a comparison, who wins."""
     per = [r.per_window() for r in runs]
     for i, run in enumerate(runs):
         text = []
@@ -690,7 +691,7 @@ def log_scores(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRun], 
         path = f"{overlay_root(run.label)}/score"
         static_style(rec, path, rr.Points2D, style.READOUT, style.TEXT_RGB + (255,), show_labels=True, radius=0.1)
         send(rec, path, window_times(sw, T_OBS), np.ones(sw.num_windows),
-             rr.Points2D.columns(positions=np.tile([[VIEW[0] / 2 - 4.2, VIEW[1] / 2 - 0.35]], (sw.num_windows, 1)),
+             rr.Points2D.columns(positions=np.tile([[0.0, -VIEW[1] / 2 + 0.85]], (sw.num_windows, 1)),
                                  labels=text))
 
 
@@ -711,7 +712,7 @@ def log_legend(rec: rr.RecordingStream, runs: list[ModelRun], settings: Settings
         return tuple(int(c) for c in style.ped_colors(hue, kind)[0])
 
     entries = ["observed (8 steps)", "ground truth (dots)", f"{settings.samples} samples (pale)", "best sample",
-               "mean (z = mu_z)", "attention used (width)", "attention network", "FOCAL (ring)",
+               "mean (z = mu_z)", "attention used (width)", "network (above 1/N)", "FOCAL (ring)",
                "PROXY gaze (not human)", "visual field (angle)"]
     lines, line_colors, line_radii = [], [], []
     dots, stars_, rays = [], [], []
@@ -857,7 +858,7 @@ def summary_markdown(sw: SceneWindows, runs: list[ModelRun], settings: Settings,
         "labels read `id . weight` (the weight the focal pedestrian gives that neighbour, after the visual "
         "field; the focal label carries its self-weight, which gets no line); red lines from the focal "
         "pedestrian, width by that weight; light red lines underneath = the attention network's own weights "
-        "before the visual field; gold stars = PROXY gaze points (computed from the trajectories: own position "
+        "before the visual field, where above uniform (1/N); gold stars = PROXY gaze points (computed from the trajectories: own position "
         "and collision risks; NOT human gaze); grey rays = the visual field's angle (the model's field has no "
         "range). Attention, stars and cones are drawn where the pedestrians are at that step; the values are "
         "those the model computed at t_obs. Each window is re-centred and zoomed to fit its tracks and "
@@ -985,7 +986,7 @@ def build_blueprint(sw: SceneWindows, labels: list[str], with_attention: bool = 
     shares += [1.2, 1.6]
     side = rrb.Vertical(*panels, row_shares=shares)
     return rrb.Blueprint(
-        rrb.Horizontal(*views, side, column_shares=[3] * len(views) + [1.6]),
+        rrb.Horizontal(*views, side, column_shares=[3] * len(views) + [1.6 if len(views) == 1 else 2.2]),
         rrb.TimePanel(timeline="frame", state="collapsed"),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),

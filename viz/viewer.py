@@ -124,3 +124,63 @@ def busiest_frame(rrd: Path) -> int:
     counts = [len(s) for s in table.column("LineStrips2D:strips").to_pylist()]
     best = max(range(len(counts)), key=counts.__getitem__)
     return int(table.column("frame").to_pylist()[best]) + T_OBS + 5
+
+
+# ----------------------------------------------------------------------------- web viewer
+
+
+def web_viewer_command(rrd: Path, web_port: int, grpc_port: int) -> list[str]:
+    """The real viewer binary serving ``rrd`` to browsers: the web viewer bundled in the rerun package
+    (no network needed) over HTTP on 127.0.0.1:web_port, the recording over gRPC on 127.0.0.1:grpc_port."""
+    return [str(viewer_binary()), "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web_port),
+            "--port", str(grpc_port), str(Path(rrd).resolve())]
+
+
+def web_url(web_port: int, grpc_port: int, renderer: str | None = None) -> str:
+    """The page that opens the served recording (``renderer`` 'webgl' for software rendering)."""
+    from urllib.parse import quote
+
+    url = f"http://127.0.0.1:{web_port}/?url={quote(f'rerun+http://127.0.0.1:{grpc_port}/proxy', safe='')}"
+    return url + (f"&renderer={renderer}" if renderer else "")
+
+
+def wait_http(url: str, proc: subprocess.Popen, log, timeout: float = 30.0) -> None:
+    """Wait until ``url`` answers (or fail with the server's last words if it exits)."""
+    import urllib.request
+
+    deadline = time.monotonic() + timeout
+    while True:
+        if proc.poll() is not None:
+            log.seek(0)
+            tail = " ".join(log.read().decode(errors="replace").split())[-300:]
+            raise ViewerUnavailable(f"the web viewer server exited with code {proc.returncode}: {tail}")
+        try:
+            with urllib.request.urlopen(url, timeout=2):
+                return
+        except OSError:
+            if time.monotonic() > deadline:
+                raise ViewerUnavailable(f"the web viewer did not answer on {url} within {timeout:.0f} s") from None
+            time.sleep(0.3)
+
+
+@contextmanager
+def web_viewer(rrd: Path, web_port: int | None = None, grpc_port: int | None = None):
+    """Serve ``rrd`` with Rerun's web viewer on 127.0.0.1; yields (page URL, process); stops it afterwards."""
+    rrd = Path(rrd)
+    if not rrd.is_file():
+        raise VizError(f"{rrd}: recording not found")
+    web_port, grpc_port = web_port or free_port(), grpc_port or free_port()
+    log = tempfile.TemporaryFile()
+    proc = subprocess.Popen(web_viewer_command(rrd, web_port, grpc_port), stdin=subprocess.DEVNULL, stdout=log,
+                            stderr=subprocess.STDOUT)
+    try:
+        wait_http(f"http://127.0.0.1:{web_port}/", proc, log)
+        yield web_url(web_port, grpc_port), proc
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        log.close()
