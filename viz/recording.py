@@ -397,7 +397,8 @@ def focal_weights(rows: FocalRows, matrices: list[np.ndarray]) -> np.ndarray:
 
 
 def proxy_targets(sw: SceneWindows) -> list[np.ndarray]:
-    """Per window (N, N) bool: [i, j] = j is a proxy gaze point of i (own position, collision risks)."""
+    """Per window (N, N) bool: [i, j] = j is a proxy gaze point of i (``avgcn.gaze.proxy_gaze``: the
+    collision-risk neighbours)."""
     out = []
     for s in range(0, sw.num_windows, 64):
         batch = make_batch(sw.windows, np.arange(s, min(s + 64, sw.num_windows)))
@@ -764,7 +765,7 @@ def gaze_note(source: str) -> str:
     """The gaze source in words; PROXY gaze is flagged as not being human gaze."""
     if source == "proxy":
         return ("**PROXY gaze - NOT human gaze.** The attention network was trained against gaze points computed "
-                "from the observed trajectories (own position + collision-risk neighbours), not recorded eye gaze.")
+                "from the observed trajectories (collision-risk neighbours), not recorded eye gaze.")
     if source.startswith("file:"):
         return f"recorded gaze from `{source[5:]}`"
     return source
@@ -858,8 +859,8 @@ def summary_markdown(sw: SceneWindows, runs: list[ModelRun], settings: Settings,
         "labels read `id . weight` (the weight the focal pedestrian gives that neighbour, after the visual "
         "field; the focal label carries its self-weight, which gets no line); red lines from the focal "
         "pedestrian, width by that weight; light red lines underneath = the attention network's own weights "
-        "before the visual field, where above uniform (1/N); gold stars = PROXY gaze points (computed from the trajectories: own position "
-        "and collision risks; NOT human gaze); grey rays = the visual field's angle (the model's field has no "
+        "before the visual field, where above uniform (1/N); gold stars = PROXY gaze points (computed from the "
+        "trajectories: the collision-risk neighbours; NOT human gaze); grey rays = the visual field's angle (the model's field has no "
         "range). Attention, stars and cones are drawn where the pedestrians are at that step; the values are "
         "those the model computed at t_obs. Each window is re-centred and zoomed to fit its tracks and "
         "predictions; the grid is 1 m. Timelines: `frame` plays the windows, `window` jumps between them "
