@@ -47,7 +47,7 @@ from avgcn.models.frame import FRAME_RULES
 from avgcn.seedstats import paired_difference, seed_stats
 from avgcn.sweep_reporter import Reporter
 from avgcn.train import (ATTENTION_RECIPES, RECIPES, AttentionTrainConfig, PredictorTrainConfig, last_path,
-                         recipe_settings, train_attention, train_predictor)
+                         recipe_settings, stops_early, train_attention, train_predictor)
 
 SWEEP_FILE = "sweep.json"
 STATE_FILE = "state.json"
@@ -290,15 +290,18 @@ def trial_progress(out_dir: Path, trial: Trial) -> tuple[int, bool]:
             raise SweepError(f"{best}: exists without {last.name}; not a training of this sweep (move it away)")
         return 0, False
     try:
-        meta = load_checkpoint(last)["meta"]
+        ck = load_checkpoint(last)
     except CheckpointError as e:
         raise SweepError(str(e)) from None
+    meta = ck["meta"]
     saved = _as_now(trial.kind, meta.get("train_config", {}))
     if saved != trial.config:
         raise SweepError(f"{last}: trained with other settings ({_diff(saved, trial.config)}); "
                          "use another --out for a changed grid")
     epoch = int(meta.get("epoch", 0))
-    return epoch, epoch >= trial.config["epochs"] and best.exists()
+    best_epoch = int((ck.get("best") or {}).get("epoch", 0))
+    finished = epoch >= trial.config["epochs"] or stops_early(trial.config.get("patience", 0), epoch, best_epoch)
+    return epoch, finished and best.exists()
 
 
 # ----------------------------------------------------------------------------- what runs on a worker
@@ -729,7 +732,7 @@ def sweep_status(out_dir: str | Path) -> list[dict]:
         s = state.get("trials", {}).get(t.id, {})
         total = t.config["epochs"]
         if complete:
-            row = {"state": "done", "detail": f"{epoch}/{total} epochs"}
+            row = {"state": "done", "detail": f"{epoch}/{total} epochs" + (" (stopped early)" if epoch < total else "")}
         elif s.get("state") == "running":
             row = {"state": "running" if alive else "interrupted",
                    "detail": f"epoch {epoch}/{total}" + (f" on {s['host']}" if s.get("host") else "")

@@ -99,6 +99,11 @@ EpochHook = Callable[[dict, bool], None]
 RESUMABLE_CHANGES = ("epochs", "max_batches", "attention_checkpoint", "extra", "patience")
 
 
+def stops_early(patience: int, epochs_done: int, best_epoch: int) -> bool:
+    """Early stopping: ``patience`` epochs (0: never) without a better validation score than ``best_epoch``'s."""
+    return bool(patience) and epochs_done - best_epoch >= patience
+
+
 def last_path(out: str | Path) -> Path:
     """``OUT.last``: the latest epoch of the training writing ``OUT``, what ``--resume`` reads."""
     return Path(out).with_name(Path(out).name + ".last")
@@ -211,8 +216,8 @@ def train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: str | 
         n_batches = min(n_batches, cfg.max_batches)
     with Progress((cfg.epochs - start) * n_batches, f"attention {cfg.scene}", stream=None if not quiet else _Null()) as bar:
         for epoch in range(start, cfg.epochs):
-            if cfg.patience and epoch - best.get("epoch", 0) >= cfg.patience:
-                break  # early stopping: no better val loss for ``patience`` epochs
+            if stops_early(cfg.patience, epoch, best.get("epoch", 0)):
+                break
             t0 = time.perf_counter()
             net.train()
             for i, batch in enumerate(iter_batches(train, cfg.batch_size, shuffle=True, generator=rng, by_size=True)):
