@@ -51,6 +51,8 @@ def run(args) -> None:
     out = Path(args.out)
     for scene in args.scenes:
         for name, (gaze, beta, sigma) in CONFIGS.items():
+            if args.configs is not None and name not in args.configs:
+                continue
             path = out / f"{scene}-attention-{slug(name)}.pt"
             cfg = AttentionTrainConfig(scene, gaze=gaze, beta=beta, seed=args.seed,
                                        **recipe_settings("fast", ATTENTION_RECIPES, epochs=args.epochs,
@@ -61,6 +63,8 @@ def run(args) -> None:
             print(json.dumps({"scene": scene, "attention": name, "epoch": best["epoch"], "seconds": time.perf_counter() - t0,
                               "val_motion_mae": best["val_motion_mae"], "val_tv": best["val_health"]["tv_uniform"]}), flush=True)
         for name in PREDICTORS:
+            if args.predictors is not None and name not in args.predictors:
+                continue
             variant = "gcn" if name == "gcn" else "agcn"
             path = out / f"{scene}-{variant}-{slug(name)}.pt"
             att = "" if name == "gcn" else str(out / f"{scene}-attention-{slug(name)}.pt")
@@ -173,6 +177,9 @@ def main() -> None:
     p.add_argument("--patience", type=int, default=4)
     p.add_argument("--pred-epochs", type=int, default=6, help="AGCN/GCN predictor epochs (fast recipe shortened)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--configs", nargs="*", default=None, choices=list(CONFIGS),
+                   help="attention networks to train (default all; two processes can split one fold's work)")
+    p.add_argument("--predictors", nargs="*", default=None, choices=PREDICTORS, help="predictors to train (default all)")
     p.add_argument("--results", default="results/sigma_selection", help="report path without extension")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--max-batches", type=int, default=12, help="batches of 64 windows per epoch, a random part of "
