@@ -283,22 +283,29 @@ def validate(model: GCNPredictor, windows: Windows, num_samples: int, seed: int 
     return {"ade": best.ade, "fde": best.fde, "mean_ade": mean.ade, "mean_fde": mean.fde}
 
 
+def new_predictor(cfg: PredictorTrainConfig, att: AttentionNet | None, data_dir: str | Path) -> GCNPredictor:
+    """The untrained predictor of ``cfg`` (with the frozen attention network ``att``). Seeded here, after
+    the attention network was loaded (building it draws random weights): every variant of a seed starts
+    from the same predictor weights, so that AGCN - GCN and AVGCN - VGCN compare the adjacency only."""
+    torch.manual_seed(cfg.seed)
+    return GCNPredictor(PredictorConfig(variant=cfg.variant, field_angle=cfg.field_angle,
+                                        residual_decoder=cfg.residual_decoder, shared_noise=cfg.shared_noise,
+                                        frame=resolve_frame(cfg.frame, data_dir, cfg.scene)), att)
+
+
 def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | Path, resume: bool = False,
                     quiet: bool = False, on_epoch: EpochHook | None = None) -> dict:
     """Train the predictor of fold ``cfg.scene`` and variant ``cfg.variant``; best on validation ADE.
     ``on_epoch(meta, improved)`` is called after each epoch's files are written."""
     out = Path(out)
     train, val = _load_splits(data_dir, cfg.scene, cfg.holdout)
-    torch.manual_seed(cfg.seed)
     att_meta = None
     att = None
     if cfg.variant in ATTENTION_VARIANTS:
         if not cfg.attention_checkpoint:
             raise CheckpointError(f"variant {cfg.variant} needs --attention CHECKPOINT (train one with `avgcn train attention`)")
         att, att_meta = load_attention(cfg.attention_checkpoint)
-    model = GCNPredictor(PredictorConfig(variant=cfg.variant, field_angle=cfg.field_angle,
-                                         residual_decoder=cfg.residual_decoder, shared_noise=cfg.shared_noise,
-                                         frame=resolve_frame(cfg.frame, data_dir, cfg.scene)), att)
+    model = new_predictor(cfg, att, data_dir)
     params = [p for p in model.parameters() if p.requires_grad]
     opt = torch.optim.Adam(params, lr=cfg.lr)
     rng = np.random.default_rng(cfg.seed)
@@ -378,7 +385,9 @@ RECIPES: dict[str, dict] = {
 ATTENTION_RECIPES: dict[str, dict] = {
     # the paper's: learned sigma (log sigma^2 = mean_j q_ij, trained through the KL)
     "as-written": {"lr": 1e-3, "epochs": 100, "sigma": "learned", "patience": 0},
-    "fast": {"lr": 1e-3, "epochs": 20, "sigma": "learned", "patience": 0},
+    # the project's: sigma chosen on the val splits (docs/attention.md, results/sigma_selection.md), up to
+    # 100 epochs with early stopping on the val loss (the 20 epochs before stopped while still improving)
+    "fast": {"lr": 1e-3, "epochs": 100, "sigma": "bounded:0.5,2", "patience": 10},
 }
 
 

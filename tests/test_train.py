@@ -132,3 +132,17 @@ def test_describe_recipe_follows_the_table(monkeypatch):
 def test_resolve_frame(data_dir):
     assert [resolve_frame("auto", data_dir, s) for s in ("eth", "hotel", "univ")] == ["canonical", "canonical", "world"]
     assert resolve_frame("canonical", data_dir, "univ") == "canonical" and resolve_frame("world", data_dir, "eth") == "world"
+
+
+def test_every_variant_of_a_seed_starts_from_the_same_predictor_weights(data_dir):
+    from avgcn.models.attention import AttentionNet
+    from avgcn.train import new_predictor
+
+    models = {v: new_predictor(PredictorTrainConfig(SCENE, variant=v, seed=3), AttentionNet() if v in ("agcn", "avgcn") else None,
+                               data_dir) for v in ("gcn", "agcn", "vgcn", "avgcn")}
+    ref = models["gcn"].state_dict()
+    for v, m in models.items():
+        own = {k: w for k, w in m.state_dict().items() if not k.startswith("attention_net.")}
+        assert own.keys() == ref.keys() and all(torch.equal(own[k], ref[k]) for k in ref), v
+    other = new_predictor(PredictorTrainConfig(SCENE, variant="gcn", seed=4), None, data_dir).state_dict()
+    assert not all(torch.equal(other[k], ref[k]) for k in ref)

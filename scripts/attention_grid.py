@@ -1,0 +1,127 @@
+"""Train the attention networks and the AGCN/AVGCN predictors of every fold and training seed (issue #11).
+
+Jobs, in this order: the attention network of every fold (seed 0), the AGCN and AVGCN predictors of
+every fold (seed 0, each with its fold's new attention network), then the same for seeds 1 and 2
+(an attention network per seed). Recipe ``fast`` (its attention part: sigma, epochs, early stopping).
+Output in the checkpoint layout: OUT/SCENE-attention.pt, OUT/SCENE-agcn.pt, ... for seed 0 and
+OUT/seedN/... for seed N. Several workers may run at once: each takes the next job that is neither
+done, nor taken by a live worker, nor waiting for its attention network (a claim is a file
+OUT/.claims/JOB holding the worker's pid). Every training resumes from its .last file, so a killed
+worker loses at most one epoch; rerun the same command to continue.
+
+    PYTHONPATH=. nice -n 10 python scripts/attention_grid.py --data DATA --out staging/att-grid   # one per worker
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import torch
+
+from avgcn.checkpoint import seed_root
+from avgcn.config import SCENES
+from avgcn.train import (ATTENTION_RECIPES, RECIPES, AttentionTrainConfig, PredictorTrainConfig, last_path,
+                         recipe_settings, train_attention, train_predictor)
+
+LOG_FIELDS = ("epoch", "val_loss", "val_motion_mae", "val_ade", "val_fde")
+
+
+def jobs(scenes: list[str], seeds: list[int]) -> list[tuple[str, str, int]]:
+    """(kind, scene, seed) in the order of the module doc; kind: attention | agcn | avgcn."""
+    out = []
+    for seed in seeds:
+        out += [("attention", s, seed) for s in scenes]
+        out += [(v, s, seed) for s in scenes for v in ("agcn", "avgcn")]
+    return out
+
+
+def path_of(out: Path, kind: str, scene: str, seed: int) -> Path:
+    return seed_root(out, seed) / f"{scene}-{kind}.pt"
+
+
+def finished(path: Path) -> bool:
+    """A training is done when its .last file says so (all epochs, or stopped early)."""
+    if not last_path(path).is_file():
+        return False
+    ck = torch.load(last_path(path), map_location="cpu", weights_only=True)
+    done, tc = ck["meta"]["epoch"], ck["meta"]["train_config"]
+    patience = tc.get("patience", 0)  # the training's own early-stopping rule (avgcn.train.train_attention)
+    return done >= tc["epochs"] or bool(patience and done - ck["best"].get("epoch", 0) >= patience)
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+        return True
+    except OSError:
+        return False
+
+
+def claim(claims: Path, name: str) -> bool:
+    """Take job ``name`` unless a live worker holds it (atomic: O_EXCL on the claim file)."""
+    f = claims / name
+    if f.exists():
+        try:
+            holder = int(f.read_text() or 0)
+        except (OSError, ValueError):
+            holder = 0
+        if holder and alive(holder):
+            return False
+        f.unlink(missing_ok=True)  # a dead worker's claim
+    try:
+        fd = os.open(f, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+    except FileExistsError:
+        return False
+    os.write(fd, str(os.getpid()).encode())
+    os.close(fd)
+    return True
+
+
+def run_job(args, kind: str, scene: str, seed: int) -> dict:
+    out = Path(args.out)
+    path = path_of(out, kind, scene, seed)
+    resume = last_path(path).exists()
+    if kind == "attention":
+        cfg = AttentionTrainConfig(scene, seed=seed, **recipe_settings("fast", ATTENTION_RECIPES))
+        return train_attention(cfg, args.data, path, resume=resume, quiet=True)
+    att = path_of(out, "attention", scene, seed)
+    cfg = PredictorTrainConfig(scene, variant=kind, seed=seed, attention_checkpoint=str(att), extra={"recipe": "fast"},
+                               **recipe_settings("fast", RECIPES))
+    return train_predictor(cfg, args.data, path, resume=resume, quiet=True)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", required=True)
+    p.add_argument("--out", required=True)
+    p.add_argument("--scenes", nargs="+", default=list(SCENES))
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--threads", type=int, default=1)
+    args = p.parse_args()
+    torch.set_num_threads(args.threads)
+    out = Path(args.out)
+    claims = out / ".claims"
+    claims.mkdir(parents=True, exist_ok=True)
+    todo = jobs(args.scenes, args.seeds)
+    while True:
+        pending = [j for j in todo if not finished(path_of(out, *j))]
+        if not pending:
+            break
+        ready = [j for j in pending if j[0] == "attention" or finished(path_of(out, "attention", j[1], j[2]))]
+        job = next((j for j in ready if claim(claims, "-".join(map(str, j)))), None)
+        if job is None:  # every ready job is another worker's: wait for one to finish
+            time.sleep(30)
+            continue
+        t0 = time.perf_counter()
+        best = run_job(args, *job)
+        (claims / "-".join(map(str, job))).unlink(missing_ok=True)
+        print(json.dumps({"job": list(job), "seconds": round(time.perf_counter() - t0), "pid": os.getpid(),
+                          "best": {k: best.get(k) for k in LOG_FIELDS if k in best},
+                          "val_health": best.get("val_health")}), flush=True)
+
+
+if __name__ == "__main__":
+    main()
