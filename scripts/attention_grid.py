@@ -24,7 +24,7 @@ import torch
 from avgcn.checkpoint import seed_root
 from avgcn.config import SCENES
 from avgcn.train import (ATTENTION_RECIPES, RECIPES, AttentionTrainConfig, PredictorTrainConfig, last_path,
-                         recipe_settings, train_attention, train_predictor)
+                         recipe_settings, stops_early, train_attention, train_predictor)
 
 LOG_FIELDS = ("epoch", "val_loss", "val_motion_mae", "val_ade", "val_fde")
 
@@ -48,8 +48,7 @@ def finished(path: Path) -> bool:
         return False
     ck = torch.load(last_path(path), map_location="cpu", weights_only=True)
     done, tc = ck["meta"]["epoch"], ck["meta"]["train_config"]
-    patience = tc.get("patience", 0)  # the training's own early-stopping rule (avgcn.train.train_attention)
-    return done >= tc["epochs"] or bool(patience and done - ck["best"].get("epoch", 0) >= patience)
+    return done >= tc["epochs"] or stops_early(tc.get("patience", 0), done, ck["best"].get("epoch", 0))
 
 
 def alive(pid: int) -> bool:
