@@ -14,7 +14,7 @@ import numpy as np
 
 from avgcn.checkpoint import PACKAGE_CHECKPOINTS, seed_root
 from avgcn.config import COLLISION_DISTANCE, DATA_ENV, KDE_LOG_PDF_MIN, MISS_DISTANCE, PRED_LEN, SCENES, SPLITS
-from avgcn.data import DataError, check_scene, load_split
+from avgcn.data import DataError, check_scene, load_split, missing_splits
 from avgcn.evaluate import evaluate
 from avgcn.predictors import EXTRA_OPTIONS, ModelError, expand_models, make_predictor
 from avgcn.progress import Progress
@@ -109,6 +109,35 @@ def _mean_std(runs: list[dict]) -> dict:
     return out
 
 
+def check_inputs(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path, options: dict) -> list[str]:
+    """The model list expanded (see ``expand_models``), once every input is there: the test splits
+    of ``scenes`` and each model's checkpoints (of the first scene's fold). What is missing is
+    reported all at once, in one line, each with how to get it."""
+    problems: list[ValueError] = []
+    missing = [s for s in missing_splits(data_dir) if s.endswith("/test") and s.split("/")[0] in scenes]
+    if missing:
+        problems.append(DataError(
+            f"no ETH/UCY test data for {', '.join(m.split('/')[0] for m in missing)} in {data_dir}: get it with "
+            f"`avgcn data download`, or point --data (or ${DATA_ENV}, or `avgcn data use DIR`) at a copy in the "
+            "Social-GAN layout"))
+    try:
+        expanded = expand_models(list(models), **options)
+    except ModelError as e:
+        problems.append(e)
+        expanded = [m for m in models if m != "sgan"]
+    for model in expanded:
+        try:
+            make_predictor(model, scenes[0], **options)
+        except (ModelError, DataError) as e:
+            problems.append(e)
+    if len(problems) == 1:
+        raise problems[0]
+    if problems:
+        raise DataError(f"{len(problems)} things are missing or wrong: "
+                        + "; ".join(f"({i}) {p}" for i, p in enumerate(problems, 1)))
+    return expanded
+
+
 def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
              samples: int, seeds: Sequence[int], options: dict | None = None,
              progress: bool = False, metrics: Sequence[str] = (), kde_samples: int | None = None) -> dict:
@@ -125,7 +154,7 @@ def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
     ``name``. ``progress`` draws a bar on stderr.
     """
     options = dict(options or {})
-    models = expand_models(list(models), **options)  # 'sgan' -> each checkpoint set
+    models = check_inputs(models, scenes, data_dir, options)  # 'sgan' -> each checkpoint set
     total = len(models) * len(scenes) * len(seeds)
     per_seed: dict[str, dict[str, list[dict]]] = {}  # label -> scene -> one dict per seed
     labels: dict[str, str] = {}  # model name -> label

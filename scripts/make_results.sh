@@ -9,10 +9,7 @@ mkdir -p results
 run() {  # [TABLE_PROTOCOL=both] run NAME CMD...: the JSON document in NAME.json, its table (and the command) in NAME.md
   local name=$1; shift
   "$@" --format json > "results/$name.json"
-  { echo "\`$*\`"; echo; echo '```'
-    python -c 'import json, sys; from avgcn.report import eval_table; print(eval_table(json.load(open(sys.argv[1])), sys.argv[2]))' \
-      "results/$name.json" "${TABLE_PROTOCOL:-window}"
-    echo '```'; } > "results/$name.md"
+  python -m avgcn.results eval-table "results/$name" "${TABLE_PROTOCOL:-window}" "$*"
 }
 # Table 2 / Table 3: AVGCN and its ablations, paper numbers beside ours
 run table2_3 avgcn eval --model avgcn --variant all --scene all --samples 20 --seed 0 --data "$data"

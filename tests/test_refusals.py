@@ -202,3 +202,14 @@ def test_download_from_a_local_zip(data_dir, tmp_path):
     assert "all identical to the Social-GAN release" in result.stdout and archive.is_file()
     assert_one_line_error(run("data", "download", "--data", str(tmp_path / "x"), "--url", str(tmp_path / "nope.zip")),
                           "nope.zip", "no such archive")
+
+
+def test_main_job_reports_everything_missing_at_once(tmp_path, monkeypatch):
+    from avgcn.config import STGCNN_DIR_ENV
+
+    for env in (SGAN_DIR_ENV, STGCNN_DIR_ENV):
+        monkeypatch.delenv(env, raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))  # no per-user copies either
+    result = run("eval", "--model", "cv,sgan,avgcn", "--scene", "all", "--data", str(tmp_path / "none"))
+    assert_one_line_error(result, "2 things are missing", "(1) no ETH/UCY test data for eth, hotel, univ, zara1, zara2",
+                          "avgcn data download", "(2) Social-GAN checkpoint folder", "download_models.sh")

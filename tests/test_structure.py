@@ -37,3 +37,24 @@ def test_loading_a_checkpoint_does_not_import_training():
             "print('avgcn.train' in sys.modules)")
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
     assert done.stdout.strip() == "False"
+
+
+def test_scripts_are_importable_with_a_main():
+    """Every Python script does its work in main() (importing it runs nothing)."""
+    for path in sorted((ROOT / "scripts").glob("*.py")):
+        tree = ast.parse(path.read_text())
+        names = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
+        assert "main" in names, path.name
+        loose = [n for n in tree.body if isinstance(n, ast.Expr) and isinstance(n.value, ast.Call)]
+        loose += [n for n in tree.body if isinstance(n, (ast.For, ast.While, ast.With))]
+        assert not loose, f"{path.name}: work at import time (line {loose[0].lineno})"
+
+
+def test_results_writer_formats(tmp_path):
+    from avgcn.results import markdown, write_result
+
+    md = write_result(tmp_path / "r", {"a": 1}, markdown("avgcn eval -m cv", "T", title="Title"))
+    assert md.read_text() == "`avgcn eval -m cv`\n\nTitle\n\n```\nT\n```\n"
+    assert (tmp_path / "r.json").read_text() == '{\n  "a": 1\n}\n'
+    write_result(tmp_path / "s", {"a": 1}, markdown("x", "T"), final_newline=False)
+    assert (tmp_path / "s.json").read_text().endswith("}") and (tmp_path / "s.md").read_text() == "`x`\n\n```\nT\n```\n"
