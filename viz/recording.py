@@ -599,14 +599,15 @@ def log_prediction_lines(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRu
          rr.LineStrips2D.columns(strips=strips(run.mean, PRED_LEN), colors=ped_colors(sw, "mean")))
 
 
-def collision_steps(sw: SceneWindows, run: ModelRun, chunk: int = 64) -> np.ndarray:
+def collision_steps(sw: SceneWindows, run: ModelRun, chunk: int = 256) -> np.ndarray:
     """(P, K) int: for each sample of each pedestrian, the predicted step (0 .. PRED_LEN - 1) nearest to
     when it first comes closer than COLLISION_DISTANCE to another pedestrian's prediction in the same
     sample (Col-I, avgcn.metrics.collision_times); -1 if it never does."""
     sizes, start = sw.windows.sizes, sw.windows.start
     k = run.samples.shape[1]
     out = np.full((run.samples.shape[0], k), -1, np.int64)
-    for group in np.array_split(np.arange(sw.num_windows), max(1, math.ceil(sw.num_windows / chunk))):
+    by_size = np.argsort(sizes, kind="stable")  # windows of similar size together: little padding
+    for group in np.array_split(by_size, max(1, math.ceil(sw.num_windows / chunk))):
         n = int(sizes[group].max()) if len(group) else 0
         pad = np.zeros((k, len(group), n, PRED_LEN, 2), np.float32)
         mask = np.zeros((len(group), n), bool)
