@@ -379,7 +379,7 @@ RECIPES: dict[str, dict] = {
     # tens of steps instead of thousands); no rotation (worse on validation, results/recipe_ablation.md);
     # frame auto: canonical where the test scene is a new place (better on held-out locations,
     # results/cross_location_selection.md), world where the fold trains on its place (better on the val splits)
-    "fast": {"lr": 1e-3, "epochs": 60, "variety_k": 20, "rotate": False, "residual_decoder": True,
+    "fast": {"lr": 1e-3, "epochs": 60, "variety_k": NUM_SAMPLES, "rotate": False, "residual_decoder": True,
              "shared_noise": True, "frame": "auto"},
 }
 ATTENTION_RECIPES: dict[str, dict] = {

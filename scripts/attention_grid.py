@@ -22,7 +22,7 @@ from pathlib import Path
 import torch
 
 from avgcn.checkpoint import seed_root
-from avgcn.config import SCENES
+from avgcn.config import ATTENTION_VARIANTS, SCENES
 from avgcn.train import (ATTENTION_RECIPES, RECIPES, AttentionTrainConfig, PredictorTrainConfig, last_path,
                          recipe_settings, stops_early, train_attention, train_predictor)
 
@@ -34,7 +34,7 @@ def jobs(scenes: list[str], seeds: list[int]) -> list[tuple[str, str, int]]:
     out = []
     for seed in seeds:
         out += [("attention", s, seed) for s in scenes]
-        out += [(v, s, seed) for s in scenes for v in ("agcn", "avgcn")]
+        out += [(v, s, seed) for s in scenes for v in ATTENTION_VARIANTS]
     return out
 
 

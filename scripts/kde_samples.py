@@ -8,18 +8,17 @@ For each sampling model and scene: Trajectron++'s KDE-NLL from M samples per win
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 import torch
 
-from avgcn.checkpoint import atomic_write_text
 from avgcn.config import EVAL_BATCH_WINDOWS, NUM_SAMPLES
 from avgcn.data import load_split, resolve_data_dir
 from avgcn.evaluate import evaluate
 from avgcn.predictors import expand_models, make_predictor
+from avgcn.results import write_result
 
 SAMPLES = (20, 100, 500, 2000)
 
@@ -74,10 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     command = "python scripts/kde_samples.py " + " ".join(argv if argv is not None else sys.argv[1:])
     doc = {"samples": samples, "seed": 0, "data": str(resolve_data_dir(args.data)), "command": command.strip(),
            "results": results}
-    out = Path(args.out)
-    atomic_write_text(out.with_suffix(".json"), json.dumps(doc, indent=2) + "\n")
-    atomic_write_text(out.with_suffix(".md"), to_markdown(doc))
-    print(f"wrote {out.with_suffix('.md')} and {out.with_suffix('.json')}", file=sys.stderr)
+    print(f"wrote {write_result(args.out, doc, to_markdown(doc))} and {args.out}.json", file=sys.stderr)
     return 0
 
 

@@ -9,7 +9,6 @@ Writes ``OUT.md`` and ``OUT.json``; exits 1 if any row fails.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import sys
 import time
@@ -22,6 +21,7 @@ from avgcn.config import NUM_SAMPLES, SCENES
 from avgcn.data import load_split, resolve_data_dir
 from avgcn.evaluate import evaluate
 from avgcn.models.sgan import MODEL_ZOO, REPRODUCTION_TOLERANCE, SGAN_SETS, sgan_predictor
+from avgcn.results import write_result
 
 
 def reproduce(sgan_dir: str | None, data_dir: Path, seeds: list[int], scenes: list[str],
@@ -95,11 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     doc = reproduce(args.sgan_dir, resolve_data_dir(args.data), list(range(args.seeds)),
                     [s.strip() for s in args.scenes.split(",") if s.strip()])
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json.dumps(doc, indent=2) + "\n")
-    out.with_suffix(".md").write_text(to_markdown(doc))
-    print(f"wrote {out.with_suffix('.md')} and {out.with_suffix('.json')}", file=sys.stderr)
+    print(f"wrote {write_result(args.out, doc, to_markdown(doc))} and {args.out}.json", file=sys.stderr)
     return 0 if doc["all_pass"] else 1
 
 

@@ -11,7 +11,6 @@ Writes ``OUT.md`` and ``OUT.json``; exits 1 if any row fails.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import sys
 import time
@@ -20,12 +19,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from avgcn.checkpoint import atomic_write_text
 from avgcn.config import NUM_SAMPLES, REPRODUCTION_TOLERANCE, SCENES
 from avgcn.data import load_split, resolve_data_dir
 from avgcn.evaluate import evaluate
 from avgcn.models.stgcnn import stgcnn_predictor
 from avgcn.reference import STGCNN_OFFICIAL, STGCNN_PAPER
+from avgcn.results import write_result
 
 
 def reproduce(stgcnn_dir: str | None, data_dir: Path, seeds: list[int], scenes: list[str],
@@ -112,10 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(1)
     doc = reproduce(args.stgcnn_dir, resolve_data_dir(args.data), list(range(args.seeds)),
                     [s.strip() for s in args.scenes.split(",") if s.strip()])
-    out = Path(args.out)
-    atomic_write_text(out.with_suffix(".json"), json.dumps(doc, indent=2) + "\n")
-    atomic_write_text(out.with_suffix(".md"), to_markdown(doc))
-    print(f"wrote {out.with_suffix('.md')} and {out.with_suffix('.json')}", file=sys.stderr)
+    print(f"wrote {write_result(args.out, doc, to_markdown(doc))} and {args.out}.json", file=sys.stderr)
     return 0 if doc["all_pass"] else 1
 
 

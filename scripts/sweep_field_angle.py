@@ -20,7 +20,7 @@ from pathlib import Path
 import torch
 
 from avgcn.checkpoint import atomic_write_text, default_checkpoint
-from avgcn.config import SCENES
+from avgcn.config import FIELD_VARIANTS, NUM_SAMPLES, SCENES
 from avgcn.data import load_split
 from avgcn.models.predictor import load_predictor
 from avgcn.report import text_table
@@ -31,7 +31,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", required=True)
     p.add_argument("--scenes", nargs="+", default=list(SCENES))
-    p.add_argument("--variants", nargs="+", default=["vgcn", "avgcn"])
+    p.add_argument("--variants", nargs="+", default=list(FIELD_VARIANTS))
     p.add_argument("--angles", nargs="+", type=float, default=[60, 90, 120, 150, 180, 360])
     p.add_argument("--retrain", action="store_true", help="train the predictor anew at each angle")
     p.add_argument("--epochs", type=int, default=RECIPES["fast"]["epochs"], help="epochs per training (--retrain)")
@@ -51,7 +51,7 @@ def inference_sweep(args: argparse.Namespace) -> dict:
             val = load_split(args.data, scene, "val")
             for angle in args.angles:
                 model.cfg.field_angle = angle
-                doc.setdefault(variant, {}).setdefault(scene, {})[str(int(angle))] = validate(model, val, 20)
+                doc.setdefault(variant, {}).setdefault(scene, {})[str(int(angle))] = validate(model, val, NUM_SAMPLES)
     return doc
 
 

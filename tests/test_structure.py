@@ -58,3 +58,16 @@ def test_results_writer_formats(tmp_path):
     assert (tmp_path / "r.json").read_text() == '{\n  "a": 1\n}\n'
     write_result(tmp_path / "s", {"a": 1}, markdown("x", "T"), final_newline=False)
     assert (tmp_path / "s.json").read_text().endswith("}") and (tmp_path / "s.md").read_text() == "`x`\n\n```\nT\n```\n"
+
+
+def test_same_numbers_sees_a_changed_bit(tmp_path):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("same_numbers", ROOT / "scripts" / "same_numbers.py")
+    same = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(same)
+    a = {"results": {"cv": {"ade": 0.1, "windows": 602, "checkpoint": "x"}}, "old": 1.0}
+    b = {"results": {"cv": {"ade": 0.1, "windows": 602, "checkpoint": "y"}}, "new": 2.0}
+    assert same.differences(a, b) == (2, [])
+    b["results"]["cv"]["ade"] = 0.10000000000000002  # the next float after 0.1
+    assert same.differences(a, b)[1] == [("/results/cv/ade", 0.1, 0.10000000000000002)]
