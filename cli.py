@@ -18,14 +18,15 @@ from typer.core import TyperGroup
 
 from avgcn import __version__, release, report, sweep, train
 from avgcn.checkpoint import CheckpointError
-from avgcn.config import (ALPHA, BETA, CACHE_ENV, DATA_ENV, FIELD_ANGLE_DEG, NUM_SAMPLES, SGAN_DIR_ENV, STGCNN_DIR_ENV,
-                          VARIANTS)
+from avgcn.config import (ALPHA, BETA, CACHE_ENV, DATA_ENV, FIELD_ANGLE_DEG, NUM_SAMPLES, SCENES, SGAN_DIR_ENV,
+                          STGCNN_DIR_ENV, VARIANTS)
 from avgcn.data import (LOCATIONS, DataError, bench_cache, check_data_folder, check_scene, clear_cache, locate_data_dir,
                         resolve_data_dir, windows_cache_dir)
 from avgcn.models.attention import load_attention
 from avgcn.evaluate import METRICS, parse_metrics
 from avgcn.predictors import EXTRA_OPTIONS, ModelError
-from avgcn.models.sgan import find_sets
+from avgcn.models.sgan import find_sets, locate_sgan_dir
+from avgcn.models.stgcnn import weights_path
 from avgcn.userconfig import ConfigError, keep
 from avgcn.gaze import gaze_label, gaze_source, parse_sigma
 from avgcn.models.frame import FRAME_RULES
@@ -146,7 +147,8 @@ def data_check(
     """
     where = locate_data_dir(data)
     text, errors, identical = report.check_data(where.path)
-    typer.echo(f"data: {where.path} (from {where.source})\n{text}")
+    sgan = locate_sgan_dir()
+    typer.echo(f"data: {where.path} (from {where.source})\nSocial-GAN checkpoints: {sgan.path} (from {sgan.source})\n{text}")
     for e in errors:
         typer.echo(f"error: {e}", err=True)
     if errors:
@@ -216,15 +218,17 @@ def data_use(
     sgan_dir: Annotated[Optional[Path], typer.Option(
         "--sgan-dir", show_default=False,
         help="Social-GAN checkpoint folder (sgan-models/, sgan-p-models/, or one of them) to use from now on.")] = None,
+    stgcnn_dir: Annotated[Optional[Path], typer.Option(
+        "--stgcnn-dir", show_default=False, help="Social-STGCNN weights folder (SCENE/val_best.pth) to use from now on.")] = None,
 ) -> None:
-    """Keep the data folder (and/or the Social-GAN folder) for later commands.
+    """Keep the data folder (and/or the Social-GAN and Social-STGCNN folders) for later commands.
 
     Writes them into the user config file ($XDG_CONFIG_HOME/avgcn/config.json; the config
     environment variable names another file). --data / --sgan-dir and the environment variables
     still override it; `avgcn data check` says where the folder came from.
     """
-    if folder is None and sgan_dir is None:
-        raise DataError("nothing to keep: give a data folder DIR and/or --sgan-dir DIR")
+    if folder is None and sgan_dir is None and stgcnn_dir is None:
+        raise DataError("nothing to keep: give a data folder DIR, --sgan-dir DIR and/or --stgcnn-dir DIR")
     lines = []
     if folder is not None:
         check_data_folder(folder)
@@ -234,6 +238,11 @@ def data_use(
         find_sets(sgan_dir)
         lines.append(f"Social-GAN folder {sgan_dir.resolve()} (--sgan-dir and ${SGAN_DIR_ENV} override it)")
         path = keep("sgan_dir", sgan_dir)
+    if stgcnn_dir is not None:
+        if not any(weights_path(stgcnn_dir, s) for s in SCENES):
+            raise DataError(f"{stgcnn_dir}: no Social-STGCNN weights (SCENE/val_best.pth) in it")
+        lines.append(f"Social-STGCNN folder {stgcnn_dir.resolve()} (--stgcnn-dir and ${STGCNN_DIR_ENV} override it)")
+        path = keep("stgcnn_dir", stgcnn_dir)
     typer.echo("\n".join(f"kept {line} in {path}" for line in lines))
 
 

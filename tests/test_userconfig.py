@@ -56,3 +56,19 @@ def test_unreadable_config_is_one_line(user_config, monkeypatch):
     monkeypatch.delenv(DATA_ENV, raising=False)
     user_config.write_text("{not json")
     assert_one_line_error(run("data", "check"), str(user_config), "unreadable user config")
+
+
+def test_data_use_stgcnn_dir_and_set_folder(user_config, monkeypatch, tmp_path):
+    from avgcn.config import STGCNN_DIR_ENV
+    from avgcn.models.stgcnn import stgcnn_root
+
+    stgcnn = SGAN_DIR / "social-stgcnn"
+    if not stgcnn.is_dir() or not (SGAN_DIR / "sgan-p-models").is_dir():
+        pytest.skip(f"no Social-STGCNN weights in {stgcnn}")
+    monkeypatch.delenv(STGCNN_DIR_ENV, raising=False)
+    assert stgcnn_root(sgan_dir=SGAN_DIR / "sgan-p-models") == stgcnn  # beside the sets, named by one set
+    assert_one_line_error(run("data", "use", "--stgcnn-dir", str(tmp_path)), "no Social-STGCNN weights")
+    monkeypatch.delenv(SGAN_DIR_ENV, raising=False)
+    assert run("data", "use", "--stgcnn-dir", str(stgcnn)).exit_code == 0
+    assert json.loads(user_config.read_text()) == {"stgcnn_dir": str(stgcnn.resolve())}
+    assert stgcnn_root() == stgcnn.resolve()

@@ -38,7 +38,7 @@ from avgcn.checkpoint import load_weights_only, sha256_file
 from avgcn.config import OBS_LEN, PRED_LEN, SCENES, STGCNN_DIR_ENV
 from avgcn.data import Batch, user_cache_dir
 from avgcn.models.base import ModelError, Prediction
-from avgcn.models.sgan import locate_sgan_dir
+from avgcn.models.sgan import SGAN_SETS, locate_sgan_dir
 from avgcn.userconfig import locate
 
 WEIGHTS_FILE = "val_best.pth"
@@ -274,7 +274,10 @@ def stgcnn_root(stgcnn_dir: str | Path | None = None, sgan_dir: str | Path | Non
     where = locate("stgcnn_dir", stgcnn_dir, STGCNN_DIR_ENV, default)
     if where.path != default:
         return where.path
-    beside = locate_sgan_dir(sgan_dir).path / "social-stgcnn"
+    sgan_root = locate_sgan_dir(sgan_dir).path
+    if sgan_root.name in SGAN_SETS:  # --sgan-dir named one set's folder: look beside the sets
+        sgan_root = sgan_root.parent
+    beside = sgan_root / "social-stgcnn"
     return beside if beside.is_dir() else default
 
 
