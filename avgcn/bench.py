@@ -65,7 +65,7 @@ Recording = Callable[[Path, int], dict]  # (data folder, repeat) -> the recordin
 TARGETS = {  # on the 2-core development machine
     "table2_s": 30.0,  # full Table 2 evaluation of AVGCN, seconds
     "avgcn_over_sgan_p": 2.0,  # AVGCN inference time per window / Social-GAN with pooling
-    "predictor_epoch_s": 5.0,  # one training epoch of the predictor, seconds
+    "epoch_s": 3.0,  # one training epoch (attention network, predictor), seconds on one core (a 5 x 4 x 3 sweep in 3 hours)
 }
 
 
@@ -397,10 +397,9 @@ def targets(result: dict) -> list[dict]:
         out.append({"target": f"AVGCN <= {TARGETS['avgcn_over_sgan_p']:g}x Social-GAN-P per window ({scene})",
                     "measured": f"{x:.2f}x", "met": x <= TARGETS["avgcn_over_sgan_p"]})
     for row in result.get("training", {}).get("rows", []):
-        if row["model"].startswith("predictor"):
-            m = row["median_s"]
-            out.append({"target": f"predictor epoch ({row['recipe']}) <= {TARGETS['predictor_epoch_s']:g} s",
-                        "measured": f"{m:.1f} s", "met": m <= TARGETS["predictor_epoch_s"]})
+        m, name = row["median_s"], "attention" if row["model"] == "attention" else f"predictor ({row['recipe']})"
+        out.append({"target": f"{name} epoch <= {TARGETS['epoch_s']:g} s", "measured": f"{m:.1f} s",
+                    "met": m <= TARGETS["epoch_s"]})
     return out
 
 
