@@ -119,6 +119,7 @@ def parse_sigma(spec: str) -> Sigma:
 
 def gt_log_attention(pos: torch.Tensor, mask: torch.Tensor, gaze: GazePoints, log_sigma2: torch.Tensor) -> torch.Tensor:
     """log a_gt(sigma): (B, N_i, N_j) from positions (B, N, 2), gaze and log sigma^2 (B, N_i)."""
+    gaze = gaze_first(gaze)
     d2 = ((pos[:, None, :, None, :] - gaze.points[:, :, None, :, :]) ** 2).sum(-1)  # (B, Ni, Nj, G)
     logk = -d2 / (2 * log_sigma2.exp()[..., None, None])
     logk = logk.masked_fill(~gaze.mask[:, :, None, :], NEG)
@@ -132,6 +133,18 @@ def kl_attention(a: torch.Tensor, log_gt: torch.Tensor, mask: torch.Tensor) -> t
     valid = mask[:, None, :] & (a > 0)
     terms = a * (a.clamp_min(1e-12).log() - log_gt.clamp_min(-1e4))
     return (terms * valid).sum(-1)
+
+
+def gaze_first(gaze: GazePoints) -> GazePoints:
+    """The same gaze points, each focal pedestrian's real ones first (in their order), cut to the
+    most that any focal pedestrian has. The proxy gaze has N candidates per focal pedestrian of
+    which at most PROXY_TOP_K + 1 are real: this makes a_gt's (B, N, N, G) tensors 10x smaller on
+    large windows (the same mixture; only the order of its sums changes, in the last bits)."""
+    g = max(1, int(gaze.mask.sum(-1).max())) if gaze.mask.numel() else 1
+    if g == gaze.mask.shape[-1]:
+        return gaze
+    order = torch.argsort((~gaze.mask).to(torch.uint8), dim=-1, stable=True)[..., :g]  # (B, N, g)
+    return GazePoints(gaze.points.gather(-2, order[..., None].expand(*order.shape, 2)), gaze.mask.gather(-1, order))
 
 
 def proxy_gaze(obs: torch.Tensor, mask: torch.Tensor) -> GazePoints:

@@ -100,3 +100,18 @@ def test_optimiser_steps_reduce_attention_loss():
         loss.backward()
         opt.step()
     assert attention_losses(model, batch, win, gaze, 0.5)[0].item() < 0.7 * first
+
+
+def test_training_pass_trimmed_to_the_largest_window_matches_the_full_pass():
+    """With autograd each pass runs on the pedestrians up to its largest window (padding dropped):
+    the same outputs for the real pedestrians as the untrimmed pass, zeros in the slots dropped."""
+    batch = pad(make_batch(random_windows([3, 5, 2], seed=5), [0, 1, 2]), 4)  # 9 slots, largest window 5
+    m = net()
+    with torch.no_grad():
+        full = m(batch.obs, batch.mask)  # untrimmed (no autograd)
+    trimmed = m(batch.obs, batch.mask)
+    real = batch.mask[:, :, None] & batch.mask[:, None, :]
+    assert torch.allclose(trimmed[0][real], full[0][real], atol=1e-6) and (trimmed[0][~real] == 0).all()
+    assert torch.allclose(trimmed[1][batch.mask], full[1][batch.mask], atol=1e-6)
+    assert torch.allclose(trimmed[2][batch.mask], full[2][batch.mask], atol=1e-6)
+    assert (trimmed[1][:, 5:] == 0).all() and (trimmed[2][:, 5:] == 0).all() and trimmed[0].requires_grad

@@ -166,3 +166,26 @@ def test_shuffled_gaze_is_another_windows_proxy_gaze_fixed_by_the_seed():
             assert torch.equal(out.mask[w, k, :len(m)], m)
             assert torch.equal(out.points[w, k, :len(m)][m], ref.points[0, src][m])
     assert not out.mask[~batch.mask].any()  # padded focal slots have no gaze
+
+
+def test_gaze_first_keeps_the_mixture_with_fewer_points():
+    """gt_log_attention gathers each focal pedestrian's real gaze points first (G = N -> the most any has)."""
+    from avgcn.gaze import gaze_first
+    from tests.synthetic import random_windows
+
+    batch = make_batch(random_windows([6, 9, 4], seed=3), [0, 1, 2])
+    g = proxy_gaze(batch.obs, batch.mask)
+    first = gaze_first(g)
+    assert first.mask.shape[-1] == int(g.mask.sum(-1).max()) < g.mask.shape[-1]
+    assert torch.equal(first.mask.sum(-1), g.mask.sum(-1))
+    for b, i in zip(*torch.nonzero(g.has_gaze, as_tuple=True)):  # the same points, in their order
+        assert torch.equal(first.points[b, i][first.mask[b, i]], g.points[b, i][g.mask[b, i]])
+    log_sigma2 = torch.randn(batch.mask.shape)
+    pos = batch.obs[..., -1, :]
+    reference = gt_log_attention(pos, batch.mask, g, log_sigma2)  # gaze_first inside: compare by hand
+    d2 = ((pos[:, None, :, None, :] - g.points[:, :, None, :, :]) ** 2).sum(-1)
+    logk = (-d2 / (2 * log_sigma2.exp()[..., None, None])).masked_fill(~g.mask[:, :, None, :], -1e9)
+    logd = torch.logsumexp(logk, -1).masked_fill(~batch.mask[:, None, :], -1e9)
+    full = logd - torch.logsumexp(logd, -1, keepdim=True)
+    real = batch.mask[:, :, None] & batch.mask[:, None, :] & g.has_gaze[..., None]
+    assert torch.allclose(reference[real], full[real], atol=1e-5)

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from avgcn.checkpoint import CheckpointError, first_line, load_checkpoint
@@ -71,9 +72,23 @@ class AttentionNet(nn.Module):
         Windows are independent: they pass through ``star_graphs`` about ATTENTION_PAIRS (i, j)
         pairs at a time, so that the (pairs, 128) activations stay in cache (3x faster on CPU).
         """
-        per_pass = max(1, ATTENTION_PAIRS // max(1, obs.shape[1]) ** 2)  # windows
-        parts = [self.star_graphs(o, m) for o, m in zip(obs.split(per_pass), mask.split(per_pass))]
+        n = obs.shape[1]
+        per_pass = max(1, ATTENTION_PAIRS // max(1, n) ** 2)  # windows
+        parts = [self.star_graphs(o, m) if not torch.is_grad_enabled() else self.trimmed(o, m, n)
+                 for o, m in zip(obs.split(per_pass), mask.split(per_pass))]
         return parts[0] if len(parts) == 1 else tuple(torch.cat(p) for p in zip(*parts))
+
+    def trimmed(self, obs: torch.Tensor, mask: torch.Tensor, n: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``star_graphs`` on the pedestrians up to the pass's largest window, outputs padded back to
+        ``n`` with zeros. With autograd only (training the attention network: a third of a batch's
+        pairs are padding); the real pedestrians' outputs are the same up to the order of sums, so
+        the frozen network in the predictor and evaluation keep the untrimmed pass, bit for bit."""
+        k = max(1, int(mask.sum(1).max()))
+        if k == n:
+            return self.star_graphs(obs, mask)
+        a, log_sigma2, motion = self.star_graphs(obs[:, :k], mask[:, :k])
+        pad = n - k
+        return F.pad(a, (0, pad, 0, pad)), F.pad(log_sigma2, (0, pad)), F.pad(motion, (0, 0, 0, pad))
 
     def star_graphs(self, obs: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """The network on all windows of ``obs`` at once (same inputs and outputs as ``forward``)."""
