@@ -138,8 +138,8 @@ def kl_attention(a: torch.Tensor, log_gt: torch.Tensor, mask: torch.Tensor) -> t
 def gaze_first(gaze: GazePoints) -> GazePoints:
     """The same gaze points, each focal pedestrian's real ones first (in their order), cut to the
     most that any focal pedestrian has. The proxy gaze has N candidates per focal pedestrian of
-    which at most PROXY_TOP_K + 1 are real: this makes a_gt's (B, N, N, G) tensors 10x smaller on
-    large windows (the same mixture; only the order of its sums changes, in the last bits)."""
+    which at most PROXY_TOP_K are real: this makes a_gt's (B, N, N, G) tensors up to N / PROXY_TOP_K
+    times smaller (the same mixture; only the order of its sums changes, in the last bits)."""
     g = max(1, int(gaze.mask.sum(-1).max())) if gaze.mask.numel() else 1
     if g == gaze.mask.shape[-1]:
         return gaze
