@@ -50,7 +50,8 @@ def main() -> None:
         for kind in kinds:
             for tree in trees:
                 env = {**os.environ, "PYTHONPATH": tree}
-                done = subprocess.run([sys.executable, "-c", CHILD, kind, args.data, str(args.share)], env=env,
+                # -P: the working directory's avgcn/ must not shadow the tree's
+                done = subprocess.run([sys.executable, "-P", "-c", CHILD, kind, args.data, str(args.share)], env=env,
                                       capture_output=True, text=True, check=True)
                 runs[kind, tree].append(json.loads(done.stdout.strip().splitlines()[-1]))
                 print(f"{kind} {tree}: {runs[kind, tree][-1]}", flush=True)
