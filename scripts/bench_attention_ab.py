@@ -22,32 +22,20 @@ from avgcn import train
 from avgcn.data import iter_batches, load_split
 from avgcn.models.attention import AttentionNet
 
-p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-p.add_argument("--data", required=True)
-p.add_argument("--share", type=float, default=0.4, help="share of the epoch's batches (default 0.4)")
-p.add_argument("--repeat", type=int, default=3)
-args = p.parse_args()
-torch.set_num_threads(1)
-windows = load_split(args.data, "zara1", "train")
-batches = list(iter_batches(windows, 64, shuffle=True, generator=np.random.default_rng(0), by_size=True))
-batches = batches[:max(1, round(len(batches) * args.share))]
-torch.manual_seed(0)
-initial = AttentionNet()
-gaze = gaze_mod.gaze_source("proxy")
-gaze_first, trimmed = gaze_mod.gaze_first, AttentionNet.trimmed
+SETTINGS = {"off": (False, False), "trimmed": (True, False), "gaze_first": (False, True), "both": (True, True)}
+TRIMMED, GAZE_FIRST = AttentionNet.trimmed, gaze_mod.gaze_first
 
 
 def untrimmed(self, obs, mask, n):
     return self.star_graphs(obs, mask)
 
 
-SETTINGS = {"off": (False, False), "trimmed": (True, False), "gaze_first": (False, True), "both": (True, True)}
-
-
-def run(setting: str) -> tuple[float, float, dict]:
+def run(setting: str, initial: AttentionNet, batches: list, windows) -> tuple[float, float, dict]:
+    """Train a copy of ``initial`` over ``batches`` with ``setting``'s speed-ups: (wall s, cpu s, weights)."""
     trim, first = SETTINGS[setting]
-    AttentionNet.trimmed = trimmed if trim else untrimmed
-    gaze_mod.gaze_first = gaze_first if first else (lambda g: g)
+    AttentionNet.trimmed = TRIMMED if trim else untrimmed
+    gaze_mod.gaze_first = GAZE_FIRST if first else (lambda g: g)
+    gaze = gaze_mod.gaze_source("proxy")
     net = copy.deepcopy(initial).train()
     opt = torch.optim.Adam(net.parameters(), lr=1e-3)
     t, c = time.perf_counter(), time.process_time()
@@ -59,18 +47,34 @@ def run(setting: str) -> tuple[float, float, dict]:
     return time.perf_counter() - t, time.process_time() - c, net.state_dict()
 
 
-print(f"{len(batches)} batches; load average {os.getloadavg()[0]:.1f}", flush=True)
-wall: dict[str, list[float]] = {s: [] for s in SETTINGS}
-cpu: dict[str, list[float]] = {s: [] for s in SETTINGS}
-final = {}
-for _ in range(args.repeat):
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", required=True)
+    p.add_argument("--share", type=float, default=0.4, help="share of the epoch's batches (default 0.4)")
+    p.add_argument("--repeat", type=int, default=3)
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    windows = load_split(args.data, "zara1", "train")
+    batches = list(iter_batches(windows, 64, shuffle=True, generator=np.random.default_rng(0), by_size=True))
+    batches = batches[:max(1, round(len(batches) * args.share))]
+    torch.manual_seed(0)
+    initial = AttentionNet()
+    print(f"{len(batches)} batches; load average {os.getloadavg()[0]:.1f}", flush=True)
+    wall: dict[str, list[float]] = {s: [] for s in SETTINGS}
+    cpu: dict[str, list[float]] = {s: [] for s in SETTINGS}
+    final = {}
+    for _ in range(args.repeat):
+        for s in SETTINGS:
+            w, c, final[s] = run(s, initial, batches, windows)
+            wall[s].append(w)
+            cpu[s].append(c)
+    print(f"load average {os.getloadavg()[0]:.1f}")
     for s in SETTINGS:
-        w, c, final[s] = run(s)
-        wall[s].append(w)
-        cpu[s].append(c)
-print(f"load average {os.getloadavg()[0]:.1f}")
-for s in SETTINGS:
-    diff = max(float((final[s][k] - final["off"][k]).abs().max()) for k in final["off"])
-    print(f"{s:10s} wall {statistics.median(wall[s]):.2f} s, cpu {statistics.median(cpu[s]):.2f} s; ratio to off: "
-          f"wall {statistics.median(wall[s]) / statistics.median(wall['off']):.3f}, "
-          f"cpu {statistics.median(cpu[s]) / statistics.median(cpu['off']):.3f}; weights differ by up to {diff:.2g}")
+        diff = max(float((final[s][k] - final["off"][k]).abs().max()) for k in final["off"])
+        print(f"{s:10s} wall {statistics.median(wall[s]):.2f} s, cpu {statistics.median(cpu[s]):.2f} s; ratio to off: "
+              f"wall {statistics.median(wall[s]) / statistics.median(wall['off']):.3f}, "
+              f"cpu {statistics.median(cpu[s]) / statistics.median(cpu['off']):.3f}; weights differ by up to {diff:.2g}")
+
+
+if __name__ == "__main__":
+    main()
