@@ -223,8 +223,8 @@ def data_use(
 ) -> None:
     """Keep the data folder (and/or the Social-GAN and Social-STGCNN folders) for later commands.
 
-    Writes them into the user config file ($XDG_CONFIG_HOME/avgcn/config.json; the config
-    environment variable names another file). --data / --sgan-dir and the environment variables
+    Writes them into the user config file ($XDG_CONFIG_HOME/avgcn/config.json; $AVGCN_CONFIG
+    names another file). --data / --sgan-dir and the environment variables
     still override it; `avgcn data check` says where the folder came from.
     """
     if folder is None and sgan_dir is None and stgcnn_dir is None:
