@@ -194,13 +194,13 @@ def portable_name(path: str | Path, data_dir: str | Path | None = None) -> str:
     folder (``eth_ucy/zara1/test/crowds_zara01.txt``); otherwise its folder and name
     (``sgan-models/zara1_12_model.pt``). The sha256 beside it identifies the content."""
     path = Path(path)
-    if not path.is_absolute():
-        return path.as_posix()
-    resolved = path.resolve()
+    resolved = path.resolve()  # a relative path too: '../shared/datasets/eth_ucy/...' is under the data folder
     roots = [Path(avgcn.__file__).resolve().parent] + ([Path(data_dir).resolve()] if data_dir else [])
     for root in roots:
         if resolved.is_relative_to(root):
             return (Path(root.name) / resolved.relative_to(root)).as_posix()
+    if not path.is_absolute() and ".." not in path.parts:
+        return path.as_posix()
     return (Path(resolved.parent.name) / resolved.name).as_posix()
 
 
