@@ -57,16 +57,21 @@ def atomic_save(obj: dict, path: str | Path) -> None:
         tmp.unlink(missing_ok=True)
 
 
-def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write ``text`` to a temporary file beside ``path``, then rename (never a half-written file)."""
+def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+    """Write ``data`` to a temporary file beside ``path``, then rename (never a half-written file)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     try:
-        tmp.write_text(text)
+        tmp.write_bytes(data)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """``text`` (UTF-8) written as :func:`atomic_write_bytes` does."""
+    atomic_write_bytes(path, text.encode())
 
 
 def save_checkpoint(path: str | Path, kind: str, config: dict, state_dict: dict, meta: dict, **extra) -> None:

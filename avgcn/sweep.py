@@ -39,7 +39,7 @@ from contextlib import nullcontext
 from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
 
-from avgcn.checkpoint import CheckpointError, first_line, load_checkpoint
+from avgcn.checkpoint import CheckpointError, atomic_write_bytes, atomic_write_text, first_line, load_checkpoint
 from avgcn.config import ATTENTION_VARIANTS, NUM_SAMPLES, SPLITS, VARIANTS
 from avgcn.data import check_holdout, load_split, split_dir
 from avgcn.gaze import gaze_source
@@ -214,23 +214,7 @@ def check_plan(trials: Sequence[Trial], data_dir: str | Path) -> None:
 
 
 def _write_json(path: Path, obj: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        tmp.write_text(json.dumps(obj, indent=2, default=str) + "\n")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
-def _write_bytes(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    atomic_write_text(path, json.dumps(obj, indent=2, default=str) + "\n")
 
 
 def read_manifest(out_dir: str | Path) -> dict:
@@ -575,7 +559,7 @@ class _Run:
         if trial_id in self.final or (epoch is not None and epoch < self.written.get(trial_id, 0)):
             return  # an older state than the one on disk
         for name, raw in files.items():
-            _write_bytes(self.out_dir / name, raw)
+            atomic_write_bytes(self.out_dir / name, raw)
         if epoch is not None:
             self.written[trial_id] = epoch
 
@@ -851,5 +835,5 @@ def write_summary(out_dir: str | Path, result: dict) -> tuple[Path, Path]:
     out_dir = Path(out_dir)
     md, js = out_dir / f"{SUMMARY}.md", out_dir / f"{SUMMARY}.json"
     _write_json(js, result)
-    _write_bytes(md, summary_markdown(result).encode())
+    atomic_write_bytes(md, summary_markdown(result).encode())
     return md, js
