@@ -65,13 +65,18 @@ def headless_viewer(size: str = "1600x1000", timeout: float = 60.0):
                 time.sleep(0.3)
         yield client, url
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-        log.close()
+        _stop(proc, log)
+
+
+def _stop(proc: subprocess.Popen, log) -> None:
+    """End a viewer process (terminate, then kill after 10 s) and close its log."""
+    proc.terminate()
+    try:
+        proc.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+    log.close()
 
 
 def wait_loaded(client, timeout: float = 30.0) -> None:
@@ -177,10 +182,4 @@ def web_viewer(rrd: Path, web_port: int | None = None, grpc_port: int | None = N
         wait_http(f"http://127.0.0.1:{web_port}/", proc, log)
         yield web_url(web_port, grpc_port), proc
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-        log.close()
+        _stop(proc, log)
