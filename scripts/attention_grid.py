@@ -1,8 +1,9 @@
-"""Train the attention networks and the AGCN/AVGCN predictors of every fold and training seed (issue #11).
+"""Train the attention networks and the predictors of every fold and training seed (issue #11).
 
-Jobs, in this order: the attention network of every fold (seed 0), the AGCN and AVGCN predictors of
-every fold (seed 0, each with its fold's new attention network), then the same for seeds 1 and 2
-(an attention network per seed). Recipe ``fast`` (its attention part: sigma, epochs, early stopping).
+Jobs, seed by seed in the order given: the attention network of every fold, then the predictors of
+every fold (GCN, VGCN, AGCN, AVGCN; AGCN and AVGCN with the fold's attention network of the same
+seed), skipping the ``--keep`` jobs (default: seed 0's GCN and VGCN, committed and not changed by the
+attention work). Recipe ``fast`` (its attention part: sigma, epochs, early stopping).
 Output in the checkpoint layout: OUT/SCENE-attention.pt, OUT/SCENE-agcn.pt, ... for seed 0 and
 OUT/seedN/... for seed N. Several workers may run at once: each takes the next job that is neither
 done, nor taken by a live worker, nor waiting for its attention network (a claim is a file
@@ -22,20 +23,21 @@ from pathlib import Path
 import torch
 
 from avgcn.checkpoint import seed_root
-from avgcn.config import ATTENTION_VARIANTS, SCENES
+from avgcn.config import ATTENTION_VARIANTS, SCENES, VARIANTS
 from avgcn.train import (ATTENTION_RECIPES, RECIPES, AttentionTrainConfig, PredictorTrainConfig, last_path,
                          recipe_settings, stops_early, train_attention, train_predictor)
 
 LOG_FIELDS = ("epoch", "val_loss", "val_motion_mae", "val_ade", "val_fde")
 
 
-def jobs(scenes: list[str], seeds: list[int]) -> list[tuple[str, str, int]]:
-    """(kind, scene, seed) in the order of the module doc; kind: attention | agcn | avgcn."""
+def jobs(scenes: list[str], seeds: list[int], keep: set[str] = frozenset()) -> list[tuple[str, str, int]]:
+    """(kind, scene, seed) in the order of the module doc; kind: attention | gcn | vgcn | agcn | avgcn.
+    ``keep`` holds jobs to leave out, as "SEED:KIND" or "SEED:KIND:SCENE"."""
     out = []
     for seed in seeds:
         out += [("attention", s, seed) for s in scenes]
-        out += [(v, s, seed) for s in scenes for v in ATTENTION_VARIANTS]
-    return out
+        out += [(v, s, seed) for s in scenes for v in VARIANTS]
+    return [j for j in out if f"{j[2]}:{j[0]}" not in keep and f"{j[2]}:{j[0]}:{j[1]}" not in keep]
 
 
 def path_of(out: Path, kind: str, scene: str, seed: int) -> Path:
@@ -86,8 +88,8 @@ def run_job(args, kind: str, scene: str, seed: int) -> dict:
     if kind == "attention":
         cfg = AttentionTrainConfig(scene, seed=seed, **recipe_settings("fast", ATTENTION_RECIPES))
         return train_attention(cfg, args.data, path, resume=resume, quiet=True)
-    att = path_of(out, "attention", scene, seed)
-    cfg = PredictorTrainConfig(scene, variant=kind, seed=seed, attention_checkpoint=str(att), extra={"recipe": "fast"},
+    att = str(path_of(out, "attention", scene, seed)) if kind in ATTENTION_VARIANTS else ""
+    cfg = PredictorTrainConfig(scene, variant=kind, seed=seed, attention_checkpoint=att, extra={"recipe": "fast"},
                                **recipe_settings("fast", RECIPES))
     return train_predictor(cfg, args.data, path, resume=resume, quiet=True)
 
@@ -98,18 +100,20 @@ def main() -> None:
     p.add_argument("--out", required=True)
     p.add_argument("--scenes", nargs="+", default=list(SCENES))
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--keep", nargs="*", default=["0:gcn", "0:vgcn"],
+                   help="SEED:KIND or SEED:KIND:SCENE jobs not to train (default: seed 0's committed GCN and VGCN)")
     p.add_argument("--threads", type=int, default=1)
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     out = Path(args.out)
     claims = out / ".claims"
     claims.mkdir(parents=True, exist_ok=True)
-    todo = jobs(args.scenes, args.seeds)
+    todo = jobs(args.scenes, args.seeds, set(args.keep))
     while True:
         pending = [j for j in todo if not finished(path_of(out, *j))]
         if not pending:
             break
-        ready = [j for j in pending if j[0] == "attention" or finished(path_of(out, "attention", j[1], j[2]))]
+        ready = [j for j in pending if j[0] not in ATTENTION_VARIANTS or finished(path_of(out, "attention", j[1], j[2]))]
         job = next((j for j in ready if claim(claims, "-".join(map(str, j)))), None)
         if job is None:  # every ready job is another worker's: wait for one to finish
             time.sleep(30)
