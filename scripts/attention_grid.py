@@ -3,7 +3,8 @@
 Jobs, seed by seed in the order given: the attention network of every fold, then the predictors of
 every fold (GCN, VGCN, AGCN, AVGCN; AGCN and AVGCN with the fold's attention network of the same
 seed), skipping the ``--keep`` jobs (default: seed 0's GCN and VGCN, committed and not changed by the
-attention work). Recipe ``fast`` (its attention part: sigma, epochs, early stopping).
+attention work). Recipe ``fast`` by default (its attention part: sigma, epochs, early stopping); ``--recipe as-written``
+trains the fidelity row (learned sigma, Adam 1e-4, 200 epochs, no variety loss).
 Output in the checkpoint layout: OUT/SCENE-attention.pt, OUT/SCENE-agcn.pt, ... for seed 0 and
 OUT/seedN/... for seed N. Several workers may run at once: each takes the next job that is neither
 done, nor taken by a live worker, nor waiting for its attention network (a claim is a file
@@ -86,11 +87,11 @@ def run_job(args, kind: str, scene: str, seed: int) -> dict:
     path = path_of(out, kind, scene, seed)
     resume = last_path(path).exists()
     if kind == "attention":
-        cfg = AttentionTrainConfig(scene, seed=seed, **recipe_settings("fast", ATTENTION_RECIPES))
+        cfg = AttentionTrainConfig(scene, seed=seed, **recipe_settings(args.recipe, ATTENTION_RECIPES))
         return train_attention(cfg, args.data, path, resume=resume, quiet=True)
     att = str(path_of(out, "attention", scene, seed)) if kind in ATTENTION_VARIANTS else ""
-    cfg = PredictorTrainConfig(scene, variant=kind, seed=seed, attention_checkpoint=att, extra={"recipe": "fast"},
-                               **recipe_settings("fast", RECIPES))
+    cfg = PredictorTrainConfig(scene, variant=kind, seed=seed, attention_checkpoint=att, extra={"recipe": args.recipe},
+                               **recipe_settings(args.recipe, RECIPES))
     return train_predictor(cfg, args.data, path, resume=resume, quiet=True)
 
 
@@ -102,6 +103,7 @@ def main() -> None:
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--keep", nargs="*", default=["0:gcn", "0:vgcn"],
                    help="SEED:KIND or SEED:KIND:SCENE jobs not to train (default: seed 0's committed GCN and VGCN)")
+    p.add_argument("--recipe", default="fast", choices=list(RECIPES), help="the training recipe (avgcn.train.RECIPES)")
     p.add_argument("--threads", type=int, default=1)
     args = p.parse_args()
     torch.set_num_threads(args.threads)
