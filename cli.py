@@ -680,7 +680,7 @@ def eval_cmd(
                                              list(range(seed, seed + seeds)), report.parse_seeds(train_seeds),
                                              options, progress=True)
         _warn_if_not_release(data, scenes)
-        typer.echo(report.to_json(result) if fmt is Format.json else report.train_seeds_table(result))
+        typer.echo(report.to_json(result) if fmt is Format.json else report.train_seeds_table(result, protocol.value))
         return
     result = report.run_eval(models, scenes, resolve_data_dir(data), samples,
                              list(range(seed, seed + seeds)), options, progress=True, metrics=chosen,

@@ -248,41 +248,108 @@ def run_train_seeds_eval(models: Sequence[str], scenes: Sequence[str], data_dir:
     for label in labels:
         entry = {}
         for scene in [*scenes, "average"]:
-            entry[scene] = {k: seed_stats({s: d["results"][label][scene][k] for s, d in per_seed.items()}) for k in ("ade", "fde")}
+            docs = {s: d["results"][label][scene] for s, d in per_seed.items()}
+            entry[scene] = {k: seed_stats({s: e[k] for s, e in docs.items()}) for k in ("ade", "fde")}
+            entry[scene]["per_pedestrian"] = {k: seed_stats({s: e["per_pedestrian"][k] for s, e in docs.items()})
+                                              for k in ("ade", "fde")}
+        if health := _health_stats({s: d["results"][label] for s, d in per_seed.items()}, scenes):
+            for scene, h in health.items():
+                entry[scene]["health"] = h
         results[label] = entry
-    paired = {}
+    paired, paired_ped = {}, {}
     for a, b in PAIRS:
         if a in results and b in results:
             paired[f"{a}-{b}"] = {scene: {k: paired_difference(results[a][scene][k]["seeds"], results[b][scene][k]["seeds"])
                                           for k in ("ade", "fde")} for scene in [*scenes, "average"]}
-    return {"protocol": PROTOCOL, "samples": samples, "seeds": list(seeds), "train_seeds": list(train_seeds),
+            paired_ped[f"{a}-{b}"] = {scene: {k: paired_difference(results[a][scene]["per_pedestrian"][k]["seeds"],
+                                                                   results[b][scene]["per_pedestrian"][k]["seeds"])
+                                              for k in ("ade", "fde")} for scene in [*scenes, "average"]}
+    return {"protocol": PROTOCOL, "per_pedestrian_protocol": PEDESTRIAN_PROTOCOL, "samples": samples,
+            "seeds": list(seeds), "train_seeds": list(train_seeds),
             "checkpoints": str(root), "data": str(data_dir), "scenes": list(scenes), "results": results,
-            "paired": paired, "baselines": baselines, "per_seed": per_seed}
+            "paired": paired, "paired_per_pedestrian": paired_ped, "baselines": baselines, "per_seed": per_seed}
 
 
-def train_seeds_table(report: dict) -> str:
-    """Mean ± std over training seeds per scene and on average, each seed's value, then the paired differences."""
+HEALTH_FIGURES = {  # name in the train-seeds report -> (split, part of the network, figure) in an eval entry's health
+    "test_attention_tv": ("test", "attention", "tv_uniform"),
+    "test_attention_max_other": ("test", "attention", "max_other"),
+    "test_adjacency_tv": ("test", "adjacency", "tv_uniform"),
+    "val_attention_tv": ("val", "attention", "tv_uniform"),
+}
+
+
+def _health_stats(by_seed: dict[int, dict], scenes: Sequence[str]) -> dict:
+    """Attention health over training seeds, per scene and on average (the mean over scenes per seed):
+    ``{scene | "average": {figure: seed_stats}}`` for the figures of HEALTH_FIGURES; empty for a model
+    without attention (GCN, VGCN)."""
+    out: dict = {}
+    for scene in scenes:
+        figures = {}
+        for name, (split, part, key) in HEALTH_FIGURES.items():
+            values = {s: e[scene]["health"][split][part][key] for s, e in by_seed.items()
+                      if part in e[scene].get("health", {}).get(split, {})}
+            if len(values) == len(by_seed):
+                figures[name] = seed_stats(values)
+        if not figures:
+            return {}
+        out[scene] = figures
+    out["average"] = {name: seed_stats({s: sum(out[sc][name]["seeds"][s] for sc in scenes) / len(scenes) for s in by_seed})
+                      for name in out[scenes[0]] if all(name in out[sc] for sc in scenes)}
+    return out
+
+
+def train_seeds_table(report: dict, protocol: str = "window") -> str:
+    """Mean ± std over training seeds per scene and on average, each seed's value, the paired
+    differences (per window; per pedestrian too for ``protocol`` pedestrian or both), then the
+    attention health of the models that have attention."""
+    if protocol not in PROTOCOLS:
+        raise ModelError(f"unknown protocol {protocol!r}; valid: {', '.join(PROTOCOLS)}")
     scenes, results, base = report["scenes"], report["results"], report["baselines"]
     labels = list(results)
-    rows = [["AVG" if scene == "average" else scene,
-             *(f"{base[m][scene]['ade']:.3f}/{base[m][scene]['fde']:.3f}" for m in base),
-             *(f"{_mean_pm(results[m][scene]['ade'])} / {_mean_pm(results[m][scene]['fde'])}" for m in labels)]
-            for scene in [*scenes, "average"]]
+    places = [*scenes, "average"]
     ts = report["train_seeds"]
-    lines = [f"ADE/FDE (m) on the test split, best-of-{report['samples']}, minimum per window (Social-GAN protocol); "
-             f"trained models: mean ± std over training seeds {','.join(map(str, ts))} (std over seeds, ddof 1), "
-             f"each the mean over evaluation seeds {','.join(map(str, report['seeds']))}; checkpoints {report['checkpoints']}",
-             text_table(["scene", *base, *labels], rows), "", "each training seed's ADE/FDE:"]
-    seed_rows = [["AVG" if scene == "average" else scene, *(", ".join(f"s{s} {results[m][scene]['ade']['seeds'][s]:.3f}/{results[m][scene]['fde']['seeds'][s]:.3f}"
-                                     for s in results[m][scene]["ade"]["seeds"]) for m in labels)]
-                 for scene in [*scenes, "average"]]
-    lines.append(text_table(["scene", *labels], seed_rows))
-    if report["paired"]:
-        lines += ["", "paired differences per fold (seed by seed, a - b; negative: a better), ADE and FDE: "
-                  "mean ± std over seeds, and in how many seeds a wins"]
-        prow = [["AVG" if scene == "average" else scene, *(f"{_diff(p[scene]['ade'])} / {_diff(p[scene]['fde'])}" for p in report["paired"].values())]
-                for scene in [*scenes, "average"]]
-        lines.append(text_table(["scene", *(k.replace("-", " - ").upper() for k in report["paired"])], prow))
+    lines = []
+
+    def name(scene: str) -> str:
+        return "AVG" if scene == "average" else scene
+
+    def section(pedestrian: bool) -> None:
+        def fig(entry: dict) -> dict:
+            return entry["per_pedestrian"] if pedestrian else entry
+        how = ("minimum per pedestrian (Social-STGCNN, Trajectron++; not the headline)" if pedestrian
+               else "minimum per window (Social-GAN protocol; the headline)")
+        rows = [[name(scene), *(f"{fig(base[m][scene])['ade']:.3f}/{fig(base[m][scene])['fde']:.3f}" for m in base),
+                 *(f"{_mean_pm(fig(results[m][scene])['ade'])} / {_mean_pm(fig(results[m][scene])['fde'])}" for m in labels)]
+                for scene in places]
+        lines.extend([f"ADE/FDE (m) on the test split, best-of-{report['samples']}, {how}; trained models: mean ± std "
+                      f"over training seeds {','.join(map(str, ts))} (std over seeds, ddof 1), each the mean over "
+                      f"evaluation seeds {','.join(map(str, report['seeds']))}; checkpoints {report['checkpoints']}",
+                      text_table(["scene", *base, *labels], rows), "", "each training seed's ADE/FDE:"])
+        seed_rows = [[name(scene), *(", ".join(f"s{s} {fig(results[m][scene])['ade']['seeds'][s]:.3f}/{fig(results[m][scene])['fde']['seeds'][s]:.3f}"
+                                               for s in fig(results[m][scene])["ade"]["seeds"]) for m in labels)]
+                     for scene in places]
+        lines.append(text_table(["scene", *labels], seed_rows))
+        paired = report.get("paired_per_pedestrian" if pedestrian else "paired") or {}
+        if paired:
+            lines.extend(["", "paired differences per fold (seed by seed, a - b; negative: a better), ADE and FDE: "
+                          "mean ± std over seeds, and in how many seeds a wins"])
+            prow = [[name(scene), *(f"{_diff(p[scene]['ade'])} / {_diff(p[scene]['fde'])}" for p in paired.values())]
+                    for scene in places]
+            lines.append(text_table(["scene", *(k.replace("-", " - ").upper() for k in paired)], prow))
+
+    for i, pedestrian in enumerate(p for p in (False, True) if protocol in ("both", "pedestrian" if p else "window")):
+        if i:
+            lines.append("")
+        section(pedestrian)
+    healthy = [m for m in labels if "health" in results[m][scenes[0]]]
+    if healthy:
+        lines.extend(["", "attention health (mean ± std over training seeds): total-variation distance of the attention "
+                      "rows from uniform, before the visual field (attn) and of the adjacency after it (adj), test split; "
+                      "the attention's TV on the val split, from the checkpoint"])
+        hrows = [[name(scene), *(" ".join(f"{_mean_pm(results[m][scene]['health'][k])}" if k in results[m][scene]["health"] else "n/a"
+                                          for k in ("test_attention_tv", "test_adjacency_tv", "val_attention_tv")) for m in healthy)]
+                 for scene in places]
+        lines.append(text_table(["scene", *(f"{m}: test attn, test adj, val attn" for m in healthy)], hrows))
     return "\n".join(lines)
 
 

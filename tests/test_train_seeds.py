@@ -45,8 +45,24 @@ def test_mean_std_each_seed_and_paired_differences(root, data_dir):
     assert d["seeds"] == pytest.approx({s: single[s]["agcn"]["eth"]["ade"] - single[s]["gcn"]["eth"]["ade"] for s in (0, 1)})
     assert "avgcn-vgcn" not in doc["paired"] and set(doc["baselines"]) == {"cv"}
     assert "health" in single[0]["agcn"]["eth"] and "attention" in single[0]["agcn"]["eth"]["health"]["test"]
+    ped = doc["results"]["agcn"]["eth"]["per_pedestrian"]["fde"]
+    assert ped["seeds"] == {s: single[s]["agcn"]["eth"]["per_pedestrian"]["fde"] for s in (0, 1)}
+    assert doc["paired_per_pedestrian"]["agcn-gcn"]["eth"]["fde"]["seeds"] == pytest.approx(
+        {s: single[s]["agcn"]["eth"]["per_pedestrian"]["fde"] - single[s]["gcn"]["eth"]["per_pedestrian"]["fde"] for s in (0, 1)})
+    # attention health over seeds: AGCN has it (test and val), GCN has none
+    h = doc["results"]["agcn"]["eth"]["health"]
+    assert h["test_attention_tv"]["seeds"] == {s: single[s]["agcn"]["eth"]["health"]["test"]["attention"]["tv_uniform"] for s in (0, 1)}
+    assert h["val_attention_tv"]["seeds"][0] == single[0]["agcn"]["eth"]["health"]["val"]["attention"]["tv_uniform"]
+    assert doc["results"]["agcn"]["average"]["health"]["test_attention_tv"]["seeds"] == h["test_attention_tv"]["seeds"]
+    gcn = doc["results"]["gcn"]["eth"]["health"]  # GCN: no attention network, a uniform adjacency
+    assert "test_attention_tv" not in gcn and gcn["test_adjacency_tv"]["mean"] == pytest.approx(0, abs=1e-6)
     table = report.train_seeds_table(doc)
-    assert "AGCN - GCN" in table and "s1 " in table and " ± " in table
+    assert "AGCN - GCN" in table and "s1 " in table and " ± " in table and "attention health" in table
+    assert "per pedestrian" not in table
+    both = report.train_seeds_table(doc, "both")
+    assert both.startswith(table.split("\n\n")[0]) and both.count("AGCN - GCN") == 2 and "minimum per pedestrian" in both
+    with pytest.raises(ModelError, match="protocol"):
+        report.train_seeds_table(doc, "median")
 
 
 def test_cli_train_seeds(root, data_dir):
