@@ -2,24 +2,50 @@
 
     python scripts/table1.py --data ../shared/datasets/eth_ucy [--train] [--out results/table1]
 
-``--train`` first trains the missing beta = 0 networks (``avgcn/checkpoints/<scene>-attention-beta0.pt``,
-same recipe as the default attention networks). The metric is the mean absolute error of
-[dx, dy, vx, vy] at t_obs + 1 on each fold's test split (lower is better).
+Three attention networks per fold, all on PROXY gaze (not human gaze, docs/attention.md):
+  with, chosen sigma  beta = 0.5, sigma bounded:0.5,2 (recipe fast; ``<scene>-attention.pt``)
+  with, learned sigma beta = 0.5, the paper's learned sigma (recipe as-written; ``as-written/<scene>-attention.pt``)
+  without             beta = 0 (no attention loss; ``<scene>-attention-beta0.pt``, recipe fast's schedule)
+all in the checkpoint folder (``--checkpoints``, default the package's). ``--train`` first trains the
+beta = 0 networks that are missing there or were trained on another schedule (resumable). The metric is
+the mean absolute error of [dx, dy, vx, vy] at t_obs + 1 on each fold's test split (lower is better);
+beside it the val split's attention health from each checkpoint (TV distance from uniform).
 """
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import torch
 
-from avgcn.checkpoint import PACKAGE_CHECKPOINTS, default_checkpoint
+from avgcn.checkpoint import PACKAGE_CHECKPOINTS
 from avgcn.config import SCENES
 from avgcn.data import load_split
 from avgcn.models.attention import load_attention
 from avgcn.reference import PAPER_TABLE1
 from avgcn.report import text_table
 from avgcn.results import markdown, write_result
-from avgcn.train import ATTENTION_RECIPES, AttentionTrainConfig, motion_mae, train_attention
+from avgcn.train import ATTENTION_RECIPES, AttentionTrainConfig, last_path, motion_mae, train_attention
+
+NETWORKS = {  # column -> file in the checkpoint folder
+    "chosen_sigma": "{scene}-attention.pt",
+    "learned_sigma": "as-written/{scene}-attention.pt",
+    "beta0": "{scene}-attention-beta0.pt",
+}
+
+
+def beta0_config(scene: str, recipe: str) -> AttentionTrainConfig:
+    """The beta = 0 network of ``scene``: no gaze, no attention loss, the recipe's schedule."""
+    settings = {k: v for k, v in ATTENTION_RECIPES[recipe].items() if k != "sigma"}  # sigma: unused without the loss
+    return AttentionTrainConfig(scene, gaze="none", beta=0.0, **settings)
+
+
+def needs_training(path: Path, cfg: AttentionTrainConfig) -> bool:
+    """Missing, or trained on another schedule than ``cfg``'s (epochs, learning rate, early stopping)."""
+    if not path.exists():
+        return True
+    tc = torch.load(path, map_location="cpu", weights_only=True)["meta"]["train_config"]
+    return any(tc.get(k) != getattr(cfg, k) for k in ("epochs", "lr", "patience"))
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -27,33 +53,51 @@ def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", required=True)
     p.add_argument("--scenes", nargs="+", default=list(SCENES))
+    p.add_argument("--checkpoints", type=Path, default=PACKAGE_CHECKPOINTS)
     p.add_argument("--train", action="store_true")
-    p.add_argument("--recipe", default="fast")
+    p.add_argument("--recipe", default="fast", help="the schedule of the beta = 0 networks --train trains")
     p.add_argument("--out", default="results/table1")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
 
     for scene in args.scenes if args.train else []:
-        beta0 = PACKAGE_CHECKPOINTS / f"{scene}-attention-beta0.pt"
-        if not beta0.exists():
-            train_attention(AttentionTrainConfig(scene, gaze="none", beta=0.0, **ATTENTION_RECIPES[args.recipe]), args.data, beta0)
+        beta0, cfg = args.checkpoints / NETWORKS["beta0"].format(scene=scene), beta0_config(scene, args.recipe)
+        if needs_training(beta0, cfg):
+            train_attention(cfg, args.data, beta0, quiet=True, resume=last_path(beta0).exists())
     rows, doc = [], {}
     for scene in args.scenes:
-        beta0 = PACKAGE_CHECKPOINTS / f"{scene}-attention-beta0.pt"
         test = load_split(args.data, scene, "test")
-        with_net, with_meta = load_attention(default_checkpoint(scene, "attention"))
-        without_net, _ = load_attention(beta0)
-        ours = (motion_mae(with_net, test), motion_mae(without_net, test))
-        doc[scene] = {"with_attention_loss": ours[0], "without_attention_loss": ours[1],
-                      "gaze_source": with_meta["gaze_source"], "paper": PAPER_TABLE1[scene]}
-        rows.append([scene, f"{ours[0]:.4f}", f"{ours[1]:.4f}", *(f"{v:.3f}" for v in PAPER_TABLE1[scene])])
-    avg = [sum(doc[s][k] for s in doc) / len(doc) for k in ("with_attention_loss", "without_attention_loss")]
-    rows.append(["AVG", f"{avg[0]:.4f}", f"{avg[1]:.4f}", *(f"{v:.3f}" for v in PAPER_TABLE1["average"])])
-    table = text_table(["scene", "with (beta=0.5, proxy gaze)", "without (beta=0)", "paper with", "paper without"], rows)
-    title = ("One-step motion MAE of the attention network on each test split ([dx, dy] in m per step, "
-             "[vx, vy] in m/s); with = PROXY gaze (not human gaze), beta 0.5")
+        doc[scene] = {"paper": PAPER_TABLE1[scene]}
+        for col, name in NETWORKS.items():
+            net, meta = load_attention(args.checkpoints / name.format(scene=scene))
+            health = meta.get("val_health") or {}
+            doc[scene][col] = {"motion_mae": motion_mae(net, test), "val_tv_uniform": health.get("tv_uniform"),
+                               "sigma_median": health.get("sigma_q50") if col != "beta0" else None,  # no gaze target: sigma unused
+                               "epochs": meta.get("epoch"),
+                               "train_config": meta.get("train_config"), "gaze_source": meta.get("gaze_source")}
+        rows.append([scene, *(cell(doc[scene][c]) for c in NETWORKS), *(f"{v:.3f}" for v in PAPER_TABLE1[scene])])
+    avg = {c: sum(doc[s][c]["motion_mae"] for s in args.scenes) / len(args.scenes) for c in NETWORKS}
+    doc["average"] = {c: {"motion_mae": v} for c, v in avg.items()}
+    rows.append(["AVG", *(f"{avg[c]:.4f}" for c in NETWORKS), *(f"{v:.3f}" for v in PAPER_TABLE1["average"])])
+    table = text_table(["scene", "with, chosen sigma", "with, learned sigma", "without (beta=0)",
+                        "paper with", "paper without"], rows)
+    title = ("One-step motion MAE of the attention network on each test split ([dx, dy] in m per step, [vx, vy] in m/s; "
+             "lower is better); with = beta 0.5 on PROXY gaze (not human gaze), chosen sigma bounded:0.5,2 (recipe fast) "
+             "or the paper's learned sigma (recipe as-written); in brackets the attention's TV distance from uniform "
+             "on the val split (from the checkpoint; below 0.05: collapsed) and the median sigma (m)")
     print(title + "\n" + table)
-    write_result(args.out, doc, markdown("python scripts/table1.py --data DATA", table, title), final_newline=False)
+    cmd = "python scripts/table1.py --data DATA"
+    write_result(args.out, doc, markdown(cmd, table, title), final_newline=False)
+
+
+def cell(entry: dict) -> str:
+    """``0.0721 (TV 0.37, σ 2.0)``: the motion error, then the val health where the checkpoint has it."""
+    extra = []
+    if entry["val_tv_uniform"] is not None:
+        extra.append(f"TV {entry['val_tv_uniform']:.2f}")
+    if entry["sigma_median"] is not None:
+        extra.append(f"σ {entry['sigma_median']:.1f}")
+    return f"{entry['motion_mae']:.4f}" + (f" ({', '.join(extra)})" if extra else "")
 
 
 if __name__ == "__main__":
