@@ -2,7 +2,8 @@
 
 A result is ``STEM.json`` (the document) and ``STEM.md`` (the command that made it, then its
 table), both written atomically. ``python -m avgcn.results eval-table STEM PROTOCOL COMMAND`` writes
-STEM.md for STEM.json, an ``avgcn eval --format json`` document (what make_results.sh runs).
+STEM.md for STEM.json, an ``avgcn eval --format json`` document (what make_results.sh runs; with
+``--train-seeds`` too).
 """
 from __future__ import annotations
 
@@ -35,7 +36,7 @@ def write_result(stem: str | Path, doc: dict | None, md: str, final_newline: boo
 
 def main(argv: list[str] | None = None) -> None:
     """``eval-table STEM PROTOCOL COMMAND``: STEM.md from the eval document STEM.json."""
-    from avgcn.report import eval_table
+    from avgcn.report import eval_table, train_seeds_table
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="what", required=True)
@@ -46,7 +47,8 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     stem = Path(args.stem)
     doc = json.loads(stem.with_suffix(".json").read_text())
-    write_result(stem, None, markdown(args.command, eval_table(doc, args.protocol)))
+    render = train_seeds_table if "train_seeds" in doc else eval_table
+    write_result(stem, None, markdown(args.command, render(doc, args.protocol)))
 
 
 if __name__ == "__main__":

@@ -13,14 +13,13 @@ run() {  # [TABLE_PROTOCOL=both] run NAME CMD...: the JSON document in NAME.json
 }
 # Table 2 / Table 3: AVGCN and its ablations, paper numbers beside ours
 run table2_3 avgcn eval --model avgcn --variant all --scene all --samples 20 --seed 0 --data "$data"
-# the paired differences AGCN - GCN and AVGCN - VGCN per fold (training seed 0: one pair each, no spread)
-text() {  # text NAME CMD...: the command and its printed table in NAME.md
-  local name=$1; shift
-  { echo "\`$*\`"; echo; echo '```'; "$@"; echo '```'; } > "results/$name.md.tmp" && mv "results/$name.md.tmp" "results/$name.md"
-}
-text paired_seed0 avgcn eval --model avgcn --variant all --scene all --train-seeds 0 --checkpoint avgcn/checkpoints --data "$data"
-# VGCN over training seeds 0 and 1 on the folds where both are committed
-text train_seeds_vgcn avgcn eval --model avgcn --variant vgcn --scene eth,hotel,univ --train-seeds 0,1 --checkpoint avgcn/checkpoints --data "$data"
+# over training seeds 0, 1, 2 (avgcn/checkpoints, its seed1/ and seed2/): mean ± std, each seed, the paired
+# differences AGCN - GCN and AVGCN - VGCN per fold, attention health; both best-of-20 protocols
+TABLE_PROTOCOL=both run train_seeds avgcn eval --model avgcn --variant all --scene all --train-seeds 0,1,2 \
+  --checkpoint avgcn/checkpoints --data "$data"
+# the fidelity row: the paper's recipe as written (learned sigma, Adam 1e-4, 200 epochs, no variety loss), zara1
+run fidelity_zara1 avgcn eval --model avgcn --variant all --scene zara1 --samples 20 --seed 0 \
+  --checkpoint avgcn/checkpoints/as-written --data "$data"
 # the same over evaluation seeds 0-4: how much the sampling alone moves the numbers
 run table2_3_seeds5 avgcn eval --model avgcn --variant all --scene all --samples 20 --seed 0 --seeds 5 --data "$data"
 # AVGCN in the canonical frame on every fold (the first choice, before --frame auto; docs/results.md)

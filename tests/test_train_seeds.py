@@ -75,3 +75,14 @@ def test_cli_train_seeds(root, data_dir):
                   "--checkpoint", str(root), "--data", str(data_dir))
     assert_one_line_error(missing, "seed3", "training seed 3")
     assert_one_line_error(run("eval", "-m", "cv", "--train-seeds", "0", "--data", str(data_dir)), "cv")
+
+
+def test_results_table_of_a_train_seeds_document(root, data_dir, tmp_path):
+    """make_results.sh renders the .md from the JSON (string seed keys after the round trip)."""
+    from avgcn import results
+
+    doc = report.run_train_seeds_eval(["avgcn:agcn"], ["eth"], data_dir, 3, [0], [0, 1], {"checkpoint": root, "allow_other_fold": True})
+    (tmp_path / "ts.json").write_text(report.to_json(doc))
+    results.main(["eval-table", str(tmp_path / "ts"), "both", "avgcn eval ..."])
+    md = (tmp_path / "ts.md").read_text()
+    assert md.startswith("`avgcn eval ...`") and report.train_seeds_table(doc, "both") in md
