@@ -5,9 +5,10 @@
 Three attention networks per fold, all on PROXY gaze (not human gaze, docs/attention.md):
   with, chosen sigma  beta = 0.5, sigma bounded:0.5,2 (recipe fast; ``<scene>-attention.pt``)
   with, learned sigma beta = 0.5, the paper's learned sigma (recipe as-written; ``as-written/<scene>-attention.pt``)
-  without             beta = 0 (no attention loss; ``<scene>-attention-beta0.pt``, recipe fast's schedule)
-all in the checkpoint folder (``--checkpoints``, default the package's). ``--train`` first trains the
-beta = 0 networks that are missing there or were trained on another schedule (resumable). The metric is
+  without             beta = 0 (no attention loss; ``<scene>-attention-beta0.pt``)
+all in the checkpoint folder (``--checkpoints``, default the package's); a fold without one of them gets
+n/a in its column. The committed beta = 0 networks are v0.3.0's (20 epochs); ``--train`` first
+retrains those that are missing or on another schedule than the recipe's (resumable). The metric is
 the mean absolute error of [dx, dy, vx, vy] at t_obs + 1 on each fold's test split (lower is better);
 beside it the val split's attention health from each checkpoint (TV distance from uniform).
 """
@@ -69,6 +70,9 @@ def main(argv: list[str] | None = None) -> None:
         test = load_split(args.data, scene, "test")
         doc[scene] = {"paper": PAPER_TABLE1[scene]}
         for col, name in NETWORKS.items():
+            if not (args.checkpoints / name.format(scene=scene)).exists():
+                doc[scene][col] = None
+                continue
             net, meta = load_attention(args.checkpoints / name.format(scene=scene))
             health = meta.get("val_health") or {}
             doc[scene][col] = {"motion_mae": motion_mae(net, test), "val_tv_uniform": health.get("tv_uniform"),
@@ -76,9 +80,12 @@ def main(argv: list[str] | None = None) -> None:
                                "epochs": meta.get("epoch"),
                                "train_config": meta.get("train_config"), "gaze_source": meta.get("gaze_source")}
         rows.append([scene, *(cell(doc[scene][c]) for c in NETWORKS), *(f"{v:.3f}" for v in PAPER_TABLE1[scene])])
-    avg = {c: sum(doc[s][c]["motion_mae"] for s in args.scenes) / len(args.scenes) for c in NETWORKS}
+    # the average only over all folds (a column with a missing fold has none)
+    avg = {c: (None if any(doc[s][c] is None for s in args.scenes) else
+               sum(doc[s][c]["motion_mae"] for s in args.scenes) / len(args.scenes)) for c in NETWORKS}
     doc["average"] = {c: {"motion_mae": v} for c, v in avg.items()}
-    rows.append(["AVG", *(f"{avg[c]:.4f}" for c in NETWORKS), *(f"{v:.3f}" for v in PAPER_TABLE1["average"])])
+    rows.append(["AVG", *("n/a" if avg[c] is None else f"{avg[c]:.4f}" for c in NETWORKS),
+                 *(f"{v:.3f}" for v in PAPER_TABLE1["average"])])
     table = text_table(["scene", "with, chosen sigma", "with, learned sigma", "without (beta=0)",
                         "paper with", "paper without"], rows)
     title = ("One-step motion MAE of the attention network on each test split ([dx, dy] in m per step, [vx, vy] in m/s; "
@@ -90,8 +97,10 @@ def main(argv: list[str] | None = None) -> None:
     write_result(args.out, doc, markdown(cmd, table, title), final_newline=False)
 
 
-def cell(entry: dict) -> str:
+def cell(entry: dict | None) -> str:
     """``0.0721 (TV 0.37, σ 2.0)``: the motion error, then the val health where the checkpoint has it."""
+    if entry is None:
+        return "n/a"
     extra = []
     if entry["val_tv_uniform"] is not None:
         extra.append(f"TV {entry['val_tv_uniform']:.2f}")
