@@ -1,14 +1,19 @@
 #!/usr/bin/env bash
 # Regenerate the committed results/ tables from the committed checkpoints.
 #   bash scripts/make_results.sh DATA_DIR SGAN_DIR [STGCNN_DIR]   (STGCNN_DIR default: SGAN_DIR/social-stgcnn)
+#   ONLY="table2_3 table1" bash scripts/make_results.sh ...       (only those results, by file name)
 set -euo pipefail
 data=${1:?usage: make_results.sh DATA_DIR SGAN_DIR [STGCNN_DIR]}
 sgan=${2:?usage: make_results.sh DATA_DIR SGAN_DIR [STGCNN_DIR]}
 stgcnn=${3:-$sgan/social-stgcnn}
 mkdir -p results
+want() {  # want NAME: whether to make results/NAME (all unless $ONLY names some)
+  [[ -z "${ONLY:-}" || " $ONLY " == *" $1 "* ]]
+}
 run() {  # [TABLE_PROTOCOL=both] run NAME CMD...: the JSON document in NAME.json, its table (and the command) in NAME.md
   local name=$1; shift
-  "$@" --format json > "results/$name.json"
+  want "$name" || return 0
+  "$@" --format json > "results/$name.json.tmp" && mv "results/$name.json.tmp" "results/$name.json"
   python -m avgcn.results eval-table "results/$name" "${TABLE_PROTOCOL:-window}" "$*"
 }
 # Table 2 / Table 3: AVGCN and its ablations, paper numbers beside ours
@@ -31,6 +36,6 @@ run comparison avgcn eval --model cv,sgan,avgcn --sgan-dir "$sgan" --scene all -
 # deterministic prediction, miss rate, collisions, KDE-NLL (docs/fair_comparison.md)
 TABLE_PROTOCOL=both run fair_comparison avgcn eval --model cv,sgan,stgcnn,avgcn --scene all --protocol both \
   --metrics all --sgan-dir "$sgan" --stgcnn-dir "$stgcnn" --data "$data"
-python scripts/reproduce_stgcnn.py --stgcnn-dir "$stgcnn" --data "$data"
-python scripts/table1.py --data "$data"
-python scripts/sweep_field_angle.py --data "$data"
+if want stgcnn_reproduction; then python scripts/reproduce_stgcnn.py --stgcnn-dir "$stgcnn" --data "$data"; fi
+if want table1; then python scripts/table1.py --data "$data"; fi
+if want field_angle_sweep; then python scripts/sweep_field_angle.py --data "$data"; fi
