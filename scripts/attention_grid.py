@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -133,7 +134,7 @@ def report(out: Path, todo: list[tuple[str, str, int]], stem: str) -> None:
              "the field); s/epoch = the last epoch's training pass (wall clock, machine shared)")
     print(title + "\n" + table)
     write_result(stem, {"out": str(out), "jobs": recs},
-                 markdown(f"python scripts/attention_grid.py --out {out} --report {stem}", table, title))
+                 markdown("python scripts/attention_grid.py " + " ".join(sys.argv[1:]), table, title))
 
 
 def main() -> None:
