@@ -55,6 +55,11 @@ def finished(path: Path) -> bool:
     return done >= tc["epochs"] or stops_early(tc.get("patience", 0), done, ck["best"].get("epoch", 0))
 
 
+def committed(root: Path | None, kind: str, scene: str, seed: int) -> bool:
+    """Whether the job's checkpoint is already in the committed tree ``root`` (same layout)."""
+    return root is not None and path_of(root, kind, scene, seed).is_file()
+
+
 def alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -90,7 +95,8 @@ def run_job(args, kind: str, scene: str, seed: int) -> dict:
     if kind == "attention":
         cfg = AttentionTrainConfig(scene, seed=seed, **recipe_settings(args.recipe, ATTENTION_RECIPES))
         return train_attention(cfg, args.data, path, resume=resume, quiet=True)
-    att = str(path_of(out, "attention", scene, seed)) if kind in ATTENTION_VARIANTS else ""
+    att_root = args.committed if committed(args.committed, "attention", scene, seed) else out
+    att = str(path_of(att_root, "attention", scene, seed)) if kind in ATTENTION_VARIANTS else ""
     cfg = PredictorTrainConfig(scene, variant=kind, seed=seed, attention_checkpoint=att, extra={"recipe": args.recipe},
                                **recipe_settings(args.recipe, RECIPES))
     return train_predictor(cfg, args.data, path, resume=resume, quiet=True)
@@ -145,13 +151,15 @@ def main() -> None:
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--keep", nargs="*", default=["0:gcn", "0:vgcn"],
                    help="SEED:KIND or SEED:KIND:SCENE jobs not to train (default: seed 0's committed GCN and VGCN)")
+    p.add_argument("--committed", type=Path, default=None, metavar="ROOT",
+                   help="a checkpoint tree (e.g. avgcn/checkpoints): its jobs are done, its attention networks used")
     p.add_argument("--recipe", default="fast", choices=list(RECIPES), help="the training recipe (avgcn.train.RECIPES)")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--report", metavar="STEM", help="train nothing: print the state of every job, write STEM.json/.md")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     out = Path(args.out)
-    todo = jobs(args.scenes, args.seeds, set(args.keep))
+    todo = [j for j in jobs(args.scenes, args.seeds, set(args.keep)) if not committed(args.committed, *j)]
     if args.report:
         return report(out, todo, args.report)
     if not args.data:
@@ -162,7 +170,8 @@ def main() -> None:
         pending = [j for j in todo if not finished(path_of(out, *j))]
         if not pending:
             break
-        ready = [j for j in pending if j[0] not in ATTENTION_VARIANTS or finished(path_of(out, "attention", j[1], j[2]))]
+        ready = [j for j in pending if j[0] not in ATTENTION_VARIANTS or finished(path_of(out, "attention", j[1], j[2]))
+                 or committed(args.committed, "attention", j[1], j[2])]
         job = next((j for j in ready if claim(claims, "-".join(map(str, j)))), None)
         if job is None:  # every ready job is another worker's: wait for one to finish
             time.sleep(30)
