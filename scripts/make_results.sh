@@ -20,8 +20,8 @@ run() {  # [TABLE_PROTOCOL=both] run NAME CMD...: the JSON document in NAME.json
 run table2_3 avgcn eval --model avgcn --variant all --scene all --samples 20 --seed 0 --data "$data"
 # over training seeds (avgcn/checkpoints, its seed1/): mean ± std, each seed, the paired differences
 # AGCN - GCN and AVGCN - VGCN per fold, attention health; both best-of-20 protocols. Committed: seeds 0
-# and 1 of eth, hotel, univ, zara1 (zara2's seed 1 and seed 2 are not trained: docs/attention.md)
-TABLE_PROTOCOL=both run train_seeds avgcn eval --model avgcn --variant all --scene eth,hotel,univ,zara1 \
+# and 1 of every fold (seed 2 is not trained: docs/attention.md)
+TABLE_PROTOCOL=both run train_seeds avgcn eval --model avgcn --variant all --scene all \
   --train-seeds 0,1 --checkpoint avgcn/checkpoints --data "$data"
 # the fidelity row: the paper's recipe as written (learned sigma, Adam 1e-4, 200 epochs, no variety loss), zara1
 run fidelity_zara1 avgcn eval --model avgcn --variant all --scene zara1 --samples 20 --seed 0 \
