@@ -280,8 +280,8 @@ HEALTH_FIGURES = {  # name in the train-seeds report -> (split, part of the netw
 
 def _health_stats(by_seed: dict[int, dict], scenes: Sequence[str]) -> dict:
     """Attention health over training seeds, per scene and on average (the mean over scenes per seed):
-    ``{scene | "average": {figure: seed_stats}}`` for the figures of HEALTH_FIGURES; empty for a model
-    without attention (GCN, VGCN)."""
+    ``{scene | "average": {figure: seed_stats}}`` for the figures of HEALTH_FIGURES that every seed has
+    (GCN and VGCN: only their adjacency's; empty for a model with no health figures)."""
     out: dict = {}
     for scene in scenes:
         figures = {}
