@@ -1,7 +1,7 @@
 """Train the attention networks and the predictors of every fold and training seed (issue #11).
 
 Jobs, seed by seed in the order given: the attention network of every fold, then the predictors of
-every fold (GCN, VGCN, AGCN, AVGCN; AGCN and AVGCN with the fold's attention network of the same
+every fold (GCN, AGCN, VGCN, AVGCN; AGCN and AVGCN with the fold's attention network of the same
 seed), skipping the ``--keep`` jobs (default: seed 0's GCN and VGCN, committed and not changed by the
 attention work). Recipe ``fast`` by default (its attention part: sigma, epochs, early stopping); ``--recipe as-written``
 trains the fidelity row (learned sigma, Adam 1e-4, 200 epochs, no variety loss).
@@ -11,7 +11,8 @@ done, nor taken by a live worker, nor waiting for its attention network (a claim
 OUT/.claims/JOB holding the worker's pid). Every training resumes from its .last file, so a killed
 worker loses at most one epoch; rerun the same command to continue.
 
-    PYTHONPATH=. nice -n 10 python scripts/attention_grid.py --data DATA --out staging/att-grid   # one per worker
+    PYTHONPATH=. nice -n 10 python scripts/attention_grid.py --data DATA --out staging/att-grid \
+        --committed avgcn/checkpoints     # one per worker; --committed: the checkpoints already committed are done
 """
 from __future__ import annotations
 
