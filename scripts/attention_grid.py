@@ -103,42 +103,50 @@ def run_job(args, kind: str, scene: str, seed: int) -> dict:
     return train_predictor(cfg, args.data, path, resume=resume, quiet=True)
 
 
-def job_record(out: Path, kind: str, scene: str, seed: int) -> dict:
-    """What a job's files say: state (complete, early stop, partial, not started), epochs done, the
-    best epoch and its val figures and health, the training pass's seconds per epoch."""
+def job_record(out: Path, kind: str, scene: str, seed: int, root: Path | None = None) -> dict:
+    """What a job's files say: state (complete, early stop, partial, not started; ``committed`` when only the
+    checkpoint in ``root`` is left, without its .last file), epochs done, the best epoch and its val figures
+    and health, the training pass's seconds per epoch."""
     path = path_of(out, kind, scene, seed)
     rec: dict = {"kind": kind, "scene": scene, "seed": seed, "state": "not started"}
-    if not last_path(path).is_file():
+    if last_path(path).is_file():
+        ck = torch.load(last_path(path), map_location="cpu", weights_only=True)
+        done, tc, best = ck["meta"]["epoch"], ck["meta"]["train_config"], ck["best"]
+        rec["state"] = ("complete" if done >= tc["epochs"] else
+                        "early stop" if stops_early(tc.get("patience", 0), done, best.get("epoch", 0)) else "partial")
+        spe = ck["meta"].get("seconds_per_epoch")
+    elif committed(root, kind, scene, seed):  # the best epoch's checkpoint only: how many epochs ran is not kept
+        best = torch.load(path_of(root, kind, scene, seed), map_location="cpu", weights_only=True)["meta"]
+        done, tc, spe = None, best["train_config"], best.get("seconds_per_epoch")
+        rec["state"] = "committed"
+    else:
         return rec
-    ck = torch.load(last_path(path), map_location="cpu", weights_only=True)
-    done, tc, best = ck["meta"]["epoch"], ck["meta"]["train_config"], ck["best"]
-    rec["state"] = ("complete" if done >= tc["epochs"] else "early stop" if stops_early(tc.get("patience", 0), done, best.get("epoch", 0))
-                    else "partial")
     health = best.get("val_health") or {}
     health = health.get("attention", health)  # a predictor's: its attention before the field
     rec.update(epochs_done=done, epochs=tc["epochs"], best_epoch=best.get("epoch"),
                val=best.get("val_motion_mae") if kind == "attention" else best.get("val_ade"),
-               val_tv=health.get("tv_uniform"), sigma_q50=health.get("sigma_q50"),
-               seconds_per_epoch=ck["meta"].get("seconds_per_epoch"))
+               val_tv=health.get("tv_uniform"), sigma_q50=health.get("sigma_q50"), seconds_per_epoch=spe)
     return rec
 
 
-def report(out: Path, todo: list[tuple[str, str, int]], stem: str) -> None:
-    """Print and write (STEM.json, STEM.md) the state of every job of the grid."""
+def report(out: Path, todo: list[tuple[str, str, int]], stem: str, root: Path | None = None) -> None:
+    """Print and write (STEM.json, STEM.md) the state of every job of the grid (``root``: the committed tree)."""
     from avgcn.report import text_table
     from avgcn.results import markdown, write_result
 
-    recs = [job_record(out, *j) for j in todo]
+    recs = [job_record(out, *j, root=root) for j in todo]
     def f(x, fmt):
         return "" if x is None else format(x, fmt)
-    rows = [[r["kind"], r["scene"], r["seed"], r["state"], f"{r.get('epochs_done', '')}/{r.get('epochs', '')}",
+    rows = [[r["kind"], r["scene"], r["seed"], r["state"],
+             f"{'?' if r.get('epochs_done') is None and 'epochs' in r else r.get('epochs_done', '')}/{r.get('epochs', '')}",
              r.get("best_epoch", ""), f(r.get("val"), ".4f"), f(r.get("val_tv"), ".3f"), f(r.get("sigma_q50"), ".2f"),
              f(r.get("seconds_per_epoch"), ".1f")] for r in recs]
     table = text_table(["job", "scene", "seed", "state", "epochs", "best", "val (motion MAE | ADE)", "val TV",
                         "sigma q50", "s/epoch"], rows)
     title = ("Every job of the grid from its .last file: val = the attention network's motion MAE or the "
              "predictor's best-of-20 ADE at the best epoch; val TV = the attention's distance from uniform (before "
-             "the field); s/epoch = the last epoch's training pass (wall clock, machine shared)")
+             "the field); s/epoch = the last epoch's training pass (wall clock, machine shared); state committed: only "
+             "the committed checkpoint is left (its best epoch; how many epochs ran is not kept)")
     print(title + "\n" + table)
     write_result(stem, {"out": str(out), "jobs": recs},
                  markdown("python scripts/attention_grid.py " + " ".join(sys.argv[1:]), table, title))
@@ -156,13 +164,14 @@ def main() -> None:
                    help="a checkpoint tree (e.g. avgcn/checkpoints): its jobs are done, its attention networks used")
     p.add_argument("--recipe", default="fast", choices=list(RECIPES), help="the training recipe (avgcn.train.RECIPES)")
     p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--report", metavar="STEM", help="train nothing: print the state of every job, write STEM.json/.md")
+    p.add_argument("--report", metavar="STEM", help="train nothing: print the state of every job (with --committed, a job without its .last file from its committed checkpoint), write STEM.json/.md")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     out = Path(args.out)
-    todo = [j for j in jobs(args.scenes, args.seeds, set(args.keep)) if not committed(args.committed, *j)]
-    if args.report:
-        return report(out, todo, args.report)
+    todo = jobs(args.scenes, args.seeds, set(args.keep))
+    if args.report:  # every job, the committed ones from their checkpoint where no .last file is left
+        return report(out, todo, args.report, args.committed)
+    todo = [j for j in todo if not committed(args.committed, *j)]
     if not args.data:
         p.error("--data is needed to train")
     claims = out / ".claims"

@@ -1,8 +1,12 @@
-"""scripts/attention_grid.py: the job list of the seed grid (order, --keep, --committed)."""
+"""scripts/attention_grid.py: the job list of the seed grid (order, --keep, --committed), its report."""
 from __future__ import annotations
 
 import sys
 from pathlib import Path
+
+import torch
+
+from avgcn.checkpoint import PACKAGE_CHECKPOINTS
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 import attention_grid as grid  # noqa: E402
@@ -18,3 +22,14 @@ def test_jobs_order_keep_and_committed(tmp_path):
     assert grid.committed(tmp_path, "gcn", "eth", 1) and not grid.committed(tmp_path, "gcn", "eth", 0)
     assert not grid.committed(None, "gcn", "eth", 1)
     assert grid.path_of(tmp_path, "agcn", "zara1", 0) == tmp_path / "zara1-agcn.pt"
+
+
+def test_report_reads_a_committed_checkpoint_without_its_last_file(tmp_path):
+    rec = grid.job_record(tmp_path, "agcn", "zara2", 1, root=PACKAGE_CHECKPOINTS)
+    meta = torch.load(PACKAGE_CHECKPOINTS / "seed1" / "zara2-agcn.pt", weights_only=True)["meta"]
+    assert rec["state"] == "committed" and rec["epochs_done"] is None and rec["epochs"] == 60
+    assert rec["best_epoch"] == meta["epoch"] and rec["val"] == meta["val_ade"]
+    assert rec["val_tv"] == meta["val_health"]["attention"]["tv_uniform"] >= 0.15
+    assert grid.job_record(tmp_path, "agcn", "zara2", 1)["state"] == "not started"  # no committed tree given
+    att = grid.job_record(tmp_path, "attention", "zara2", 1, root=PACKAGE_CHECKPOINTS)
+    assert att["val"] is not None and att["sigma_q50"] is not None
