@@ -18,11 +18,10 @@ run() {  # [TABLE_PROTOCOL=both] run NAME CMD...: the JSON document in NAME.json
 }
 # Table 2 / Table 3: AVGCN and its ablations, paper numbers beside ours
 run table2_3 avgcn eval --model avgcn --variant all --scene all --samples 20 --seed 0 --data "$data"
-# over training seeds (avgcn/checkpoints, its seed1/): mean ± std, each seed, the paired differences
-# AGCN - GCN and AVGCN - VGCN per fold, attention health; both best-of-20 protocols. Committed: seeds 0
-# and 1 of every fold (seed 2 is not trained: docs/attention.md)
+# over training seeds (avgcn/checkpoints, its seed1/ and seed2/): mean ± std, each seed, the paired
+# differences AGCN - GCN and AVGCN - VGCN per fold, attention health; both best-of-20 protocols
 TABLE_PROTOCOL=both run train_seeds avgcn eval --model avgcn --variant all --scene all \
-  --train-seeds 0,1 --checkpoint avgcn/checkpoints --data "$data"
+  --train-seeds 0,1,2 --checkpoint avgcn/checkpoints --data "$data"
 # the fidelity row: the paper's recipe as written (learned sigma, Adam 1e-4, 200 epochs, no variety loss), zara1
 run fidelity_zara1 avgcn eval --model avgcn --variant all --scene zara1 --samples 20 --seed 0 \
   --checkpoint avgcn/checkpoints/as-written --data "$data"
