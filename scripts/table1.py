@@ -26,7 +26,7 @@ from avgcn.models.attention import load_attention
 from avgcn.reference import PAPER_TABLE1
 from avgcn.report import text_table
 from avgcn.results import markdown, write_result
-from avgcn.train import ATTENTION_RECIPES, AttentionTrainConfig, last_path, motion_mae, train_attention
+from avgcn.train import ATTENTION_RECIPES, AttentionTrainConfig, last_path, motion_mae, stops_early, train_attention
 
 NETWORKS = {  # column -> file in the checkpoint folder
     "chosen_sigma": "{scene}-attention.pt",
@@ -42,11 +42,18 @@ def beta0_config(scene: str, recipe: str) -> AttentionTrainConfig:
 
 
 def needs_training(path: Path, cfg: AttentionTrainConfig) -> bool:
-    """Missing, or trained on another schedule than ``cfg``'s (epochs, learning rate, early stopping)."""
+    """Missing, trained on another schedule than ``cfg``'s (epochs, learning rate, early stopping), or a
+    training interrupted before its end (its .last file says so; the best checkpoint is written on the way)."""
     if not path.exists():
         return True
     tc = torch.load(path, map_location="cpu", weights_only=True)["meta"]["train_config"]
-    return any(tc.get(k) != getattr(cfg, k) for k in ("epochs", "lr", "patience"))
+    if any(tc.get(k) != getattr(cfg, k) for k in ("epochs", "lr", "patience")):
+        return True
+    if not last_path(path).exists():
+        return False
+    ck = torch.load(last_path(path), map_location="cpu", weights_only=True)
+    done = ck["meta"]["epoch"]
+    return not (done >= cfg.epochs or stops_early(cfg.patience, done, ck["best"].get("epoch", 0)))
 
 
 def main(argv: list[str] | None = None) -> None:
