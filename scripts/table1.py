@@ -7,8 +7,8 @@ Three attention networks per fold, all on PROXY gaze (not human gaze, docs/atten
   with, learned sigma beta = 0.5, the paper's learned sigma (recipe as-written; ``as-written/<scene>-attention.pt``)
   without             beta = 0 (no attention loss; ``<scene>-attention-beta0.pt``)
 all in the checkpoint folder (``--checkpoints``, default the package's); a fold without one of them gets
-n/a in its column. The committed beta = 0 networks are v0.3.0's (20 epochs); ``--train`` first
-retrains those that are missing or on another schedule than the recipe's (resumable). The metric is
+n/a in its column. The committed beta = 0 networks are on the fast recipe's schedule (v0.6.0); ``--train``
+first (re)trains those that are missing, unfinished or on another schedule than the recipe's (resumable). The metric is
 the mean absolute error of [dx, dy, vx, vy] at t_obs + 1 on each fold's test split (lower is better);
 beside it the val split's attention health from each checkpoint (TV distance from uniform).
 """
