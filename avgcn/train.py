@@ -109,6 +109,16 @@ def last_path(out: str | Path) -> Path:
     return Path(out).with_name(Path(out).name + ".last")
 
 
+def training_finished(out: str | Path) -> bool:
+    """Whether the training writing ``OUT`` has ended, as its .last file says: all epochs, or stopped early
+    (``OUT`` itself is written at each better epoch on the way, so it alone says nothing)."""
+    if not last_path(out).is_file():
+        return False
+    ck = torch.load(last_path(out), map_location="cpu", weights_only=True)
+    done, tc = ck["meta"]["epoch"], ck["meta"]["train_config"]
+    return done >= tc["epochs"] or stops_early(tc.get("patience", 0), done, ck["best"].get("epoch", 0))
+
+
 def _resume_state(out: Path, kind: str, resume: bool, cfg):
     """The ``.last`` state of ``out`` to continue from, checked to be a training of ``cfg``."""
     last = last_path(out)

@@ -28,7 +28,7 @@ import torch
 from avgcn.checkpoint import seed_root
 from avgcn.config import ATTENTION_VARIANTS, SCENES, VARIANTS
 from avgcn.train import (ATTENTION_RECIPES, RECIPES, AttentionTrainConfig, PredictorTrainConfig, last_path,
-                         recipe_settings, stops_early, train_attention, train_predictor)
+                         recipe_settings, stops_early, train_attention, train_predictor, training_finished)
 
 LOG_FIELDS = ("epoch", "val_loss", "val_motion_mae", "val_ade", "val_fde")
 
@@ -45,15 +45,6 @@ def jobs(scenes: list[str], seeds: list[int], keep: set[str] = frozenset()) -> l
 
 def path_of(out: Path, kind: str, scene: str, seed: int) -> Path:
     return seed_root(out, seed) / f"{scene}-{kind}.pt"
-
-
-def finished(path: Path) -> bool:
-    """A training is done when its .last file says so (all epochs, or stopped early)."""
-    if not last_path(path).is_file():
-        return False
-    ck = torch.load(last_path(path), map_location="cpu", weights_only=True)
-    done, tc = ck["meta"]["epoch"], ck["meta"]["train_config"]
-    return done >= tc["epochs"] or stops_early(tc.get("patience", 0), done, ck["best"].get("epoch", 0))
 
 
 def committed(root: Path | None, kind: str, scene: str, seed: int) -> bool:
@@ -177,10 +168,10 @@ def main() -> None:
     claims = out / ".claims"
     claims.mkdir(parents=True, exist_ok=True)
     while True:
-        pending = [j for j in todo if not finished(path_of(out, *j))]
+        pending = [j for j in todo if not training_finished(path_of(out, *j))]
         if not pending:
             break
-        ready = [j for j in pending if j[0] not in ATTENTION_VARIANTS or finished(path_of(out, "attention", j[1], j[2]))
+        ready = [j for j in pending if j[0] not in ATTENTION_VARIANTS or training_finished(path_of(out, "attention", j[1], j[2]))
                  or committed(args.committed, "attention", j[1], j[2])]
         job = next((j for j in ready if claim(claims, "-".join(map(str, j)))), None)
         if job is None:  # every ready job is another worker's: wait for one to finish

@@ -26,7 +26,8 @@ from avgcn.models.attention import load_attention
 from avgcn.reference import PAPER_TABLE1
 from avgcn.report import text_table
 from avgcn.results import markdown, write_result
-from avgcn.train import ATTENTION_RECIPES, AttentionTrainConfig, last_path, motion_mae, stops_early, train_attention
+from avgcn.train import (ATTENTION_RECIPES, AttentionTrainConfig, last_path, motion_mae, train_attention,
+                         training_finished)
 
 NETWORKS = {  # column -> file in the checkpoint folder
     "chosen_sigma": "{scene}-attention.pt",
@@ -49,11 +50,7 @@ def needs_training(path: Path, cfg: AttentionTrainConfig) -> bool:
     tc = torch.load(path, map_location="cpu", weights_only=True)["meta"]["train_config"]
     if any(tc.get(k) != getattr(cfg, k) for k in ("epochs", "lr", "patience")):
         return True
-    if not last_path(path).exists():
-        return False
-    ck = torch.load(last_path(path), map_location="cpu", weights_only=True)
-    done = ck["meta"]["epoch"]
-    return not (done >= cfg.epochs or stops_early(cfg.patience, done, ck["best"].get("epoch", 0)))
+    return last_path(path).exists() and not training_finished(path)
 
 
 def main(argv: list[str] | None = None) -> None:
