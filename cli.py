@@ -725,6 +725,52 @@ def bench_cmd(
 from viz import DEFAULT_VIEWER_URL  # noqa: E402
 from viz.runs import DEFAULT_RULE, VizError, parse_window_list  # noqa: E402
 
+results_app = typer.Typer(
+    help="The figures of README.md and docs/*.md rendered from results/*.json (marked blocks; docs/results.md).",
+    no_args_is_help=True,
+)
+app.add_typer(results_app, name="results")
+RootOpt = Annotated[Path, typer.Option(
+    "--root", help="The repository root: README.md, docs/ and results/.")]
+
+
+def _doc_figures(root: Path, render: bool) -> None:
+    from avgcn import docfigures
+
+    if not (root / "results").is_dir() or not docfigures.doc_files(root):
+        raise DataError(f"{root}: not the repository root (no results/ folder or no README.md/docs/*.md)")
+    try:
+        found = docfigures.render_tree(root) if render else docfigures.check_tree(root)
+    except docfigures.FigureError as e:
+        raise DataError(str(e)) from None
+    total = docfigures.count_figures(root)
+    if render:
+        typer.echo(f"{total} marked figures and tables; {len(found)} rewritten")
+        for m in found:
+            typer.echo(f"  {m}")
+        return
+    for m in found:
+        typer.echo(f"error: {m}", err=True)
+    if found:
+        raise typer.Exit(1)
+    typer.echo(f"{total} marked figures and tables agree with results/")
+
+
+@results_app.command("check")
+@user_errors
+def results_check_cmd(root: RootOpt = Path(".")) -> None:
+    """Fail, naming file, line and figure, where a marked figure of README.md or docs/*.md differs from
+    the results file it cites."""
+    _doc_figures(root, render=False)
+
+
+@results_app.command("render")
+@user_errors
+def results_render_cmd(root: RootOpt = Path(".")) -> None:
+    """Rewrite every marked figure and table of README.md and docs/*.md from results/ (make_results.sh runs it)."""
+    _doc_figures(root, render=True)
+
+
 viz_app = typer.Typer(help="Rerun dashboard: record a scene's windows, predictions, attention and visual "
                       "fields into one .rrd (open it with `rerun FILE`).", no_args_is_help=True)
 app.add_typer(viz_app, name="viz")
