@@ -680,12 +680,14 @@ def eval_cmd(
                                              list(range(seed, seed + seeds)), report.parse_seeds(train_seeds),
                                              options, progress=True)
         _warn_if_not_release(data, scenes)
+        result = report.labelled(result, protocol.value)  # the JSON's top-level figures are the table's protocol
         typer.echo(report.to_json(result) if fmt is Format.json else report.train_seeds_table(result, protocol.value))
         return
     result = report.run_eval(models, scenes, resolve_data_dir(data), samples,
                              list(range(seed, seed + seeds)), options, progress=True, metrics=chosen,
                              kde_samples=kde_samples)
     _warn_if_not_release(data, scenes)
+    result = report.labelled(result, protocol.value)  # the JSON's top-level figures are the table's protocol
     typer.echo(report.to_json(result) if fmt is Format.json else report.eval_table(result, protocol.value))
 
 

@@ -45,6 +45,53 @@ def sha256_file(path: str | Path) -> str:
     return h.hexdigest()
 
 
+def portable_name(path: str | Path, data_dir: str | Path | None = None) -> str:
+    """A file's name that means the same on another machine (recordings, results and checkpoints never
+    carry absolute paths): relative to the package (``avgcn/checkpoints/zara1-avgcn.pt``) or to the data
+    folder, named by the folder (``eth_ucy/zara1/test/crowds_zara01.txt``); otherwise its folder and
+    name (``sgan-models/zara1_12_model.pt``). The sha256 beside it identifies the content."""
+    path = Path(path)
+    resolved = path.resolve()  # a relative path too: '../shared/datasets/eth_ucy/...' is under the data folder
+    roots = [Path(avgcn.__file__).resolve().parent] + ([Path(data_dir).resolve()] if data_dir else [])
+    for root in roots:
+        if resolved.is_relative_to(root):
+            return (Path(root.name) / resolved.relative_to(root)).as_posix()
+    if not path.is_absolute() and ".." not in path.parts:
+        return path.as_posix()
+    return (Path(resolved.parent.name) / resolved.name).as_posix()
+
+
+def portable_gaze(source: str, data_dir: str | Path | None = None) -> str:
+    """The gaze source with a gaze file's path made portable (``file:PATH``)."""
+    return f"file:{portable_name(source[5:], data_dir)}" if source.startswith("file:") else source
+
+
+def portable_folder(path: str | Path) -> str:
+    """A folder as a document records it: as given when relative, else by :func:`portable_name`
+    (an absolute path of this machine is never written)."""
+    return Path(path).as_posix() if not Path(path).is_absolute() else portable_name(path)
+
+
+def attention_name(attention: str | Path, out: str | Path) -> str:
+    """How the checkpoint ``out`` names the attention network it was trained with: as given when
+    relative, relative to ``out``'s folder when beside it or below, else :func:`portable_name`."""
+    attention = Path(attention)
+    if not attention.is_absolute():
+        return attention.as_posix()
+    folder = Path(out).resolve().parent
+    if attention.resolve().is_relative_to(folder):
+        return attention.resolve().relative_to(folder).as_posix()
+    return portable_name(attention)
+
+
+def attention_reference(attention: str | Path, out: str | Path, att_meta: dict) -> dict:
+    """``{"fold", "seed", "sha256", "file"}``: the attention network a predictor checkpoint was
+    trained with, by its fold and training seed (its metadata), its sha256 and :func:`attention_name`."""
+    tc = att_meta.get("train_config", {})
+    return {"fold": tc.get("scene"), "seed": tc.get("seed"), "sha256": sha256_file(attention),
+            "file": attention_name(attention, out)}
+
+
 def atomic_save(obj: dict, path: str | Path) -> None:
     """torch.save to a temporary file beside ``path``, then rename (never a half-written file)."""
     path = Path(path)

@@ -5,6 +5,7 @@ plugs in through :func:`avgcn.predictors.make_predictor` without CLI changes.
 """
 from __future__ import annotations
 
+import copy
 import json
 from collections.abc import Iterable, Sequence
 from contextlib import nullcontext
@@ -12,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from avgcn.checkpoint import PACKAGE_CHECKPOINTS, seed_root
+from avgcn.checkpoint import PACKAGE_CHECKPOINTS, portable_folder, portable_gaze, portable_name, seed_root
 from avgcn.config import COLLISION_DISTANCE, DATA_ENV, KDE_LOG_PDF_MIN, MISS_DISTANCE, PRED_LEN, SCENES, SPLITS
 from avgcn.data import DataError, check_scene, load_split, missing_splits
 from avgcn.evaluate import evaluate
@@ -138,6 +139,51 @@ def check_inputs(models: Sequence[str], scenes: Sequence[str], data_dir: str | P
     return expanded
 
 
+def portable_meta(meta: dict, data_dir: str | Path) -> dict:
+    """A predictor's metadata as a results document records it: its files by portable names
+    (relative to the package or the data folder, :func:`avgcn.checkpoint.portable_name`), never a
+    path of this machine."""
+    meta = dict(meta)
+    if meta.get("checkpoint"):
+        meta["checkpoint"] = portable_name(meta["checkpoint"], data_dir)
+    if isinstance(meta.get("gaze_source"), str):
+        meta["gaze_source"] = portable_gaze(meta["gaze_source"], data_dir)
+    tc = meta.get("train_config")
+    if isinstance(tc, dict) and tc.get("attention_checkpoint") and Path(tc["attention_checkpoint"]).is_absolute():
+        meta["train_config"] = {**tc, "attention_checkpoint": portable_name(tc["attention_checkpoint"], data_dir)}
+    return meta
+
+
+def labelled(doc: dict, protocol: str) -> dict:
+    """The eval document with its unlabelled top-level figures under ``protocol``'s best-of-K: with
+    ``pedestrian`` each entry's ``ade``/``fde`` (and their std) are the per-pedestrian ones (the
+    paired differences of a train-seeds document too) and ``protocol`` names that protocol; the
+    labelled ``per_window``/``per_pedestrian`` figures stay. Window and both: unchanged (per window,
+    the headline)."""
+    if protocol not in PROTOCOLS:
+        raise ModelError(f"unknown protocol {protocol!r}; valid: {', '.join(PROTOCOLS)}")
+    if protocol != "pedestrian":
+        return doc
+    doc = copy.deepcopy(doc)
+
+    def entries(results: dict):
+        for by_scene in results.values():
+            for entry in by_scene.values():
+                if isinstance(entry, dict) and isinstance(entry.get("per_pedestrian"), dict):
+                    yield entry
+
+    for entry in entries(doc.get("results", {})):
+        for k in ("ade", "fde", "ade_std", "fde_std"):
+            if k in entry["per_pedestrian"]:
+                entry[k] = entry["per_pedestrian"][k]
+    if "train_seeds" in doc:
+        doc["paired"] = doc.get("paired_per_pedestrian", {})
+        doc["baselines"] = labelled({"results": doc.get("baselines", {})}, protocol)["results"]
+        doc["per_seed"] = {s: labelled(d, protocol) for s, d in doc.get("per_seed", {}).items()}
+    doc["protocol"] = PEDESTRIAN_PROTOCOL
+    return doc
+
+
 def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
              samples: int, seeds: Sequence[int], options: dict | None = None,
              progress: bool = False, metrics: Sequence[str] = (), kde_samples: int | None = None) -> dict:
@@ -167,7 +213,7 @@ def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
                 predictor = make_predictor(model, scene, **options)
                 label = labels.setdefault(model, getattr(predictor, "label", None) or predictor.name)
                 if getattr(predictor, "meta", None) is not None:
-                    metas[(label, scene)] = dict(predictor.meta)
+                    metas[(label, scene)] = portable_meta(predictor.meta, data_dir)
                 for seed in seeds:
                     res = evaluate(predictor, windows, scene, num_samples=samples, seed=seed, metrics=metrics,
                                    kde_samples=kde_samples)
@@ -201,7 +247,7 @@ def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
                     entry[scene]["per_pedestrian"]["reference"] = {"source": source, **dict(zip(("ade", "fde"), figures[scene]))}
         results[label] = entry
     return {"protocol": PROTOCOL, "per_pedestrian_protocol": PEDESTRIAN_PROTOCOL, "samples": samples,
-            "seeds": list(seeds), "data": str(data_dir),
+            "seeds": list(seeds), "data": portable_folder(data_dir),
             "data_matches_release": not release_differences(data_dir, scenes, ("test",)),
             "scenes": list(scenes), "metrics": list(metrics),
             "kde_samples": kde_samples or samples if "kde" in metrics else None, "results": results}
@@ -266,7 +312,7 @@ def run_train_seeds_eval(models: Sequence[str], scenes: Sequence[str], data_dir:
                                               for k in ("ade", "fde")} for scene in [*scenes, "average"]}
     return {"protocol": PROTOCOL, "per_pedestrian_protocol": PEDESTRIAN_PROTOCOL, "samples": samples,
             "seeds": list(seeds), "train_seeds": list(train_seeds),
-            "checkpoints": str(root), "data": str(data_dir), "scenes": list(scenes), "results": results,
+            "checkpoints": portable_folder(root), "data": portable_folder(data_dir), "scenes": list(scenes), "results": results,
             "paired": paired, "paired_per_pedestrian": paired_ped, "baselines": baselines, "per_seed": per_seed}
 
 

@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from avgcn.checkpoint import PACKAGE_CHECKPOINTS, CheckpointError, load_checkpoint, save_checkpoint
+from avgcn.checkpoint import (PACKAGE_CHECKPOINTS, CheckpointError, attention_name, attention_reference, load_checkpoint,
+                              portable_gaze, save_checkpoint)
 from avgcn.config import ALPHA, ATTENTION_VARIANTS, BETA, EVAL_BATCH_WINDOWS, FIELD_ANGLE_DEG, NUM_SAMPLES, VARIANTS
 from avgcn.data import (Batch, Windows, check_holdout, holdout_splits, iter_batches, load_split, resolve_data_dir,
                         seen_test_location, split_dir)
@@ -119,8 +120,9 @@ def training_finished(out: str | Path) -> bool:
     return done >= tc["epochs"] or stops_early(tc.get("patience", 0), done, ck["best"].get("epoch", 0))
 
 
-def _resume_state(out: Path, kind: str, resume: bool, cfg):
-    """The ``.last`` state of ``out`` to continue from, checked to be a training of ``cfg``."""
+def _resume_state(out: Path, kind: str, resume: bool, cfg, recorded: dict | None = None):
+    """The ``.last`` state of ``out`` to continue from, checked to be a training of ``cfg`` (as its
+    checkpoints record it: ``recorded``, default ``asdict(cfg)``)."""
     last = last_path(out)
     if not resume:
         return None
@@ -129,7 +131,7 @@ def _resume_state(out: Path, kind: str, resume: bool, cfg):
     state = load_checkpoint(last, kind)
     # a setting added after the file was written counts as its default (what the old code did)
     defaults = {f.name: f.default for f in fields(cfg) if f.default is not MISSING}
-    saved, now = {**defaults, **state["meta"].get("train_config", {})}, asdict(cfg)
+    saved, now = {**defaults, **state["meta"].get("train_config", {})}, recorded or asdict(cfg)
     changed = [k for k in now if k not in RESUMABLE_CHANGES and saved.get(k) != now[k]]
     if changed:
         diff = ", ".join(f"{k} {saved.get(k)!r} -> {now[k]!r}" for k in changed)
@@ -213,13 +215,15 @@ def train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: str | 
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     rng = np.random.default_rng(cfg.seed)
     start, best = 0, {"val_loss": float("inf")}
-    state = _resume_state(out, "attention", resume, cfg)
+    gaze_name = portable_gaze(cfg.gaze, data_dir)  # a gaze file by its portable name, never this machine's path
+    train_config = {**asdict(cfg), "gaze": gaze_name}
+    state = _resume_state(out, "attention", resume, cfg, train_config)
     if state is not None:
         net.load_state_dict(state["state_dict"])
         opt.load_state_dict(state["optimizer"])
         rng.bit_generator.state = state["rng"]
         start, best = state["meta"]["epoch"], state["best"]
-    meta_base = {"gaze_source": cfg.gaze, "beta": beta, "sigma": cfg.sigma, "train_config": asdict(cfg),
+    meta_base = {"gaze_source": gaze_name, "beta": beta, "sigma": cfg.sigma, "train_config": train_config,
                  "data_sha256": train.data_sha256, "val_sha256": val.data_sha256}
     n_batches = math.ceil(train.num_windows / cfg.batch_size)
     if cfg.max_batches:
@@ -328,11 +332,15 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
         rng.bit_generator.state = state["rng"]
         gen.set_state(state["torch_rng"])
         start, best = state["meta"]["epoch"], state["best"]
-    meta_base = {"variant": cfg.variant, "train_config": asdict(cfg), "frame": model.cfg.frame,
+    # no path of this machine in the file: the attention network by fold, seed, sha256 and a portable name
+    train_config = {**asdict(cfg), "attention_checkpoint": attention_name(cfg.attention_checkpoint, out)
+                    if cfg.attention_checkpoint else ""}
+    meta_base = {"variant": cfg.variant, "train_config": train_config, "frame": model.cfg.frame,
                  "data_sha256": train.data_sha256,
                  "val_sha256": val.data_sha256,
                  "gaze_source": att_meta["gaze_source"] if att_meta else "n/a (no attention network)",
-                 "attention_meta": att_meta or {}}
+                 "attention_meta": att_meta or {},
+                 **({"attention": attention_reference(cfg.attention_checkpoint, out, att_meta)} if att_meta else {})}
     n_batches = math.ceil(train.num_windows / cfg.batch_size)
     if cfg.max_batches:
         n_batches = min(n_batches, cfg.max_batches)

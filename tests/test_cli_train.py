@@ -48,7 +48,7 @@ def test_predictor_uses_attention_beside_out(attention, data_dir):
     assert PROXY in result.stdout and str(att) in result.stdout
     meta = load_checkpoint(out, "predictor")["meta"]
     assert meta["variant"] == "avgcn" and meta["gaze_source"] == "proxy"
-    assert meta["train_config"]["attention_checkpoint"] == str(att)
+    assert meta["train_config"]["attention_checkpoint"] == att.name  # beside it: no path of this machine
     fast = {k: v for k, v in RECIPES["fast"].items() if k != "epochs"}  # the default recipe, epochs given
     assert {k: meta["train_config"][k] for k in fast} == fast
 
@@ -156,7 +156,8 @@ def test_eval_reads_a_checkpoint_folder(data_dir, tmp_path):
     result = run("eval", "-m", "avgcn", "--variant", "gcn", "--scene", "univ", "--checkpoint", str(folder),
                  "--data", str(data_dir), "--format", "json")
     assert result.exit_code == 0, result.output
-    assert json.loads(result.stdout)["results"]["gcn"]["univ"]["meta"]["checkpoint"] == str(folder / "univ-gcn.pt")
+    # the JSON names it by its folder and name (with its sha256 nothing else is needed), no path of this machine
+    assert json.loads(result.stdout)["results"]["gcn"]["univ"]["meta"]["checkpoint"] == "mine/univ-gcn.pt"
     missing = run("eval", "-m", "avgcn", "--variant", "vgcn", "--scene", "univ", "--checkpoint", str(folder),
                   "--data", str(data_dir))
     assert_one_line_error(missing, "univ-vgcn.pt")

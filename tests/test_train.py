@@ -4,9 +4,10 @@ from __future__ import annotations
 import pytest
 import torch
 
-from avgcn.checkpoint import CheckpointError, load_checkpoint
+from avgcn.checkpoint import CheckpointError, load_checkpoint, sha256_file
 from avgcn.config import NUM_SAMPLES
 from avgcn.data import load_split
+from avgcn.machine_paths import machine_paths
 from avgcn.models.attention import load_attention
 from avgcn.models.predictor import load_predictor
 from avgcn.train import (RECIPES, AttentionTrainConfig, PredictorTrainConfig, describe_recipe, last_path, motion_mae, resolve_frame, train_attention, train_fold, train_predictor, validate)
@@ -108,7 +109,11 @@ def test_train_fold(data_dir, tmp_path):
     assert set(res) == {"attention", "vgcn", "agcn"}
     assert sorted(p.name for p in tmp_path.glob("*.pt")) == ["univ-agcn.pt", "univ-attention.pt", "univ-vgcn.pt"]
     assert res["vgcn"]["train_config"]["attention_checkpoint"] == ""
-    assert res["agcn"]["train_config"]["attention_checkpoint"] == str(tmp_path / "univ-attention.pt")
+    # the attention network beside it, by its name there, fold, seed and sha256: no path of this machine
+    assert res["agcn"]["train_config"]["attention_checkpoint"] == "univ-attention.pt"
+    assert res["agcn"]["attention"] == {"fold": SCENE, "seed": 0, "file": "univ-attention.pt",
+                                        "sha256": sha256_file(tmp_path / "univ-attention.pt")}
+    assert machine_paths(load_checkpoint(tmp_path / "univ-agcn.pt")["meta"]) == []
     tc = res["agcn"]["train_config"]
     assert {k: tc[k] for k in RECIPES["fast"]} == {**RECIPES["fast"], "epochs": 1} and tc["extra"] == {"recipe": "fast"}
     assert tc["val_samples"] == NUM_SAMPLES
@@ -117,7 +122,9 @@ def test_train_fold(data_dir, tmp_path):
     res = train_fold(SCENE, data_dir, again, "fast", ("avgcn",), epochs=1, max_batches=1, quiet=True,
                      attention_dir=tmp_path)
     assert set(res) == {"avgcn"} and sorted(p.name for p in again.glob("*.pt")) == ["univ-avgcn.pt"]
-    assert res["avgcn"]["train_config"]["attention_checkpoint"] == str(tmp_path / "univ-attention.pt")
+    # not beside it: by its folder and name
+    assert res["avgcn"]["train_config"]["attention_checkpoint"] == f"{tmp_path.name}/univ-attention.pt"
+    assert res["avgcn"]["attention"]["file"] == f"{tmp_path.name}/univ-attention.pt"
     with pytest.raises(CheckpointError, match="no attention network to reuse"):
         train_fold(SCENE, data_dir, again, "fast", ("avgcn",), epochs=1, attention_dir=again / "none")
 

@@ -14,6 +14,7 @@ import numpy as np
 import torch
 
 import avgcn
+from avgcn.checkpoint import portable_gaze, portable_name  # noqa: F401 (viz names them)
 from avgcn.config import FIELD_VARIANTS, OBS_LEN, PRED_LEN, SEQ_LEN
 from avgcn.data import DataError, Windows
 from avgcn.metrics import best_of_k_window, single
@@ -186,27 +187,6 @@ class ModelRun:
                         self.ade_sum[positions], self.fde_sum[positions], pick(self.mean_ade_sum),
                         pick(self.mean_fde_sum), self.sizes[positions],
                         None if self.network is None else [self.network[p] for p in positions])
-
-
-def portable_name(path: str | Path, data_dir: str | Path | None = None) -> str:
-    """A file's name that means the same on another machine (recordings never carry absolute paths):
-    relative to the package (``avgcn/checkpoints/zara1-avgcn.pt``) or to the data folder, named by the
-    folder (``eth_ucy/zara1/test/crowds_zara01.txt``); otherwise its folder and name
-    (``sgan-models/zara1_12_model.pt``). The sha256 beside it identifies the content."""
-    path = Path(path)
-    resolved = path.resolve()  # a relative path too: '../shared/datasets/eth_ucy/...' is under the data folder
-    roots = [Path(avgcn.__file__).resolve().parent] + ([Path(data_dir).resolve()] if data_dir else [])
-    for root in roots:
-        if resolved.is_relative_to(root):
-            return (Path(root.name) / resolved.relative_to(root)).as_posix()
-    if not path.is_absolute() and ".." not in path.parts:
-        return path.as_posix()
-    return (Path(resolved.parent.name) / resolved.name).as_posix()
-
-
-def portable_gaze(source: str, data_dir: str | Path | None = None) -> str:
-    """The gaze source with a gaze file's path made portable (``file:PATH``)."""
-    return f"file:{portable_name(source[5:], data_dir)}" if source.startswith("file:") else source
 
 
 def describe(predictor, data_dir: str | Path | None = None) -> dict:
