@@ -466,7 +466,7 @@ def eval_table(report: dict, protocol: str = "window") -> str:
         parts.append(table(f"ADE/FDE (m) on the test split, best-of-{k}, minimum per pedestrian "
                            f"(Social-STGCNN / Trajectron++ protocol), {seed_txt}", columns))
     parts += _metric_tables(report, labels, table, pair)
-    notes = [note for m in labels if (note := model_note(m, results[m]))]
+    notes = [note for m in labels if (note := model_note(m, results[m]))] + list(report.get("notes", ()))
     return "\n\n".join(parts) + ("\n" + "\n".join(notes) if notes else "")
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Sequence
 from pathlib import Path
 
 from avgcn.checkpoint import atomic_write_text
@@ -34,6 +35,33 @@ def write_result(stem: str | Path, doc: dict | None, md: str, final_newline: boo
     return stem.with_suffix(".md")
 
 
+# what must agree for two eval documents to be one table: the same windows, samples and figures
+SAME_RUN = ("samples", "seeds", "scenes", "metrics", "kde_samples", "data_matches_release")
+
+
+def merge_eval(parts: list[tuple[dict, dict[str, str]]], notes: Sequence[str] = ()) -> dict:
+    """One eval document from several (``avgcn eval --format json``) of the same run settings: each
+    part's models, in order, under new labels where ``{label: new label}`` names them. Only the first model keeps the paper's
+    figures (one paper column). ``notes`` are lines the table prints under it."""
+    first = parts[0][0]
+    out = {k: v for k, v in first.items() if k != "results"}
+    out["results"] = {}
+    for doc, labels in parts:
+        differ = [k for k in SAME_RUN if doc.get(k) != first.get(k)]
+        if differ:
+            raise ValueError(f"documents of different runs cannot be one table ({', '.join(differ)} differ)")
+        for label, entry in doc["results"].items():
+            new = labels.get(label, label)
+            if new in out["results"]:
+                raise ValueError(f"two models labelled {new!r}")
+            if any(label.startswith("avgcn") for label in out["results"]) and new.startswith("avgcn"):
+                entry = {scene: {k: v for k, v in e.items() if k != "paper"} for scene, e in entry.items()}
+            out["results"][new] = entry
+    if notes:
+        out["notes"] = list(notes)
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     """``eval-table STEM PROTOCOL COMMAND``: STEM.md from the eval document STEM.json."""
     from avgcn.report import eval_table, train_seeds_table
@@ -44,8 +72,27 @@ def main(argv: list[str] | None = None) -> None:
     table.add_argument("stem")
     table.add_argument("protocol")
     table.add_argument("command")
+    merge = sub.add_parser("merge", help="STEM.json and STEM.md: the eval documents PART.json (each with "
+                           "LABEL=NEW relabellings) as one table")
+    merge.add_argument("stem")
+    merge.add_argument("protocol")
+    merge.add_argument("--part", nargs="+", action="append", required=True, metavar=("FILE.json", "LABEL=NEW"),
+                       help="an eval document and new labels of its models; repeatable")
+    merge.add_argument("--command", action="append", required=True, help="the command of each part, in order")
+    merge.add_argument("--note", action="append", default=[], help="a line printed under the table")
     args = ap.parse_args(argv)
     stem = Path(args.stem)
+    if args.what == "merge":
+        from avgcn.report import eval_table
+
+        parts = [(json.loads(Path(p[0]).read_text()), dict(x.split("=", 1) for x in p[1:])) for p in args.part]
+        try:
+            doc = merge_eval(parts, args.note)
+        except ValueError as e:
+            raise SystemExit(f"error: {e}") from None
+        head = "".join(f"`{c}`\n\n" for c in args.command)  # every command of the table, in order
+        write_result(stem, doc, f"{head}```\n{eval_table(doc, args.protocol)}\n```\n")
+        return
     doc = json.loads(stem.with_suffix(".json").read_text())
     render = train_seeds_table if "train_seeds" in doc else eval_table
     write_result(stem, None, markdown(args.command, render(doc, args.protocol)))

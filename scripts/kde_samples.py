@@ -14,6 +14,7 @@ from pathlib import Path
 
 import torch
 
+from avgcn.checkpoint import portable_folder
 from avgcn.config import EVAL_BATCH_WINDOWS, NUM_SAMPLES
 from avgcn.data import load_split, resolve_data_dir
 from avgcn.evaluate import evaluate
@@ -71,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     options = {"sgan_dir": args.sgan_dir, "stgcnn_dir": args.stgcnn_dir}
     results = measure(args.models.split(","), args.scenes.split(","), resolve_data_dir(args.data), samples, options)
     command = "python scripts/kde_samples.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    doc = {"samples": samples, "seed": 0, "data": str(resolve_data_dir(args.data)), "command": command.strip(),
+    doc = {"samples": samples, "seed": 0, "data": portable_folder(resolve_data_dir(args.data)), "command": command.strip(),
            "results": results}
     print(f"wrote {write_result(args.out, doc, to_markdown(doc))} and {args.out}.json", file=sys.stderr)
     return 0

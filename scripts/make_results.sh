@@ -33,9 +33,23 @@ run table2_3_canonical avgcn eval --model avgcn --variant avgcn --scene all --sa
 # every model side by side: constant velocity, both Social-GAN sets, AVGCN
 run comparison avgcn eval --model cv,sgan,avgcn --sgan-dir "$sgan" --scene all --samples 20 --seed 0 --data "$data"
 # the fair table: every released model and ours on the same windows, both best-of-20 protocols, the
-# deterministic prediction, miss rate, collisions, KDE-NLL (docs/fair_comparison.md)
-TABLE_PROTOCOL=both run fair_comparison avgcn eval --model cv,sgan,stgcnn,avgcn --scene all --protocol both \
-  --metrics all --sgan-dir "$sgan" --stgcnn-dir "$stgcnn" --data "$data"
+# deterministic prediction, miss rate, collisions, KDE-NLL (docs/fair_comparison.md). AVGCN twice: the
+# committed checkpoints (--frame auto, a rule formed after seeing test numbers) and the recipe selected
+# on validation data (canonical frame on every fold, results/checkpoints-canonical: the headline)
+if want fair_comparison; then
+  fair=(avgcn eval --model cv,sgan,stgcnn,avgcn --scene all --protocol both --metrics all --sgan-dir "$sgan"
+        --stgcnn-dir "$stgcnn" --data "$data")
+  fair_canonical=(avgcn eval --model avgcn --checkpoint results/checkpoints-canonical --scene all --protocol both
+                  --metrics all --data "$data")
+  "${fair[@]}" --format json > results/.fair_auto.json.tmp
+  "${fair_canonical[@]}" --format json > results/.fair_canonical.json.tmp
+  python -m avgcn.results merge results/fair_comparison both \
+    --part results/.fair_auto.json.tmp "avgcn=avgcn (frame auto)" --part results/.fair_canonical.json.tmp "avgcn=avgcn (canonical)" \
+    --command "${fair[*]}" --command "${fair_canonical[*]}" \
+    --note "avgcn (frame auto): the committed checkpoints, frame rule --frame auto (canonical for a new place, world for a known one), formed AFTER seeing test numbers" \
+    --note "avgcn (canonical): the recipe selected on validation data (canonical frame on every fold, results/checkpoints-canonical), the headline"
+  rm -f results/.fair_auto.json.tmp results/.fair_canonical.json.tmp
+fi
 if want stgcnn_reproduction; then python scripts/reproduce_stgcnn.py --stgcnn-dir "$stgcnn" --data "$data"; fi
 if want table1; then python scripts/table1.py --data "$data"; fi
 if want field_angle_sweep; then python scripts/sweep_field_angle.py --data "$data"; fi

@@ -156,7 +156,7 @@ def test_eval_reads_a_checkpoint_folder(data_dir, tmp_path):
     result = run("eval", "-m", "avgcn", "--variant", "gcn", "--scene", "univ", "--checkpoint", str(folder),
                  "--data", str(data_dir), "--format", "json")
     assert result.exit_code == 0, result.output
-    # the JSON names it by its folder and name (with its sha256 nothing else is needed), no path of this machine
+    # the JSON names it by its folder and name, no path of this machine
     assert json.loads(result.stdout)["results"]["gcn"]["univ"]["meta"]["checkpoint"] == "mine/univ-gcn.pt"
     missing = run("eval", "-m", "avgcn", "--variant", "vgcn", "--scene", "univ", "--checkpoint", str(folder),
                   "--data", str(data_dir))
