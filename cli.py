@@ -617,7 +617,9 @@ def sweep_status_cmd(directory: SweepDirArg) -> None:
 def eval_cmd(
     model: Annotated[str, typer.Option(
         "--model", "-m", help="Model(s), comma-separated: cv (constant velocity), sgan (the released "
-        "Social-GAN generators), stgcnn (the released Social-STGCNN), avgcn.")] = "cv",
+        "Social-GAN generators), stgcnn (the released Social-STGCNN), avgcn, a plug-in package.module:factory "
+        "(called factory(scene, **options)) or an installed plug-in's name (entry point group avgcn.predictors); "
+        "docs/usage.md, 'Your own model'.")] = "cv",
     scene: Annotated[str, typer.Option(
         "--scene", "-s", help="Test scene(s), comma-separated, or 'all' (eth,hotel,univ,zara1,zara2).")] = "all",
     data: DataOpt = None,
@@ -636,8 +638,9 @@ def eval_cmd(
     stgcnn_dir: StgcnnDirOpt = None,
     opt: Annotated[Optional[list[str]], typer.Option(
         "--opt", "-o", show_default=False,
-        help=f"Extra model option KEY=VALUE, passed on to the model (repeatable; keys: {', '.join(EXTRA_OPTIONS)}), "
-        "e.g. -o sgan_set=sgan-p-models.")] = None,
+        help=f"Model option KEY=VALUE, passed on to the models that take KEY (repeatable; built-in keys beyond the "
+        f"flags: {', '.join(EXTRA_OPTIONS)}; a plug-in's: its factory's keyword arguments); a key no model takes is "
+        "refused. E.g. -o sgan_set=sgan-p-models.")] = None,
     protocol: Annotated[BestOfProtocol, typer.Option(
         help="Best-of-K protocol of the table: window (the minimum over samples per window: Social-GAN, the AVGCN "
         "paper; the headline), pedestrian (per pedestrian: Social-STGCNN, Trajectron++) or both. The JSON holds both.")] = BestOfProtocol.window,
@@ -672,18 +675,21 @@ def eval_cmd(
     chosen = parse_metrics(metrics)
     if kde_samples is not None and "kde" not in chosen:
         raise ModelError("--kde-samples is for KDE-NLL: add --metrics kde (or all)")
+    from avgcn.predictors import model_specs
+
     options = {"variant": variant, "checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir,
-               "allow_other_fold": allow_other_fold, **report.parse_options(opt or [])}
+               "allow_other_fold": allow_other_fold or None, **report.parse_options(opt or [])}
+    specs = model_specs(models, options)  # each model gets the options it takes; one no model takes is refused
     scenes = report.parse_scenes(scene)
     if train_seeds is not None:
-        result = report.run_train_seeds_eval(models, scenes, resolve_data_dir(data), samples,
+        result = report.run_train_seeds_eval(specs, scenes, resolve_data_dir(data), samples,
                                              list(range(seed, seed + seeds)), report.parse_seeds(train_seeds),
-                                             options, progress=True)
+                                             progress=True)
         _warn_if_not_release(data, scenes)
         typer.echo(report.to_json(result) if fmt is Format.json else report.train_seeds_table(result, protocol.value))
         return
-    result = report.run_eval(models, scenes, resolve_data_dir(data), samples,
-                             list(range(seed, seed + seeds)), options, progress=True, metrics=chosen,
+    result = report.run_eval(specs, scenes, resolve_data_dir(data), samples,
+                             list(range(seed, seed + seeds)), progress=True, metrics=chosen,
                              kde_samples=kde_samples)
     _warn_if_not_release(data, scenes)
     typer.echo(report.to_json(result) if fmt is Format.json else report.eval_table(result, protocol.value))
@@ -771,6 +777,11 @@ RelativeOpt = Annotated[bool, typer.Option(
 ScenesOpt = Annotated[Optional[Path], typer.Option(
     "--scenes", show_default=False, help="Folder of scene photos and homographies (SCENE/reference.png, SCENE/H.txt; "
     "default $AVGCN_SCENES, else where `avgcn data download --scenes` puts them).")]
+VizModelOpt = Annotated[str, typer.Option(
+    "--model", "-m", help="The model recorded: avgcn, or a plug-in package.module:factory or installed plug-in "
+    "name (docs/usage.md, 'Your own model'), with its options as -o KEY=VALUE.")]
+VizOptionOpt = Annotated[Optional[list[str]], typer.Option(
+    "--opt", "-o", show_default=False, help="A plug-in's option KEY=VALUE (repeatable), as in `avgcn eval -o`.")]
 ConnectOpt = Annotated[bool, typer.Option(
     "--connect", help=f"Stream live to a running viewer: --connect [URL] (default {DEFAULT_VIEWER_URL}).")]
 
@@ -800,7 +811,7 @@ def viz_scene_cmd(
     variant: VizVariantOpt = None, checkpoint: VizCheckpointOpt = None, samples: VizSamplesOpt = NUM_SAMPLES,
     seed: SeedOpt = 0, focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
     cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
-    allow_other_fold: OtherFoldOpt = False,
+    allow_other_fold: OtherFoldOpt = False, model: VizModelOpt = "avgcn", opt: VizOptionOpt = None,
 ) -> None:
     """Record one scene's test windows with an AVGCN checkpoint into a .rrd (help: see the decorator)."""
     from viz import commands
@@ -808,7 +819,8 @@ def viz_scene_cmd(
     scene, viewer = commands.connect_target(scene, connect, url)
     _warn_if_not_release(data, [check_scene(scene)])
     result = commands.viz_scene(scene, _selection(window, frames, all_, focal), variant, checkpoint, samples, seed,
-                                out, viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold)
+                                out, viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold,
+                                model, report.parse_options(opt or []))
     typer.echo(result.message())
 
 
@@ -817,7 +829,8 @@ def viz_scene_cmd(
 def compare_cmd(
     models: Annotated[str, typer.Argument(
         metavar="MODELS", show_default=False,
-        help="Models to record beside AVGCN, comma-separated: sgan (or sgan-models, sgan-p-models), stgcnn, cv; "
+        help="Models to record beside AVGCN, comma-separated: sgan (or sgan-models, sgan-p-models), stgcnn, cv, "
+        "a plug-in package.module:factory (options: -o KEY=VALUE); "
         "name avgcn too to choose its place (the first view is the one the others are compared with).")],
     scene: SceneArg, url: UrlArg = None,
     sgan_checkpoint: Annotated[Optional[Path], typer.Option(
@@ -831,7 +844,7 @@ def compare_cmd(
     checkpoint: VizCheckpointOpt = None, samples: VizSamplesOpt = NUM_SAMPLES, seed: SeedOpt = 0,
     focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
     cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
-    allow_other_fold: OtherFoldOpt = False,
+    allow_other_fold: OtherFoldOpt = False, opt: VizOptionOpt = None,
 ) -> None:
     """Record AVGCN and other models side by side on the same windows into one .rrd.
 
@@ -848,7 +861,8 @@ def compare_cmd(
     _warn_if_not_release(data, [check_scene(scene)])
     result = commands.compare_models(scene, report.split_list(models), _selection(window, frames, all_, focal), variant,
                                      checkpoint, sgan_set, sgan_dir, sgan_checkpoint, stgcnn_dir, samples, seed, out,
-                                     viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold)
+                                     viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold,
+                                     report.parse_options(opt or []))
     typer.echo(result.message())
 
 

@@ -2,13 +2,26 @@
 
 Everything that uses a model imports it from here: :class:`Prediction`, the :class:`Predictor`
 protocol and :class:`ModelError` (defined in ``avgcn.models.base``, which the models depend on),
-the registry :func:`make_predictor` (a model name -> a predictor of one fold), and
-:func:`predict_windows`, the iteration that ``evaluate.evaluate``, ``train.validate`` and the
-dashboard's ``viz.runs.run_model`` share (same batches, same generator, so the same samples).
+:class:`ModelSpec` (a model's name and its options), the registry :func:`make_predictor` (a
+spec -> a predictor of one fold), and :func:`predict_windows`, the iteration that
+``evaluate.evaluate``, ``train.validate`` and the dashboard's ``viz.runs.run_model`` share (same
+batches, same generator, so the same samples).
+
+A model is named by one of ``MODELS`` (``avgcn:VARIANT`` too), by ``package.module:factory`` (a
+*plug-in*: anything importable, called ``factory(scene, **options)``) or by the name of an entry
+point of the group ``avgcn.predictors`` (an installed package's plug-in). Each model takes a
+fixed set of options (:func:`model_options`); any other option is refused with the valid ones
+listed, for every model. docs/usage.md ("Your own model") shows a plug-in end to end.
 """
 from __future__ import annotations
 
-from collections.abc import Iterator
+import importlib
+import importlib.metadata
+import inspect
+import os
+import sys
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
 
 import torch
 
@@ -20,24 +33,115 @@ from avgcn.models.predictor import AvgcnPredictor
 from avgcn.models.sgan import sgan_model_names, sgan_predictor
 from avgcn.models.stgcnn import stgcnn_predictor
 
-__all__ = ["ModelError", "Prediction", "Predictor", "make_predictor", "expand_models", "predict_windows", "MODELS",
-           "OPTIONS", "EXTRA_OPTIONS"]
+__all__ = ["ModelError", "Prediction", "Predictor", "ModelSpec", "make_predictor", "model_options", "model_specs",
+           "expand_specs", "predict_windows", "MODELS", "OPTIONS", "EXTRA_OPTIONS", "ENTRY_POINT_GROUP"]
 
-MODELS = ("cv", "sgan", "stgcnn", "avgcn")  # the names make_predictor takes (sgan: its checkpoint sets too; avgcn:VARIANT)
-# the options make_predictor's models take beyond those `avgcn eval` has flags for (-o KEY=VALUE)
+MODELS = ("cv", "sgan", "stgcnn", "avgcn")  # the built-in names (sgan: its checkpoint sets too; avgcn:VARIANT)
+ENTRY_POINT_GROUP = "avgcn.predictors"  # installed plug-ins: [project.entry-points."avgcn.predictors"] NAME = "pkg.mod:factory"
+# the options each built-in model takes (`avgcn eval` has flags for some; -o KEY=VALUE gives any)
+BUILTIN_OPTIONS: dict[str, tuple[str, ...]] = {
+    "cv": (),
+    "sgan": ("sgan_dir", "sgan_set", "sgan_checkpoint"),
+    "stgcnn": ("stgcnn_dir", "stgcnn_checkpoint", "sgan_dir"),  # sgan_dir: social-stgcnn/ beside the Social-GAN sets
+    "avgcn": ("variant", "checkpoint", "allow_other_fold"),
+}
+OPTIONS = tuple(dict.fromkeys(o for opts in BUILTIN_OPTIONS.values() for o in opts))
+# the options of the built-in models beyond those `avgcn eval` has flags for
 EXTRA_OPTIONS = ("sgan_set", "sgan_checkpoint", "stgcnn_checkpoint")
-OPTIONS = ("variant", "checkpoint", "allow_other_fold", "sgan_dir", "stgcnn_dir", *EXTRA_OPTIONS)
 
 
-def make_predictor(model: str, scene: str, **options) -> Predictor:
-    """Build the predictor named ``model`` for the fold whose test scene is ``scene``.
+@dataclass(frozen=True)
+class ModelSpec:
+    """A model and its options: ``ModelSpec("avgcn", {"variant": "agcn"})``,
+    ``ModelSpec("mypackage.models:social_force", {"speed_noise": 0.1})``."""
 
-    ``options`` carries model-specific settings from the CLI (``variant``, ``checkpoint``,
-    ``sgan_dir``, ...); each model takes what it needs.
-    """
+    name: str
+    options: Mapping[str, object] = field(default_factory=dict)
+
+    def with_options(self, **changes: object) -> ModelSpec:
+        """The same model with ``changes`` merged into its options."""
+        return ModelSpec(self.name, {**self.options, **changes})
+
+
+def _builtin(name: str) -> str | None:
+    """The built-in model ``name`` belongs to (sgan-models -> sgan, avgcn:agcn -> avgcn), or None."""
+    base = name.partition(":")[0] if name.startswith("avgcn:") else name
+    if base.startswith("sgan"):
+        return "sgan"
+    return base if base in BUILTIN_OPTIONS else None
+
+
+def _plugin_factory(name: str) -> Callable:
+    """The factory a plug-in name stands for: ``package.module:attribute`` imported, else the entry
+    point ``name`` of the group ``avgcn.predictors``; one-line ModelError if neither."""
+    if ":" in name:
+        module_name, _, attr = name.partition(":")
+        if os.getcwd() not in sys.path:  # a plug-in in the current folder, as `python -m` would find it
+            sys.path.append(os.getcwd())
+        try:
+            module = importlib.import_module(module_name)
+        except ImportError as e:
+            raise ModelError(f"model {name!r}: cannot import {module_name!r} ({e}); a plug-in is "
+                             "package.module:factory, importable from the current folder or PYTHONPATH") from None
+        factory = module
+        for part in attr.split("."):
+            factory = getattr(factory, part, None)
+            if factory is None:
+                raise ModelError(f"model {name!r}: module {module_name!r} has no attribute {attr!r}")
+        if not callable(factory):
+            raise ModelError(f"model {name!r}: {attr!r} is not callable (a plug-in is called factory(scene, **options))")
+        return factory
+    found = [ep for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP) if ep.name == name]
+    if not found:
+        installed = sorted(ep.name for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP))
+        raise ModelError(f"unknown model {name!r}; valid models: {', '.join(MODELS)}, "
+                         + (f"the installed plug-ins {', '.join(installed)}, " if installed else "")
+                         + "or a plug-in package.module:factory")
+    try:
+        return found[0].load()
+    except Exception as e:  # a broken installed plug-in: one line naming it
+        raise ModelError(f"model {name!r}: entry point {found[0].value!r} of {ENTRY_POINT_GROUP} does not load: "
+                         f"{type(e).__name__}: {e}") from None
+
+
+def _factory_options(factory: Callable) -> tuple[str, ...] | None:
+    """The keyword options ``factory(scene, **options)`` takes (None: any, it has ``**kwargs``)."""
+    try:
+        params = list(inspect.signature(factory).parameters.values())
+    except (TypeError, ValueError):
+        return None
+    if any(p.kind is p.VAR_KEYWORD for p in params):
+        return None
+    return tuple(p.name for p in params[1:] if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY))
+
+
+def model_options(name: str) -> tuple[str, ...] | None:
+    """The options model ``name`` takes (None: any; a plug-in whose factory has ``**kwargs``)."""
+    builtin = _builtin(name)
+    if builtin is not None:
+        return BUILTIN_OPTIONS[builtin]
+    return _factory_options(_plugin_factory(name))
+
+
+def _check_options(spec: ModelSpec, valid: tuple[str, ...] | None) -> None:
+    bad = [k for k in spec.options if valid is not None and k not in valid]
+    if bad:
+        raise ModelError(f"model {spec.name!r} takes no option {bad[0]!r}; valid options: "
+                         f"{', '.join(valid) if valid else 'none'}")
+
+
+def make_predictor(spec: ModelSpec | str, scene: str) -> Predictor:
+    """Build the predictor of ``spec`` (a bare name: no options) for the fold whose test scene is
+    ``scene``. An option the model does not take is a ModelError listing the valid ones."""
+    spec = ModelSpec(spec) if isinstance(spec, str) else spec
+    model, options = spec.name, dict(spec.options)
+    builtin = _builtin(model)
+    if builtin is None:
+        return _plugin(spec, scene)
+    _check_options(spec, BUILTIN_OPTIONS[builtin])
     if model == "cv":
         return ConstantVelocity()
-    if model.startswith("sgan"):
+    if builtin == "sgan":
         # a released Social-GAN generator: ``model`` is sgan, sgan-models or sgan-p-models; options
         # sgan_dir (else $AVGCN_SGAN_DIR), sgan_set, sgan_checkpoint (one file)
         return sgan_predictor(model, scene, **options)
@@ -45,22 +149,53 @@ def make_predictor(model: str, scene: str, **options) -> Predictor:
         # the released Social-STGCNN of the fold: options stgcnn_dir (else $AVGCN_STGCNN_DIR, else
         # social-stgcnn/ beside the Social-GAN checkpoints), stgcnn_checkpoint (one file)
         return stgcnn_predictor(scene, **options)
-    if model == "avgcn" or model.startswith("avgcn:"):
-        variant = model.partition(":")[2] or options.get("variant") or None  # None: the checkpoint file's
-        return AvgcnPredictor.from_checkpoint(scene, variant, options.get("checkpoint"),
-                                              other_fold=bool(options.get("allow_other_fold")))
-    raise ModelError(f"unknown model {model!r}; valid models: {', '.join(MODELS)}")
+    variant = model.partition(":")[2] or options.get("variant") or None  # None: the checkpoint file's
+    if variant == "all":
+        raise ModelError("variant 'all' stands for several models: expand the spec with avgcn.predictors.expand_specs")
+    checkpoint = options.get("checkpoint")
+    return AvgcnPredictor.from_checkpoint(scene, variant, str(checkpoint) if checkpoint else None,
+                                          other_fold=bool(options.get("allow_other_fold")))
 
 
-def expand_models(models: list[str], **options) -> list[str]:
-    """``models`` with ``sgan`` replaced by the checkpoint sets it stands for, so that each name
-    gives one predictor: both ``sgan-models`` and ``sgan-p-models`` when the Social-GAN folder
-    holds both (unless ``sgan_set`` picks one); unchanged when ``sgan_checkpoint`` names a file."""
-    if options.get("variant") == "all":
-        models = [name for m in models for name in ([f"avgcn:{v}" for v in VARIANTS] if m == "avgcn" else [m])]
-    if "sgan" not in models:
-        return list(models)
-    return [name for m in models for name in (sgan_model_names(**options) if m == "sgan" else [m])]
+def _plugin(spec: ModelSpec, scene: str) -> Predictor:
+    """``factory(scene, **options)`` of a plug-in, checked to give a Predictor."""
+    factory = _plugin_factory(spec.name)
+    _check_options(spec, _factory_options(factory))
+    predictor = factory(scene, **spec.options)
+    if not callable(getattr(predictor, "predict", None)) or not isinstance(getattr(predictor, "name", None), str):
+        raise ModelError(f"model {spec.name!r}: its factory returned a {type(predictor).__name__}, not a predictor "
+                         "(an object with a str attribute name and a method predict(batch, num_samples, generator); "
+                         "see avgcn.models.base.Predictor)")
+    return predictor
+
+
+def model_specs(models: Sequence[str], options: Mapping[str, object]) -> list[ModelSpec]:
+    """One spec per name of ``models``, each with those of ``options`` it takes (values None are
+    not given). An option that none of ``models`` takes is a ModelError listing what each takes."""
+    given = {k: v for k, v in options.items() if v is not None}
+    takes = {m: model_options(m) for m in models}
+    for key in given:
+        if not any(valid is None or key in valid for valid in takes.values()):
+            listed = "; ".join(f"{m}: {', '.join(v) if v else 'none'}" for m, v in takes.items())
+            raise ModelError(f"option {key!r} is taken by none of the models {', '.join(models)} (their options: {listed})")
+    return [ModelSpec(m, {k: v for k, v in given.items() if takes[m] is None or k in takes[m]}) for m in models]
+
+
+def expand_specs(specs: Sequence[ModelSpec]) -> list[ModelSpec]:
+    """``specs`` with those that stand for several models replaced by one spec each: ``avgcn`` with
+    variant ``all`` by ``avgcn:gcn`` .. ``avgcn:avgcn``; ``sgan`` by the checkpoint sets the
+    Social-GAN folder holds (both ``sgan-models`` and ``sgan-p-models`` unless ``sgan_set`` picks
+    one; unchanged when ``sgan_checkpoint`` names a file)."""
+    out: list[ModelSpec] = []
+    for spec in specs:
+        if _builtin(spec.name) == "avgcn" and spec.options.get("variant") == "all":
+            rest = {k: v for k, v in spec.options.items() if k != "variant"}
+            out += [ModelSpec(f"avgcn:{v}", rest) for v in VARIANTS]
+        elif spec.name == "sgan":
+            out += [ModelSpec(name, spec.options) for name in sgan_model_names(**spec.options)]
+        else:
+            out.append(spec)
+    return out
 
 
 @torch.no_grad()

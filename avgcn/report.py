@@ -16,7 +16,7 @@ from avgcn.checkpoint import PACKAGE_CHECKPOINTS, seed_root
 from avgcn.config import COLLISION_DISTANCE, DATA_ENV, KDE_LOG_PDF_MIN, MISS_DISTANCE, PRED_LEN, SCENES, SPLITS
 from avgcn.data import DataError, check_scene, load_split, missing_splits
 from avgcn.evaluate import evaluate
-from avgcn.predictors import EXTRA_OPTIONS, ModelError, expand_models, make_predictor
+from avgcn.predictors import ModelError, ModelSpec, expand_specs, make_predictor
 from avgcn.progress import Progress
 from avgcn.reference import PAPER, STGCNN_OFFICIAL
 from avgcn.seedstats import paired_difference, seed_stats
@@ -55,11 +55,12 @@ def parse_seeds(value: str) -> list[int]:
     return [int(n) for n in names]
 
 
-def parse_options(items: Iterable[str], valid: Sequence[str] = EXTRA_OPTIONS) -> dict[str, object]:
+def parse_options(items: Iterable[str], valid: Sequence[str] | None = None) -> dict[str, object]:
     """``["sgan_set=sgan-p-models", "x=0.5"]`` -> ``{"sgan_set": "sgan-p-models", "x": 0.5}``.
 
     Values are read as JSON literals where they parse (numbers, true/false, null), else kept as
-    strings; dashes in keys become underscores. A key not in ``valid`` is an error listing them.
+    strings; dashes in keys become underscores. A key not in ``valid`` (when given) is an error
+    listing them; which model takes which key is checked by ``avgcn.predictors.model_specs``.
     """
     options: dict[str, object] = {}
     for item in items:
@@ -71,7 +72,7 @@ def parse_options(items: Iterable[str], valid: Sequence[str] = EXTRA_OPTIONS) ->
         except ValueError:
             value = raw
         key = key.strip().replace("-", "_")
-        if key not in valid:
+        if valid is not None and key not in valid:
             raise ModelError(f"unknown model option {key!r} in -o {item}; valid keys: {', '.join(valid)}")
         options[key] = value
     return options
@@ -109,8 +110,8 @@ def _mean_std(runs: list[dict]) -> dict:
     return out
 
 
-def check_inputs(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path, options: dict) -> list[str]:
-    """The model list expanded (see ``expand_models``), once every input is there: the test splits
+def check_inputs(specs: Sequence[ModelSpec], scenes: Sequence[str], data_dir: str | Path) -> list[ModelSpec]:
+    """The model list expanded (see ``expand_specs``), once every input is there: the test splits
     of ``scenes`` and each model's checkpoints (of the first scene's fold). What is missing is
     reported all at once, in one line, each with how to get it."""
     problems: list[ValueError] = []
@@ -121,13 +122,13 @@ def check_inputs(models: Sequence[str], scenes: Sequence[str], data_dir: str | P
             f"`avgcn data download`, or point --data (or ${DATA_ENV}, or `avgcn data use DIR`) at a copy in the "
             "Social-GAN layout"))
     try:
-        expanded = expand_models(list(models), **options)
+        expanded = expand_specs(specs)
     except ModelError as e:
         problems.append(e)
-        expanded = [m for m in models if m != "sgan"]
-    for model in expanded:
+        expanded = [s for s in specs if s.name != "sgan"]
+    for spec in expanded:
         try:
-            make_predictor(model, scenes[0], **options)
+            make_predictor(spec, scenes[0])
         except (ModelError, DataError) as e:
             problems.append(e)
     if len(problems) == 1:
@@ -138,9 +139,8 @@ def check_inputs(models: Sequence[str], scenes: Sequence[str], data_dir: str | P
     return expanded
 
 
-def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
-             samples: int, seeds: Sequence[int], options: dict | None = None,
-             progress: bool = False, metrics: Sequence[str] = (), kde_samples: int | None = None) -> dict:
+def run_eval(models: Sequence[ModelSpec | str], scenes: Sequence[str], data_dir: str | Path,
+             samples: int, seeds: Sequence[int], progress: bool = False, metrics: Sequence[str] = (), kde_samples: int | None = None) -> dict:
     """Evaluate every model on the test split of every scene; returns the JSON document.
 
     ``{"protocol", "per_pedestrian_protocol", "samples", "seeds", "data", "scenes", "metrics",
@@ -153,8 +153,8 @@ def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
     every figure. The label is the predictor's ``label`` attribute if it has one, else its
     ``name``. ``progress`` draws a bar on stderr.
     """
-    options = dict(options or {})
-    models = check_inputs(models, scenes, data_dir, options)  # 'sgan' -> each checkpoint set
+    specs = [ModelSpec(m) if isinstance(m, str) else m for m in models]
+    models = check_inputs(specs, scenes, data_dir)  # 'sgan' -> each checkpoint set
     total = len(models) * len(scenes) * len(seeds)
     per_seed: dict[str, dict[str, list[dict]]] = {}  # label -> scene -> one dict per seed
     labels: dict[str, str] = {}  # model name -> label
@@ -164,8 +164,8 @@ def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
         for scene in scenes:
             windows = load_split(data_dir, scene, "test")
             for model in models:
-                predictor = make_predictor(model, scene, **options)
-                label = labels.setdefault(model, getattr(predictor, "label", None) or predictor.name)
+                predictor = make_predictor(model, scene)
+                label = labels.setdefault(model.name, getattr(predictor, "label", None) or predictor.name)
                 if getattr(predictor, "meta", None) is not None:
                     metas[(label, scene)] = dict(predictor.meta)
                 for seed in seeds:
@@ -207,19 +207,19 @@ def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
             "kde_samples": kde_samples or samples if "kde" in metrics else None, "results": results}
 
 
-def is_trained_model(model: str) -> bool:
+def is_trained_model(model: ModelSpec | str) -> bool:
     """Whether ``model`` names trained AVGCN checkpoints (those that have training seeds)."""
-    return model == "avgcn" or model.startswith("avgcn:")
+    name = model if isinstance(model, str) else model.name
+    return name == "avgcn" or name.startswith("avgcn:")
 
 
 PAIRS = (("agcn", "gcn"), ("avgcn", "vgcn"))  # the paper's claims: attention helps, with and without the field
 
 
-def run_train_seeds_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path, samples: int,
-                         seeds: Sequence[int], train_seeds: Sequence[int], options: dict | None = None,
-                         progress: bool = False) -> dict:
+def run_train_seeds_eval(models: Sequence[ModelSpec], scenes: Sequence[str], data_dir: str | Path, samples: int,
+                         seeds: Sequence[int], train_seeds: Sequence[int], progress: bool = False) -> dict:
     """Evaluate the AVGCN checkpoints of each training seed (layout: ROOT/SCENE-VARIANT.pt is seed 0,
-    ROOT/seedN/SCENE-VARIANT.pt seed N; ROOT is the ``checkpoint`` option, else the package's).
+    ROOT/seedN/SCENE-VARIANT.pt seed N; ROOT is the avgcn specs' ``checkpoint`` option, else the package's).
 
     Returns ``{"protocol", "samples", "seeds", "train_seeds", "checkpoints", "scenes", "results":
     {label: {scene | "average": {"ade": stats, "fde": stats}}}, "paired": {"agcn-gcn" | "avgcn-vgcn":
@@ -229,20 +229,22 @@ def run_train_seeds_eval(models: Sequence[str], scenes: Sequence[str], data_dir:
     scenes taken per training seed first; diffs as :func:`avgcn.seedstats.paired_difference` (a - b per
     seed). Other models (cv, sgan) have no training seed and are evaluated once into ``baselines``.
     """
-    options = dict(options or {})
     trained = [m for m in models if is_trained_model(m)]
     if not trained:
         raise ModelError("--train-seeds needs a trained model (avgcn); cv and sgan have no training seeds")
-    root = Path(options.get("checkpoint") or PACKAGE_CHECKPOINTS)
+    roots = {str(m.options.get("checkpoint") or PACKAGE_CHECKPOINTS) for m in trained}
+    if len(roots) > 1:
+        raise ModelError(f"--train-seeds: one checkpoint folder for every avgcn model, not {', '.join(sorted(roots))}")
+    root = Path(roots.pop())
     if not root.is_dir():
         raise ModelError(f"{root}: --train-seeds needs a checkpoint folder (ROOT/SCENE-VARIANT.pt, ROOT/seedN/...)")
     for s in train_seeds:  # every folder is checked before any evaluation
         if not seed_root(root, s).is_dir():
             raise ModelError(f"{seed_root(root, s)}: no checkpoints of training seed {s}")
-    per_seed = {s: run_eval(trained, scenes, data_dir, samples, seeds, {**options, "checkpoint": seed_root(root, s)}, progress)
-                for s in train_seeds}
+    per_seed = {s: run_eval([m.with_options(checkpoint=seed_root(root, s)) for m in trained], scenes, data_dir, samples,
+                            seeds, progress) for s in train_seeds}
     others = [m for m in models if not is_trained_model(m)]
-    baselines = run_eval(others, scenes, data_dir, samples, seeds, options, progress)["results"] if others else {}
+    baselines = run_eval(others, scenes, data_dir, samples, seeds, progress)["results"] if others else {}
     labels = list(per_seed[train_seeds[0]]["results"])
     results: dict = {}
     for label in labels:

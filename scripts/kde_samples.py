@@ -17,7 +17,7 @@ import torch
 from avgcn.config import EVAL_BATCH_WINDOWS, NUM_SAMPLES
 from avgcn.data import load_split, resolve_data_dir
 from avgcn.evaluate import evaluate
-from avgcn.predictors import expand_models, make_predictor
+from avgcn.predictors import expand_specs, make_predictor, model_specs
 from avgcn.results import write_result
 
 SAMPLES = (20, 100, 500, 2000)
@@ -28,8 +28,8 @@ def measure(models: list[str], scenes: list[str], data_dir: Path, samples: list[
     results: dict = {}
     for scene in scenes:
         windows = load_split(data_dir, scene, "test")
-        for model in expand_models(models, **options):
-            predictor = make_predictor(model, scene, **options)
+        for spec in expand_specs(model_specs(models, options)):
+            predictor = make_predictor(spec, scene)
             for m in samples:
                 t0 = time.perf_counter()
                 batch = max(1, EVAL_BATCH_WINDOWS * NUM_SAMPLES // m)  # same memory as the 20-sample evaluation

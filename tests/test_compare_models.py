@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 from avgcn.config import PRED_LEN
 from avgcn.data import load_split
 from avgcn.metrics import collision_times
-from avgcn.predictors import make_predictor
+from avgcn.predictors import ModelSpec, make_predictor
 from cli import app
 from tests.test_cli import assert_one_line_error
 from tests.test_stgcnn import STGCNN_DIR, needs_weights
@@ -45,7 +45,7 @@ def test_three_models_one_view_each(data_dir, sgan_dir, crowded, tmp_path):  # n
 def test_colliding_samples_marked_at_their_step(data_dir, crowded, tmp_path):
     windows = load_split(data_dir, SCENE, "test")
     sw = all_windows(SCENE, windows, data_dir).subset(np.array(crowded))
-    run = run_model("stgcnn", make_predictor("stgcnn", SCENE, stgcnn_dir=STGCNN_DIR), sw, 20, 0)
+    run = run_model("stgcnn", make_predictor(ModelSpec("stgcnn", {"stgcnn_dir": STGCNN_DIR}), SCENE), sw, 20, 0)
     steps = collision_steps(sw, run)  # (P, K)
     start = sw.windows.start
     for w in range(3):  # each window alone, unpadded: the same steps

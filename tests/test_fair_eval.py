@@ -68,7 +68,7 @@ def test_parse_metrics():
 
 
 def test_report_carries_both_protocols_and_labels_them(data_dir, monkeypatch):
-    monkeypatch.setattr(report, "make_predictor", lambda name, scene, **o: Jitter())
+    monkeypatch.setattr(report, "make_predictor", lambda spec, scene: Jitter())
     doc = report.run_eval(["jitter"], ["eth"], data_dir, samples=5, seeds=[0], metrics=METRICS)
     eth = doc["results"]["jitter"]["eth"]
     assert eth["per_window"]["ade"] == eth["ade"] and eth["per_pedestrian"]["ade"] <= eth["ade"]

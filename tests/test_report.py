@@ -9,7 +9,7 @@ import torch
 import avgcn.report as report
 from avgcn.data import DataError
 from avgcn.models.baseline import ConstantVelocity
-from avgcn.predictors import ModelError, Prediction
+from avgcn.predictors import ModelError, ModelSpec, Prediction
 
 
 class Noisy(ConstantVelocity):
@@ -27,9 +27,9 @@ class Noisy(ConstantVelocity):
 
 
 def test_options_meta_and_seeds(data_dir, monkeypatch):
-    monkeypatch.setattr(report, "make_predictor", lambda name, scene, **o: Noisy(scene, **o))
+    monkeypatch.setattr(report, "make_predictor", lambda spec, scene: Noisy(scene, **spec.options))
     options = {"variant": "agcn", **report.parse_options(["beta=0.5", "device=cpu"], valid=("beta", "device"))}
-    doc = report.run_eval(["noisy"], ["eth"], data_dir, samples=3, seeds=[0, 1], options=options)
+    doc = report.run_eval([ModelSpec("noisy", options)], ["eth"], data_dir, samples=3, seeds=[0, 1])
     entry = doc["results"]["noisy (test)"]
     assert entry["eth"]["meta"] == {"scene": "eth", "variant": "agcn", "beta": 0.5, "device": "cpu"}
     assert entry["eth"]["ade_std"] > 0 and entry["average"]["ade"] == entry["eth"]["ade"]
@@ -47,8 +47,8 @@ def test_parse_scenes_and_options():
     assert report.parse_options(["sgan-set=sgan-p-models"]) == {"sgan_set": "sgan-p-models"}
     with pytest.raises(ModelError, match="KEY=VALUE"):
         report.parse_options(["oops"])
-    with pytest.raises(ModelError, match="unknown model option 'device'.*valid keys: sgan_set, sgan_checkpoint"):
-        report.parse_options(["device=cuda"])  # once the --help example, and silently ignored
+    with pytest.raises(ModelError, match="unknown model option 'device'.*valid keys: n_layers"):
+        report.parse_options(["device=cuda"], valid=("n_layers",))
 
 
 def test_model_note_names_the_frame_of_each_fold():

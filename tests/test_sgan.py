@@ -11,7 +11,7 @@ import torch
 
 from avgcn.data import Batch, load_split, make_batch
 from avgcn.evaluate import evaluate
-from avgcn.predictors import ModelError, expand_models, make_predictor
+from avgcn.predictors import ModelError, ModelSpec, expand_specs, make_predictor, model_specs
 from avgcn.models.sgan import (MODEL_ZOO, REPRODUCTION_TOLERANCE, SGAN_SETS, SganPredictor, draw_noise,
                                load_generator)
 from tests.badfiles import assert_one_line, evil_file
@@ -162,21 +162,24 @@ def test_batching_does_not_change_a_window(predictor, data_dir):
 
 @needs_ckpt
 def test_make_predictor_and_expand_models(tmp_path):
-    assert expand_models(["cv", "sgan"], sgan_dir=SGAN_DIR) == ["cv", *SGAN_SETS]
-    assert expand_models(["sgan"], sgan_dir=SGAN_DIR, sgan_set="sgan-p-models") == ["sgan-p-models"]
-    assert expand_models(["sgan"], sgan_dir=SGAN_DIR / "sgan-models") == ["sgan-models"]
-    assert make_predictor("sgan-p-models", "hotel", sgan_dir=SGAN_DIR).name == "sgan-p-models"
-    assert make_predictor("sgan", "eth", sgan_dir=SGAN_DIR / "sgan-models").name == "sgan-models"
-    one = make_predictor("sgan", "eth", sgan_checkpoint=ckpt("sgan-p-models"))
+    def names(models, **options):
+        return [s.name for s in expand_specs(model_specs(models, options))]
+
+    assert names(["cv", "sgan"], sgan_dir=SGAN_DIR) == ["cv", *SGAN_SETS]
+    assert names(["sgan"], sgan_dir=SGAN_DIR, sgan_set="sgan-p-models") == ["sgan-p-models"]
+    assert names(["sgan"], sgan_dir=SGAN_DIR / "sgan-models") == ["sgan-models"]
+    assert make_predictor(ModelSpec("sgan-p-models", {"sgan_dir": SGAN_DIR}), "hotel").name == "sgan-p-models"
+    assert make_predictor(ModelSpec("sgan", {"sgan_dir": SGAN_DIR / "sgan-models"}), "eth").name == "sgan-models"
+    one = make_predictor(ModelSpec("sgan", {"sgan_checkpoint": ckpt("sgan-p-models")}), "eth")
     assert one.name == "sgan-p-models" and one.meta["checkpoint"] == str(ckpt("sgan-p-models"))
     with pytest.raises(ModelError, match="choose one"):
-        make_predictor("sgan", "eth", sgan_dir=SGAN_DIR)
+        make_predictor(ModelSpec("sgan", {"sgan_dir": SGAN_DIR}), "eth")
     with pytest.raises(ModelError, match="hotel fold"):
-        make_predictor("sgan", "eth", sgan_checkpoint=ckpt("sgan-models", "hotel"))
+        make_predictor(ModelSpec("sgan", {"sgan_checkpoint": ckpt("sgan-models", "hotel")}), "eth")
     with pytest.raises(ModelError, match="download_models.sh"):
-        make_predictor("sgan-models", "eth", sgan_dir=tmp_path / "missing")
+        make_predictor(ModelSpec("sgan-models", {"sgan_dir": tmp_path / "missing"}), "eth")
     with pytest.raises(ModelError, match="download_models.sh"):
-        expand_models(["sgan"], sgan_dir=tmp_path)
+        names(["sgan"], sgan_dir=tmp_path)
 
 
 # ----------------------------------------------------------------------------- bad checkpoints

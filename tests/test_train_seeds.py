@@ -8,7 +8,7 @@ import pytest
 
 from avgcn import report
 from avgcn.checkpoint import PACKAGE_CHECKPOINTS, seed_root
-from avgcn.predictors import ModelError
+from avgcn.predictors import ModelError, ModelSpec, model_specs
 from tests.test_cli import assert_one_line_error, run
 
 
@@ -32,10 +32,10 @@ def test_seed_root():
 
 
 def test_mean_std_each_seed_and_paired_differences(root, data_dir):
-    models = ["avgcn:gcn", "avgcn:agcn", "cv"]
-    doc = report.run_train_seeds_eval(models, ["eth"], data_dir, 3, [0], [0, 1], {"checkpoint": root, "allow_other_fold": True})
-    single = {s: report.run_eval(models[:2], ["eth"], data_dir, 3, [0], {"checkpoint": seed_root(root, s), "allow_other_fold": True})["results"]
-              for s in (0, 1)}
+    models = model_specs(["avgcn:gcn", "avgcn:agcn", "cv"], {"checkpoint": root, "allow_other_fold": True})
+    doc = report.run_train_seeds_eval(models, ["eth"], data_dir, 3, [0], [0, 1])
+    single = {s: report.run_eval([m.with_options(checkpoint=seed_root(root, s)) for m in models[:2]], ["eth"], data_dir, 3,
+                                 [0])["results"] for s in (0, 1)}
     for v in ("gcn", "agcn"):
         st = doc["results"][v]["eth"]["ade"]
         assert st["seeds"] == {s: single[s][v]["eth"]["ade"] for s in (0, 1)} and st["n"] == 2
@@ -81,7 +81,8 @@ def test_results_table_of_a_train_seeds_document(root, data_dir, tmp_path):
     """make_results.sh renders the .md from the JSON (string seed keys after the round trip)."""
     from avgcn import results
 
-    doc = report.run_train_seeds_eval(["avgcn:agcn"], ["eth"], data_dir, 3, [0], [0, 1], {"checkpoint": root, "allow_other_fold": True})
+    doc = report.run_train_seeds_eval([ModelSpec("avgcn:agcn", {"checkpoint": root, "allow_other_fold": True})], ["eth"],
+                                      data_dir, 3, [0], [0, 1])
     (tmp_path / "ts.json").write_text(report.to_json(doc))
     results.main(["eval-table", str(tmp_path / "ts"), "both", "avgcn eval ..."])
     md = (tmp_path / "ts.md").read_text()

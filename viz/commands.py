@@ -13,7 +13,7 @@ from pathlib import Path
 from avgcn.config import NUM_SAMPLES
 from avgcn.data import check_scene, load_split, resolve_data_dir
 from avgcn.models.sgan import SGAN_SETS, sgan_model_names
-from avgcn.predictors import make_predictor
+from avgcn.predictors import ModelSpec, make_predictor, model_specs
 from avgcn.scenes import SCENES_ENV, ScenePhoto, load_photo, resolve_scenes_dir
 from viz import DEFAULT_VIEWER_URL
 from viz.recording import Settings, temp_output, write_recording
@@ -154,8 +154,8 @@ def avgcn_model(scene: str, variant: str | None = None, checkpoint: str | Path |
                 other_fold: bool = False) -> tuple[str, object]:
     """(label, predictor) of the AVGCN checkpoint of the fold (or ``checkpoint``; variant None: avgcn,
     or the named file's); a checkpoint of another fold only with ``other_fold``."""
-    predictor = make_predictor("avgcn", scene, variant=variant, checkpoint=str(checkpoint) if checkpoint else None,
-                               allow_other_fold=other_fold)
+    predictor = make_predictor(ModelSpec("avgcn", {"variant": variant, "checkpoint": str(checkpoint) if checkpoint else None,
+                                                   "allow_other_fold": other_fold}), scene)
     return predictor.name, predictor
 
 
@@ -166,7 +166,7 @@ def sgan_model(scene: str, sgan_set: str | None = None, sgan_dir: str | Path | N
     if sgan_set is not None and sgan_set not in SGAN_SETS:
         raise VizError(f"unknown Social-GAN set {sgan_set!r}; valid: {', '.join(SGAN_SETS)}")
     model = "sgan" if sgan_checkpoint else sgan_set or sgan_model_names(sgan_dir)[0]
-    predictor = make_predictor(model, scene, sgan_dir=sgan_dir, sgan_checkpoint=sgan_checkpoint)
+    predictor = make_predictor(ModelSpec(model, {"sgan_dir": sgan_dir, "sgan_checkpoint": sgan_checkpoint}), scene)
     return predictor.name, predictor
 
 
@@ -177,10 +177,22 @@ def default_out(scene: str, *labels: str) -> Path:
 
 def viz_scene(scene: str, sel: Selection, variant: str | None = None, checkpoint: str | Path | None = None,
               samples: int = NUM_SAMPLES, seed: int = 0, out: Path | None = None, connect: str | None = None,
-              data: str | Path | None = None, drawing: Drawing | None = None, other_fold: bool = False) -> Result:
-    """`avgcn viz scene`: the dashboard of one AVGCN checkpoint on a scene's test windows."""
+              data: str | Path | None = None, drawing: Drawing | None = None, other_fold: bool = False,
+              model_name: str = "avgcn", options: dict | None = None) -> Result:
+    """`avgcn viz scene`: the dashboard of one AVGCN checkpoint on a scene's test windows (or of
+    another model ``model_name``: a plug-in, with ``options``, the -o KEY=VALUE)."""
     check_scene(scene)
-    model = avgcn_model(scene, variant, checkpoint, other_fold)
+    if model_name == "avgcn":
+        if options:
+            raise VizError("-o is for a plug-in's options; AVGCN takes --variant, --checkpoint, --allow-other-fold")
+        model = avgcn_model(scene, variant, checkpoint, other_fold)
+    else:
+        if variant is not None or checkpoint is not None or other_fold:
+            raise VizError(f"--variant, --checkpoint and --allow-other-fold are AVGCN's, not {model_name!r}'s; "
+                           "give its options with -o KEY=VALUE")
+        spec, = model_specs([model_name], options or {})
+        predictor = make_predictor(spec, scene)
+        model = (predictor.name, predictor)
     if out is None and connect is None:
         out = default_out(scene, model[0])
     return record(scene, [model], sel, samples, seed, out, connect, data, drawing)
@@ -190,23 +202,30 @@ def compare_models(scene: str, models: list[str], sel: Selection, variant: str |
                    checkpoint: str | Path | None = None, sgan_set: str | None = None, sgan_dir: str | Path | None = None,
                    sgan_checkpoint: str | Path | None = None, stgcnn_dir: str | Path | None = None,
                    samples: int = NUM_SAMPLES, seed: int = 0, out: Path | None = None, connect: str | None = None,
-                   data: str | Path | None = None, drawing: Drawing | None = None, other_fold: bool = False) -> Result:
+                   data: str | Path | None = None, drawing: Drawing | None = None, other_fold: bool = False,
+                   options: dict | None = None) -> Result:
     """`avgcn compare MODELS SCENE`: AVGCN and ``models`` side by side on the same windows, one view each
-    (AVGCN first unless ``models`` places it): cv, sgan / sgan-models / sgan-p-models, stgcnn, avgcn."""
+    (AVGCN first unless ``models`` places it): cv, sgan / sgan-models / sgan-p-models, stgcnn, avgcn, a
+    plug-in (``options``: the -o KEY=VALUE, given to the models other than avgcn and sgan that take them)."""
     check_scene(scene)
     names = list(dict.fromkeys(models))
     if not names:
         raise VizError("no model to compare; e.g. `avgcn compare sgan,stgcnn SCENE`")
     if "avgcn" not in names:
         names.insert(0, "avgcn")
+    others = [n for n in names if n != "avgcn" and n != "sgan" and n not in SGAN_SETS]
+    specs = dict(zip(others, model_specs(others, options or {})))  # -o KEY=VALUE: to the models that take KEY
     built = []
     for name in names:
         if name == "avgcn":
             built.append(avgcn_model(scene, variant, checkpoint, other_fold))
         elif name == "sgan" or name in SGAN_SETS:
             built.append(sgan_model(scene, name if name in SGAN_SETS else sgan_set, sgan_dir, sgan_checkpoint))
-        else:  # cv, stgcnn (an unknown name: one line listing the valid ones)
-            predictor = make_predictor(name, scene, stgcnn_dir=stgcnn_dir, sgan_dir=sgan_dir)
+        else:  # cv, stgcnn, a plug-in (an unknown name: one line listing the valid ones)
+            spec = specs[name]
+            if name == "stgcnn":
+                spec = spec.with_options(stgcnn_dir=stgcnn_dir, sgan_dir=sgan_dir)
+            predictor = make_predictor(spec, scene)
             built.append((predictor.name, predictor))
     labels = [label for label, _ in built]
     if len(set(labels)) != len(labels):

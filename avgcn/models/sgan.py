@@ -312,7 +312,7 @@ def sgan_predictor(model: str, scene: str, sgan_dir: str | Path | None = None, s
             raise ModelError(f"unknown Social-GAN set {model!r}; valid: sgan, {', '.join(SGAN_SETS)}")
         if len(names) > 1:
             raise ModelError(f"model 'sgan' means {' and '.join(names)} here: choose one with sgan_set "
-                             "or expand the model list with avgcn.predictors.expand_models")
+                             "or expand the model list with avgcn.predictors.expand_specs")
         sets = find_sets(sgan_dir)
         if names[0] not in sets:
             raise ModelError(f"no {names[0]}/ folder among the Social-GAN checkpoints "
