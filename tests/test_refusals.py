@@ -58,8 +58,9 @@ def test_variant_and_checkpoint_variant_must_agree(data_dir, tmp_path):
 
 
 def test_unknown_model_option_lists_the_valid_ones(data_dir):
-    result = run("eval", "--model", "cv", "--scene", "eth", "-o", "device=cuda", "--data", str(data_dir))
-    assert_one_line_error(result, "unknown model option 'device'", "sgan_set", "sgan_checkpoint")
+    result = run("eval", "--model", "cv,sgan", "--scene", "eth", "-o", "device=cuda", "--data", str(data_dir))
+    assert_one_line_error(result, "option 'device' is taken by none of the models cv, sgan", "cv: none",
+                          "sgan: sgan_dir, sgan_set, sgan_checkpoint")
     assert "device=cuda" not in " ".join(run("eval", "--help").stdout.split())
 
 
