@@ -131,7 +131,8 @@ def test_samples_seeded_and_padded(predictor, data_dir):
 def test_sampled_displacements_have_the_gaussians_moments():
     mu = torch.tensor([[0.3, -0.2]])
     sigma, rho = torch.tensor([[0.5, 0.2]]), torch.tensor([-0.6])
-    x = sample_displacements(mu, sigma, rho, 200_000, torch.Generator().manual_seed(0))[:, 0]  # (K, 2)
+    e = torch.randn((200_000, *mu.shape), generator=torch.Generator().manual_seed(0))
+    x = sample_displacements(mu, sigma, rho, e)[:, 0]  # (K, 2)
     torch.testing.assert_close(x.mean(dim=0), mu[0], atol=5e-3, rtol=0)
     cov = torch.cov(x.T)
     want = torch.tensor([[0.25, -0.6 * 0.5 * 0.2], [-0.6 * 0.5 * 0.2, 0.04]])

@@ -4,6 +4,18 @@ A *predictor* maps a Batch to absolute future samples (K, B, N, PRED_LEN, 2); it
 deterministic ``mean`` prediction (B, N, PRED_LEN, 2) (AVGCN's z = mu_z). Every sampling path
 takes a ``torch.Generator`` so that a seed fixes the result. The registry that builds one by
 name is :func:`avgcn.predictors.make_predictor`.
+
+**Paired noise.** A predictor that samples may also give its randomness explicitly, so that two
+inputs can be predicted with the same draw (``avgcn.influence`` removes a neighbour from a window
+and compares sample k with and without it): ``draw_noise(batch, K, generator)`` returns the noise
+``predict`` would draw, shaped (K, B, N, ...) with ``noise[:, b, n]`` used only for pedestrian n
+of window b (a model whose noise is one draw per window, as Social-GAN's, repeats it over n), or
+None for a deterministic model; ``predict(batch, K, generator, noise=...)`` then uses that noise
+instead of drawing. With generators ``g`` and ``g2`` seeded alike,
+``predict(batch, K, g) == predict(batch, K, g2, noise=draw_noise(batch, K, g))`` bit for bit:
+the evaluation's numbers do not depend on which way a sample was drawn. Removing pedestrian n
+from a window removes ``noise[:, b, n]`` with it; the others keep theirs. ``draw_noise`` is
+optional (:func:`has_paired_noise`): without it a predictor's samples cannot be paired.
 """
 from __future__ import annotations
 
@@ -27,7 +39,16 @@ class Prediction:
 class Predictor(Protocol):
     name: str
 
-    def predict(self, batch: Batch, num_samples: int, generator: torch.Generator) -> Prediction: ...
+    def predict(self, batch: Batch, num_samples: int, generator: torch.Generator,
+                noise: torch.Tensor | None = None) -> Prediction: ...
+
+    # optional, for models that sample (see the module's docstring):
+    # def draw_noise(self, batch: Batch, num_samples: int, generator: torch.Generator) -> torch.Tensor | None
+
+
+def has_paired_noise(predictor: Predictor) -> bool:
+    """Whether ``predictor`` gives its noise (``draw_noise``), so that its samples can be paired."""
+    return callable(getattr(predictor, "draw_noise", None))
 
 
 class ModelError(ValueError):

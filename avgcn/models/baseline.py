@@ -20,6 +20,10 @@ class ConstantVelocity:
 
     name = "cv"
 
-    def predict(self, batch: Batch, num_samples: int, generator: torch.Generator) -> Prediction:
+    def draw_noise(self, batch: Batch, num_samples: int, generator: torch.Generator) -> None:
+        return None  # deterministic: nothing to draw
+
+    def predict(self, batch: Batch, num_samples: int, generator: torch.Generator,
+                noise: torch.Tensor | None = None) -> Prediction:
         mean = constant_velocity(batch.obs)
         return Prediction(samples=mean[None], mean=mean)

@@ -189,24 +189,30 @@ class GCNPredictor(nn.Module):
             steps.append(x_prev)
         return torch.stack(steps, dim=1)
 
-    def sample_z(self, enc: Encoded, num_samples: int, generator: torch.Generator | None = None) -> torch.Tensor:
-        """z ~ N(mu_z, Sigma_z): (K, B, N, z).
+    def draw_eps(self, mask: torch.Tensor, num_samples: int, generator: torch.Generator | None = None) -> torch.Tensor:
+        """eps ~ N(0, I) of z for the pedestrians ``mask`` (B, N): (K, B, N, z).
 
         Noise is drawn for real pedestrians only (padded slots get eps = 0), pedestrian after
         pedestrian, so that a window's samples change neither with padding nor with the windows
         batched after it. With ``shared_noise`` one eps per window is shared by its pedestrians
-        (as Social-GAN draws its noise), each still scaled by its own mu_z and Sigma_z.
+        (as Social-GAN draws its noise).
         """
-        mask = enc.mask if enc.mask is not None else torch.ones(enc.mu_z.shape[:2], dtype=torch.bool)
-        eps = enc.mu_z.new_zeros(num_samples, *enc.mu_z.shape)
-        z_dim = enc.mu_z.shape[-1]
+        eps = torch.zeros(num_samples, *mask.shape, self.cfg.z_dim)
         if self.cfg.shared_noise:
-            noise = torch.randn((mask.shape[0], num_samples, z_dim), generator=generator, dtype=eps.dtype)
+            noise = torch.randn((mask.shape[0], num_samples, self.cfg.z_dim), generator=generator, dtype=eps.dtype)
             eps[:] = noise.transpose(0, 1)[:, :, None, :]
             eps *= mask[None, :, :, None]
         else:
-            noise = torch.randn((int(mask.sum()), num_samples, z_dim), generator=generator, dtype=eps.dtype)
-            eps[:, mask] = noise.transpose(0, 1).to(eps.device)
+            noise = torch.randn((int(mask.sum()), num_samples, self.cfg.z_dim), generator=generator, dtype=eps.dtype)
+            eps[:, mask] = noise.transpose(0, 1)
+        return eps
+
+    def sample_z(self, enc: Encoded, num_samples: int, generator: torch.Generator | None = None,
+                 eps: torch.Tensor | None = None) -> torch.Tensor:
+        """z = mu_z + eps Sigma_z^(1/2), eps ~ N(0, I) (:meth:`draw_eps`, unless given): (K, B, N, z)."""
+        if eps is None:
+            mask = enc.mask if enc.mask is not None else torch.ones(enc.mu_z.shape[:2], dtype=torch.bool)
+            eps = self.draw_eps(mask, num_samples, generator)
         return enc.mu_z + eps * (0.5 * enc.logvar_z).exp()
 
     def forward(self, batch: Batch, num_samples: int = 1, generator: torch.Generator | None = None) -> tuple[torch.Tensor, Encoded]:
@@ -280,9 +286,14 @@ class AvgcnPredictor:
                              "(--allow-other-fold to do it anyway)")
         return cls(model, meta, str(path))
 
-    def predict(self, batch: Batch, num_samples: int, generator: torch.Generator) -> Prediction:
+    def draw_noise(self, batch: Batch, num_samples: int, generator: torch.Generator) -> torch.Tensor:
+        """eps of z, (K, B, N, z): what ``predict`` would draw."""
+        return self.model.draw_eps(batch.mask, num_samples, generator)
+
+    def predict(self, batch: Batch, num_samples: int, generator: torch.Generator,
+                noise: torch.Tensor | None = None) -> Prediction:
         enc = self.model.encode(batch)
-        samples = self.model.decode(self.model.sample_z(enc, num_samples, generator), enc, batch)
+        samples = self.model.decode(self.model.sample_z(enc, num_samples, generator, noise), enc, batch)
         mean = self.model.decode(enc.mu_z[None], enc, batch)[0]
         extras = {"adjacency": enc.adjacency}
         if enc.attention is not None:

@@ -132,7 +132,8 @@ class SganGenerator(nn.Module):
         return sum(p.numel() for p in self.parameters())
 
     def forward(self, obs: torch.Tensor, mask: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
-        """obs (B, N, OBS_LEN, 2) absolute, mask (B, N), noise (K, B, Z) -> (K, B, N, pred_len, 2) absolute.
+        """obs (B, N, OBS_LEN, 2) absolute, mask (B, N), noise (K, B, Z) one vector per window (as
+        released) or (K, B, N, Z) one per pedestrian slot -> (K, B, N, pred_len, 2) absolute.
 
         The K samples are folded into the decoder's batch; only real pedestrians are computed,
         padded slots of the output are 0.
@@ -146,8 +147,8 @@ class SganGenerator(nn.Module):
             h_pad[mask] = h
             h = torch.cat([h, self.pool_net(h_pad, last_pos, mask)[mask]], dim=-1)  # (P, He + D)
         context = self.mlp_decoder_context(h)  # (P, Hd - Z)
-        win = mask.nonzero()[:, 0]  # (P,) window of each pedestrian
-        h0 = torch.cat([context.expand(k, -1, -1), noise[:, win]], dim=-1)  # (K, P, Hd)
+        z = noise[:, mask.nonzero()[:, 0]] if noise.dim() == 3 else noise[:, mask]  # (K, P, Z)
+        h0 = torch.cat([context.expand(k, -1, -1), z], dim=-1)  # (K, P, Hd)
         rel = self.decoder(obs_rel[:, -1].repeat(k, 1), h0.reshape(k * p, -1), self.pred_len)  # (K*P, T, 2)
         pred = last_pos[mask][:, None] + rel.view(k, p, self.pred_len, 2).cumsum(dim=2)  # (K, P, T, 2)
         out = obs.new_zeros(k, *mask.shape, self.pred_len, 2)
@@ -249,9 +250,16 @@ class SganPredictor:
     def num_parameters(self) -> int:
         return self.generator.num_parameters
 
-    @torch.no_grad()
-    def predict(self, batch: Batch, num_samples: int, generator: torch.Generator) -> Prediction:
+    def draw_noise(self, batch: Batch, num_samples: int, generator: torch.Generator) -> torch.Tensor:
+        """(K, B, N, Z): the window's vector, repeated for each of its pedestrian slots."""
         noise = draw_noise(num_samples, batch.obs.shape[0], self.generator.noise_dim, generator)  # (K, B, Z)
+        return noise[:, :, None].expand(-1, -1, batch.mask.shape[1], -1)
+
+    @torch.no_grad()
+    def predict(self, batch: Batch, num_samples: int, generator: torch.Generator,
+                noise: torch.Tensor | None = None) -> Prediction:
+        if noise is None:
+            noise = self.draw_noise(batch, num_samples, generator)
         return Prediction(samples=self.generator(batch.obs, batch.mask, noise))
 
 

@@ -150,14 +150,19 @@ def gaussian_params(out: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torc
     return o[..., 0:2], torch.exp(o[..., 2:4]), torch.tanh(o[..., 4])
 
 
-def sample_displacements(mu: torch.Tensor, sigma: torch.Tensor, rho: torch.Tensor, num_samples: int,
-                         generator: torch.Generator) -> torch.Tensor:
-    """(K, *mu.shape) draws of the bivariate normals, each (step, pedestrian) independently.
+def standard_normal(num_samples: int, mask: torch.Tensor, generator: torch.Generator,
+                    pred_len: int = PRED_LEN) -> torch.Tensor:
+    """e ~ N(0, I), (K, B, N, pred_len, 2): one draw per sample, window, slot and step."""
+    return torch.randn((num_samples, *mask.shape, pred_len, 2), generator=generator)
+
+
+def sample_displacements(mu: torch.Tensor, sigma: torch.Tensor, rho: torch.Tensor, e: torch.Tensor) -> torch.Tensor:
+    """Draws (K, *mu.shape) of the bivariate normals from e ~ N(0, I) (K, *mu.shape), each (step,
+    pedestrian) independently.
 
     Through the Cholesky factor of [[sx^2, rho sx sy], [rho sx sy, sy^2]]:
-    dx = mu_x + sx e1, dy = mu_y + sy (rho e1 + sqrt(1 - rho^2) e2), e ~ N(0, I).
+    dx = mu_x + sx e1, dy = mu_y + sy (rho e1 + sqrt(1 - rho^2) e2).
     """
-    e = torch.randn((num_samples, *mu.shape), generator=generator, dtype=mu.dtype)  # (K, B, N, T, 2)
     e1, e2 = e[..., 0], e[..., 1]
     dx = mu[..., 0] + sigma[..., 0] * e1
     dy = mu[..., 1] + sigma[..., 1] * (rho * e1 + (1 - rho * rho).clamp_min(0).sqrt() * e2)
@@ -243,12 +248,19 @@ class StgcnnPredictor:
         a = kernel_adjacency(v_rel.transpose(1, 2), batch.mask)  # (B, OBS_LEN, N, N)
         return gaussian_params(self.model(v, a, batch.mask))
 
+    def draw_noise(self, batch: Batch, num_samples: int, generator: torch.Generator) -> torch.Tensor:
+        """e ~ N(0, I) of every sample, slot and predicted step: (K, B, N, PRED_LEN, 2)."""
+        return standard_normal(num_samples, batch.mask, generator, self.model.pred_len)
+
     @torch.no_grad()
-    def predict(self, batch: Batch, num_samples: int, generator: torch.Generator) -> Prediction:
+    def predict(self, batch: Batch, num_samples: int, generator: torch.Generator,
+                noise: torch.Tensor | None = None) -> Prediction:
         mu, sigma, rho = self.distribution(batch)
+        if noise is None:
+            noise = self.draw_noise(batch, num_samples, generator)
         last = batch.obs[:, :, -1:, :]  # (B, N, 1, 2)
         keep = batch.mask[..., None, None]
-        samples = (last + sample_displacements(mu, sigma, rho, num_samples, generator).cumsum(dim=-2)) * keep
+        samples = (last + sample_displacements(mu, sigma, rho, noise).cumsum(dim=-2)) * keep
         return Prediction(samples=samples, mean=(last + mu.cumsum(dim=-2)) * keep)
 
 

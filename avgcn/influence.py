@@ -1,0 +1,219 @@
+"""Which neighbours a prediction depends on: counterfactual influence, paired by noise draw.
+
+For a window and a focal pedestrian i, the window is predicted again with neighbour j deleted
+(its row and its noise; everyone else keeps the same draw, ``avgcn.models.base``), and with all
+neighbours deleted (i alone). Sample k with j and sample k without j use the same noise, so their
+distance is the effect of j alone, not of a new draw:
+
+- ``influence[i, j]`` = mean over the K samples of the ADE between i's sample k with j and
+  without j (metres);
+- ``best_ade_change[i, j]`` = i's best-of-K ADE to the ground truth without j minus with j
+  (positive: j's presence made i's best sample better);
+- ``reliance[i]`` = the same paired distance with every neighbour deleted.
+
+The window's noise is the one the evaluation draws (the same batches of the split, one generator
+seeded with ``seed``): the "with" samples are the samples ``avgcn eval`` and the dashboard show.
+The copies of a window (n - 1 leave-one-out copies of n - 1 pedestrians, the n pedestrians alone)
+are predicted together in batches, several windows per model call. A predictor without
+``draw_noise`` cannot be paired: its copies get fresh draws (``paired`` False), so its influence
+holds its sampling spread too.
+
+Deleting a pedestrian is a counterfactual input, and some inputs are outside what a model was
+trained on (every training window had at least two pedestrians; docs/model.md says per model
+what deletion means). Shapley values (:func:`shapley`) share the value function of ``reliance``.
+"""
+from __future__ import annotations
+
+import itertools
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from avgcn.config import EVAL_BATCH_WINDOWS, NUM_SAMPLES, OBS_LEN, PRED_LEN
+from avgcn.data import Batch, Windows, iter_batches
+from avgcn.models.base import Predictor, has_paired_noise
+
+COPY_ROWS = 4096  # pedestrian rows (copies x their pedestrians) per model call
+WEIGHT_EXTRAS = ("attention", "adjacency", "visual_field")  # (B, N, N) extras a WindowInfluence keeps
+
+
+@dataclass
+class WindowInfluence:
+    """Counterfactual influence within one window (pedestrians in the window's order)."""
+
+    window: int  # index into the Windows object
+    pedestrians: np.ndarray  # (n,) dataset ids, in the window's order
+    influence: np.ndarray  # (n, n) m: [i, j] = mean over K of ADE(i's sample k with j, without j); diag NaN
+    best_ade_change: np.ndarray  # (n, n) m: signed change of i's best-of-K ADE to ground truth when j removed
+    reliance: np.ndarray  # (n,) m: the same with all neighbours removed (i alone)
+    alone: np.ndarray  # (K, n, PRED_LEN, 2) each pedestrian's "alone" samples (absolute, metres)
+    samples: np.ndarray  # (K, n, PRED_LEN, 2) the samples with every neighbour (the same draws)
+    best_ade: np.ndarray  # (n,) m: i's best-of-K ADE with every neighbour
+    best_ade_alone: np.ndarray  # (n,) m: ... alone
+    distance: np.ndarray  # (n, n) m: |x_j - x_i| at t_obs
+    paired: bool  # sample k with and without j used the same noise (the predictor has draw_noise)
+    weights: dict[str, np.ndarray]  # (n, n) each: the model's attention / adjacency / visual field, if it has them
+
+
+# ----------------------------------------------------------------------------- noise and copies
+
+
+def window_noise(predictor: Predictor, windows: Windows, indices: list[int], num_samples: int,
+                 seed: int) -> dict[int, torch.Tensor | None]:
+    """The noise (K, n, ...) the evaluation draws for each window of ``indices`` (None: the model
+    draws none), from the same batches and generator as ``predict_windows``; {} when unpaired."""
+    if not has_paired_noise(predictor):
+        return {}
+    want, out = set(int(w) for w in indices), {}
+    gen = torch.Generator().manual_seed(seed)
+    for batch in iter_batches(windows, EVAL_BATCH_WINDOWS, by_size=True):
+        noise = predictor.draw_noise(batch, num_samples, gen)
+        for b, w in enumerate(batch.windows):
+            if int(w) in want:
+                out[int(w)] = None if noise is None else noise[:, b, :int(windows.sizes[w])].clone()
+        if len(out) == len(want):
+            break
+    return out
+
+
+@dataclass
+class Copy:
+    """A window with only some of its pedestrians: ``members`` (positions in the window, ascending)."""
+
+    window: int
+    members: np.ndarray
+
+
+def copies_batch(windows: Windows, copies: list[Copy], noise: dict[int, torch.Tensor | None]
+                 ) -> tuple[Batch, torch.Tensor | None]:
+    """One Batch of ``copies`` (padded to the largest) and their noise, sliced from their windows'.
+
+    ``batch.windows`` holds each copy's window. The noise of a copy is its members' slots of the
+    window's noise (None if the model draws none or the predictor is unpaired).
+    """
+    sizes = np.array([len(c.members) for c in copies])
+    b, n = len(copies), int(sizes.max())
+    mask = np.arange(n)[None, :] < sizes[:, None]
+    rows = np.concatenate([windows.start[c.window] + c.members for c in copies])
+    obs = np.zeros((b, n, OBS_LEN, 2), np.float32)
+    fut = np.zeros((b, n, PRED_LEN, 2), np.float32)
+    obs[mask], fut[mask] = windows.obs[rows], windows.fut[rows]
+    mask_t = torch.from_numpy(mask)
+    batch = Batch(torch.from_numpy(obs), torch.from_numpy(fut), mask_t, np.array([c.window for c in copies]))
+    first = noise.get(copies[0].window) if noise else None
+    if first is None:
+        return batch, None
+    slots = torch.cat([noise[c.window][:, torch.from_numpy(c.members)] for c in copies], dim=1)  # (K, sum sizes, ...)
+    out = first.new_zeros(first.shape[0], b, n, *first.shape[2:])
+    out[:, mask_t] = slots
+    return batch, out
+
+
+def predict_copies(predictor: Predictor, windows: Windows, copies: list[Copy],
+                   noise: dict[int, torch.Tensor | None], num_samples: int,
+                   generator: torch.Generator) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """Samples (K, C, N, PRED_LEN, 2) and the (C, N, N) weight extras of ``copies``, in batches
+    of about COPY_ROWS pedestrian rows (one model call each)."""
+    samples, extras, start = [], {}, 0
+    while start < len(copies):
+        stop, rows = start, 0
+        while stop < len(copies) and (stop == start or rows + len(copies[stop].members) <= COPY_ROWS):
+            rows += len(copies[stop].members)
+            stop += 1
+        batch, z = copies_batch(windows, copies[start:stop], noise)
+        with torch.no_grad():
+            pred = (predictor.predict(batch, num_samples, generator, noise=z) if z is not None
+                    else predictor.predict(batch, num_samples, generator))
+        samples.append(pred.samples)
+        for key in WEIGHT_EXTRAS:
+            if key in pred.extras:
+                extras.setdefault(key, []).append(pred.extras[key])
+        start = stop
+    n = max(s.shape[2] for s in samples)
+
+    def pad(x: torch.Tensor, dims: tuple[int, ...]) -> torch.Tensor:
+        widths = []
+        for d in reversed(range(x.dim())):
+            widths += [0, n - x.shape[d]] if d in dims else [0, 0]
+        return torch.nn.functional.pad(x, widths)
+
+    out = torch.cat([pad(s, (2,)) for s in samples], dim=1)
+    return out, {k: torch.cat([pad(v, (1, 2)) for v in vs]) for k, vs in extras.items()}
+
+
+# ----------------------------------------------------------------------------- influence
+
+
+def paired_ade(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Mean over samples and steps of |a - b|: (K, ..., T, 2) x2 -> (...)."""
+    return torch.linalg.vector_norm(a - b, dim=-1).mean(dim=-1).mean(dim=0)
+
+
+def best_ade(samples: torch.Tensor, fut: torch.Tensor) -> torch.Tensor:
+    """min over samples of the ADE to ``fut``: (K, ..., T, 2), (..., T, 2) -> (...)."""
+    return torch.linalg.vector_norm(samples - fut, dim=-1).mean(dim=-1).min(dim=0).values
+
+
+def window_groups(windows: Windows, indices: list[int]) -> Iterator[list[int]]:
+    """``indices`` in groups whose leave-one-out copies (n^2 rows a window) fill about COPY_ROWS."""
+    group, rows = [], 0
+    for w in indices:
+        n = int(windows.sizes[w])
+        if group and rows + n * n > COPY_ROWS:
+            yield group
+            group, rows = [], 0
+        group.append(int(w))
+        rows += n * n
+    if group:
+        yield group
+
+
+def iter_window_influence(predictor: Predictor, windows: Windows, indices: list[int] | np.ndarray,
+                          num_samples: int = NUM_SAMPLES, seed: int = 0) -> Iterator[WindowInfluence]:
+    """:class:`WindowInfluence` of each window of ``indices``, in that order (see the module)."""
+    indices = [int(w) for w in indices]
+    noise = window_noise(predictor, windows, indices, num_samples, seed)
+    paired = has_paired_noise(predictor)
+    gen = torch.Generator().manual_seed(seed)  # draws only for an unpaired predictor
+    for group in window_groups(windows, indices):
+        full = [Copy(w, np.arange(windows.sizes[w])) for w in group]
+        loo = [Copy(w, np.delete(np.arange(n), j)) for w in group for n in [int(windows.sizes[w])] if n > 1
+               for j in range(n)]
+        alone = [Copy(w, np.array([i])) for w in group for i in range(int(windows.sizes[w]))]
+        with_loo, extras = predict_copies(predictor, windows, full + loo, noise, num_samples, gen)
+        lone = predict_copies(predictor, windows, alone, noise, num_samples, gen)[0][:, :, 0]  # (K, sum n, T, 2)
+        c_loo, c_alone = len(full), 0
+        for b, w in enumerate(group):
+            n = int(windows.sizes[w])
+            rows = windows.window_slice(w)
+            fut = torch.from_numpy(windows.fut[rows])  # (n, T, 2)
+            s = with_loo[:, b, :n]  # (K, n, T, 2)
+            a = lone[:, c_alone:c_alone + n]  # (K, n, T, 2)
+            c_alone += n
+            infl = np.full((n, n), np.nan)
+            change = np.full((n, n), np.nan)
+            best = best_ade(s, fut)
+            if n > 1:
+                others = ~torch.eye(n, dtype=torch.bool)  # [j, i]: i kept when j is removed
+                without = s.new_zeros(n, *s.shape)  # (j, K, n, T, 2): i's samples without j
+                without.transpose(0, 1)[:, others] = with_loo[:, c_loo:c_loo + n, :n - 1].reshape(s.shape[0], -1, PRED_LEN, 2)
+                c_loo += n
+                d = paired_ade(s[None].transpose(0, 1), without.transpose(0, 1))  # (j, n)
+                bw = best_ade(without.transpose(0, 1), fut[None])  # (j, n)
+                infl[~np.eye(n, dtype=bool)] = d.T.numpy()[~np.eye(n, dtype=bool)]
+                change[~np.eye(n, dtype=bool)] = (bw - best[None]).T.numpy()[~np.eye(n, dtype=bool)]
+            pos = windows.obs[rows, -1]  # (n, 2)
+            yield WindowInfluence(
+                window=w, pedestrians=windows.ped_ids[rows].copy(), influence=infl, best_ade_change=change,
+                reliance=paired_ade(s, a).numpy().astype(np.float64), alone=a.numpy().copy(), samples=s.numpy().copy(),
+                best_ade=best.numpy().astype(np.float64), best_ade_alone=best_ade(a, fut).numpy().astype(np.float64),
+                distance=np.linalg.norm(pos[None, :] - pos[:, None], axis=-1).astype(np.float64), paired=paired,
+                weights={k: v[b, :n, :n].numpy().copy() for k, v in extras.items()})
+
+
+def window_influence(predictor: Predictor, windows: Windows, indices: list[int] | np.ndarray,
+                     num_samples: int = NUM_SAMPLES, seed: int = 0) -> list[WindowInfluence]:
+    """Counterfactual influence of every neighbour in each window of ``indices`` (see the module)."""
+    return list(iter_window_influence(predictor, windows, indices, num_samples, seed))
