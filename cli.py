@@ -18,8 +18,8 @@ from typer.core import TyperGroup
 
 from avgcn import __version__, release, report, sweep, train
 from avgcn.checkpoint import CheckpointError
-from avgcn.config import (ALPHA, BETA, CACHE_ENV, DATA_ENV, FIELD_ANGLE_DEG, NUM_SAMPLES, SCENES, SGAN_DIR_ENV,
-                          STGCNN_DIR_ENV, VARIANTS)
+from avgcn.config import (ALPHA, BETA, CACHE_ENV, DATA_ENV, FIELD_ANGLE_DEG, FORCE_DATA_ENV, NUM_SAMPLES, SCENES,
+                          SGAN_DIR_ENV, STGCNN_DIR_ENV, VARIANTS)
 from avgcn.data import (LOCATIONS, DataError, bench_cache, check_data_folder, check_scene, clear_cache, locate_data_dir,
                         resolve_data_dir, windows_cache_dir)
 from avgcn.models.attention import load_attention
@@ -89,6 +89,20 @@ StgcnnDirOpt = Annotated[Optional[Path], typer.Option(
     "--stgcnn-dir", show_default=False,
     help="Folder with the released Social-STGCNN weights (<scene>/val_best.pth, or a clone of "
     f"abduallahmohamed/Social-STGCNN; default: ${STGCNN_DIR_ENV}, else social-stgcnn/ in the Social-GAN folder).")]
+def _force_data(value: bool) -> bool:
+    """--force-data: implausible data (pixels, another frame rate, non-integer ids) is used anyway, in this
+    process and those it starts (avgcn.plausibility reads the environment variable)."""
+    if value:
+        import os
+
+        os.environ[FORCE_DATA_ENV] = "1"
+    return value
+
+
+ForceDataOpt = Annotated[bool, typer.Option(
+    "--force-data", callback=_force_data, help="Use data that fails the plausibility checks (median speed and "
+    "90th percentile of walking crowds in metres at 2.5 Hz, regular integer frame ids, integer pedestrian ids; "
+    f"docs/usage.md) anyway; every output then says so (also ${FORCE_DATA_ENV}=1).")]
 ThreadsOpt = Annotated[int, typer.Option(min=1, help="CPU threads for torch.")]
 OtherFoldOpt = Annotated[bool, typer.Option(
     "--allow-other-fold", help="Accept an AVGCN checkpoint trained for another fold (its training data hold "
@@ -135,7 +149,7 @@ def main(version: Annotated[bool, typer.Option(
 @data_app.command("check")
 @user_errors
 def data_check(
-    data: DataOpt = None,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
     strict: Annotated[bool, typer.Option(
         "--strict", help="Also exit 1 when any file differs from the Social-GAN release (changed, extra or missing).")] = False,
 ) -> None:
@@ -260,7 +274,7 @@ def data_clear_cache() -> None:
 @data_app.command("bench")
 @user_errors
 def data_bench(
-    data: DataOpt = None,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
     repeat: Annotated[int, typer.Option(min=1, help="Runs per measurement; the median is shown.")] = 5,
 ) -> None:
     """Time cold and warm loads of the window cache.
@@ -358,7 +372,7 @@ def train_attention_cmd(
     out: TrainOutOpt = None,
     resume: TrainResumeOpt = False,
     force: TrainForceOpt = False,
-    data: DataOpt = None,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
     threads: ThreadsOpt = 1,
     max_batches: TrainMaxBatchesOpt = None,
 ) -> None:
@@ -419,7 +433,7 @@ def train_predictor_cmd(
     out: TrainOutOpt = None,
     resume: TrainResumeOpt = False,
     force: TrainForceOpt = False,
-    data: DataOpt = None,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
     threads: ThreadsOpt = 1,
     max_batches: TrainMaxBatchesOpt = None,
 ) -> None:
@@ -473,7 +487,7 @@ def train_fold_cmd(
     resume: Annotated[bool, typer.Option(
         "--resume", help="Continue every training that has a .last file; start the others.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite the fold's existing files instead of refusing.")] = False,
-    data: DataOpt = None,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
     threads: ThreadsOpt = 1,
     max_batches: TrainMaxBatchesOpt = None,
 ) -> None:
@@ -548,7 +562,7 @@ def sweep_train_cmd(
     shared_data: Annotated[bool, typer.Option(
         "--shared-data", help="Workers read --data at the same path (a shared filesystem); default: the "
         "fold's files are shipped through Ray's object store, once per node.")] = False,
-    data: DataOpt = None,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
 ) -> None:
     """Train a grid of attention networks and predictors, one Ray task each.
 
@@ -585,7 +599,7 @@ def sweep_eval_cmd(
     samples: Annotated[int, typer.Option("--samples", "-k", min=1, help="Samples per window K for best-of-K.")] = NUM_SAMPLES,
     fmt: Annotated[Format, typer.Option(
         "--format", help="table: the Markdown summary; json: the JSON document (both are written to DIR).")] = Format.table,
-    data: DataOpt = None,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
 ) -> None:
     """Evaluate a sweep's finished predictors on their folds' test splits; write DIR/summary.md and .json.
 
@@ -620,7 +634,7 @@ def eval_cmd(
         "Social-GAN generators), stgcnn (the released Social-STGCNN), avgcn.")] = "cv",
     scene: Annotated[str, typer.Option(
         "--scene", "-s", help="Test scene(s), comma-separated, or 'all' (eth,hotel,univ,zara1,zara2).")] = "all",
-    data: DataOpt = None,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
     samples: Annotated[int, typer.Option(
         "--samples", "-k", min=1, help="Samples per window K for best-of-K.")] = NUM_SAMPLES,
     seed: Annotated[int, typer.Option(help="First random seed.")] = 0,
@@ -697,7 +711,7 @@ def bench_cmd(
         "few batches and extrapolated, no memory measurement.")] = False,
     fmt: Annotated[Format, typer.Option(
         "--format", help="table: text tables; json: one JSON document on stdout.")] = Format.table,
-    data: DataOpt = None,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
     sgan_dir: SganDirOpt = None,
     repeat: Annotated[Optional[int], typer.Option(
         min=1, show_default=False, help="Runs per measurement (default 3, 1 with --quick); medians and min-max are shown.")] = None,
@@ -799,6 +813,7 @@ def viz_scene_cmd(
     scene: SceneArg, url: UrlArg = None, window: WindowOpt = None, frames: FramesOpt = None, all_: AllOpt = False,
     variant: VizVariantOpt = None, checkpoint: VizCheckpointOpt = None, samples: VizSamplesOpt = NUM_SAMPLES,
     seed: SeedOpt = 0, focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
+    force_data: ForceDataOpt = False,
     cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
     allow_other_fold: OtherFoldOpt = False,
 ) -> None:
@@ -830,6 +845,7 @@ def compare_cmd(
     window: WindowOpt = None, frames: FramesOpt = None, all_: AllOpt = False, variant: VizVariantOpt = None,
     checkpoint: VizCheckpointOpt = None, samples: VizSamplesOpt = NUM_SAMPLES, seed: SeedOpt = 0,
     focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
+    force_data: ForceDataOpt = False,
     cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
     allow_other_fold: OtherFoldOpt = False,
 ) -> None:
@@ -896,7 +912,7 @@ def viz_bench_cmd(
     checkpoint: VizCheckpointOpt = None,
     compare: Annotated[bool, typer.Option("--compare", help="Also time `compare sgan SCENE --all`.")] = False,
     sgan_dir: SganDirOpt = None,
-    data: DataOpt = None,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
 ) -> None:
     """Time recording a whole scene (--all, inference included): windows/s and bytes/window."""
     from viz import bench

@@ -26,9 +26,18 @@ SGAN_DIR_ENV = "AVGCN_SGAN_DIR"  # the Social-GAN checkpoints folder (beats the 
 STGCNN_DIR_ENV = "AVGCN_STGCNN_DIR"  # the Social-STGCNN weights folder (loses to --stgcnn-dir)
 CACHE_ENV = "AVGCN_CACHE"  # the window cache folder
 CONFIG_ENV = "AVGCN_CONFIG"  # the user config file that `avgcn data use` writes (tests point it at a temp file)
+FORCE_DATA_ENV = "AVGCN_FORCE_DATA"  # "1": implausible data is used anyway (set by --force-data), and said so
 REPRODUCTION_TOLERANCE = (0.03, 0.05)  # ADE, FDE (m): allowed |mean over seeds - published| for released models
 
 # Metrics beyond ADE/FDE (docs/fair_comparison.md)
 COLLISION_DISTANCE = 0.2  # m: two pedestrians closer than this collide (TrajNet++: two 0.1 m discs)
 MISS_DISTANCE = 2.0  # m: a pedestrian is missed when no sample ends within this of its last true position
 KDE_LOG_PDF_MIN = -20.0  # Trajectron++ clips each step's KDE log-density here
+
+# Plausibility of trajectory data (avgcn/plausibility.py): walking crowds at 2.5 Hz, in metres. Speeds are
+# per step of DT between consecutive unique frames; the release's files measure median 0.50-2.53 m/s and
+# 90th percentile 1.13-3.10 m/s (docs/usage.md), pixels are ~100x, tracks sampled at 10 Hz ~1/4.
+PLAUSIBLE_MEDIAN_SPEED = (0.25, 3.5)  # m/s: median over all steps (standing people included)
+PLAUSIBLE_P90_SPEED = (0.8, 4.0)  # m/s: 90th percentile (the walkers)
+PLAUSIBILITY_MIN_STEPS = 50  # fewer measured steps: the speeds are not judged (said so)
+REGULAR_FRAME_SHARE = 0.95  # at least this share of frame-id steps are multiples of the most common one

@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 import torch
 
+from avgcn import plausibility
 from avgcn.config import CACHE_ENV, DATA_ENV, DECIMALS, MIN_PEDS, OBS_LEN, PRED_LEN, SCENES, SEQ_LEN, SPLITS
 from avgcn.userconfig import Location, locate
 
@@ -168,6 +169,7 @@ class Windows:
     source: np.ndarray  # (W,) int64 index into ``files``
     files: list[str] = field(default_factory=list)  # file names (scene/split/name.txt)
     data_sha256: str = ""  # digest over the files' digests (identifies the data)
+    implausible: tuple[str, ...] = ()  # the files used although implausible (--force-data), one line each
 
     @property
     def num_windows(self) -> int:
@@ -192,7 +194,7 @@ class Windows:
         rows = np.concatenate([np.arange(self.start[w], self.start[w + 1]) for w in idx]) if len(idx) else np.zeros(0, np.int64)
         start = np.concatenate([[0], np.cumsum(self.sizes[idx])]).astype(np.int64)
         return Windows(self.obs[rows], self.fut[rows], self.ped_ids[rows], self.frames[idx], start,
-                       self.source[idx], list(self.files), self.data_sha256)
+                       self.source[idx], list(self.files), self.data_sha256, self.implausible)
 
     @staticmethod
     def concat(parts: list[Windows]) -> Windows:
@@ -209,6 +211,7 @@ class Windows:
             np.concatenate([p.obs for p in parts]), np.concatenate([p.fut for p in parts]),
             np.concatenate([p.ped_ids for p in parts]), np.concatenate([p.frames for p in parts]),
             np.concatenate(start), np.concatenate(source), files, digest,
+            tuple(dict.fromkeys(line for p in parts for line in p.implausible)),
         )
 
 
@@ -246,7 +249,8 @@ def build_windows(traj: np.ndarray, obs_len: int = OBS_LEN, pred_len: int = PRED
 
 
 def _file_windows(path: Path, cache: bool) -> tuple[dict[str, np.ndarray], str]:
-    """Windows of one file, from the on-disk cache when its content and settings match."""
+    """Windows of one file, from the on-disk cache when its content and settings match; with them, under
+    ``plausibility``, the file's :class:`avgcn.plausibility.Plausibility` figures."""
     raw = path.read_bytes()
     digest = hashlib.sha256(raw).hexdigest()
     key = f"v{CACHE_VERSION}-{digest}-{OBS_LEN}-{PRED_LEN}-{MIN_PEDS}-{DECIMALS}"
@@ -254,24 +258,39 @@ def _file_windows(path: Path, cache: bool) -> tuple[dict[str, np.ndarray], str]:
     if cache and cfile.exists():
         try:
             with np.load(cfile) as z:
-                return {k: z[k] for k in z.files}, digest
+                arrays = {k: z[k] for k in z.files}
+            if "plausibility" in arrays:  # entries written before the plausibility checks are rebuilt
+                return arrays, digest
         except (OSError, ValueError, KeyError):
             pass  # unreadable cache entry: rebuild it
-    arrays = build_windows(parse_trajectories(raw, str(path)))
+    traj = parse_trajectories(raw, str(path))
+    arrays = {**build_windows(traj), "plausibility": plausibility.measure(traj).to_array()}
     if cache:
-        cfile.parent.mkdir(parents=True, exist_ok=True)
-        tmp = cfile.with_suffix(f".tmp{os.getpid()}.npz")
-        np.savez(tmp, **arrays)
-        os.replace(tmp, cfile)
+        try:
+            cfile.parent.mkdir(parents=True, exist_ok=True)
+            tmp = cfile.with_suffix(f".tmp{os.getpid()}.npz")
+            np.savez(tmp, **arrays)
+            os.replace(tmp, cfile)
+        except OSError as e:
+            raise DataError(f"cannot write the window cache {cfile.parent} ({e.strerror or e}): point ${CACHE_ENV} "
+                            "at a writable folder") from None
     return arrays, digest
+
+
+def file_plausibility(arrays: dict[str, np.ndarray]) -> plausibility.Plausibility:
+    """The plausibility figures of one file's cached arrays (see :func:`_file_windows`)."""
+    return plausibility.Plausibility.from_array(arrays["plausibility"])
 
 
 def load_split(data_dir: str | Path, scene: str, split: str, cache: bool = True) -> Windows:
     """All windows of ``scene/split`` (files in name order)."""
     d = split_dir(Path(data_dir), scene, split)
-    parts, files, digests = [], [], []
+    parts, files, digests, implausible = [], [], [], []
     for i, path in enumerate(sorted(d.glob("*.txt"))):
         arrays, digest = _file_windows(path, cache)
+        warning = plausibility.check(file_plausibility(arrays), str(path))  # refuses unless --force-data
+        if warning:
+            implausible.append(warning)
         parts.append((i, arrays))
         files.append(f"{scene}/{split}/{path.name}")
         digests.append(digest)
@@ -283,8 +302,14 @@ def load_split(data_dir: str | Path, scene: str, split: str, cache: bool = True)
         ped_ids=np.concatenate([a["ped_ids"] for _, a in parts]),
         frames=np.concatenate([a["frames"] for _, a in parts]).reshape(-1, SEQ_LEN),
         start=start, source=source, files=files,
-        data_sha256=hashlib.sha256("".join(digests).encode()).hexdigest(),
+        data_sha256=hashlib.sha256("".join(digests).encode()).hexdigest(), implausible=tuple(implausible),
     )
+
+
+def split_plausibility(data_dir: str | Path, scene: str, split: str) -> dict[str, plausibility.Plausibility]:
+    """The plausibility figures of every file of ``scene/split`` (by file name), refusing nothing."""
+    return {path.name: file_plausibility(_file_windows(path, True)[0])
+            for path in sorted(split_dir(Path(data_dir), scene, split).glob("*.txt"))}
 
 
 # recording locations of the files (zara1/zara2/zara03 are one place, univ's files another)

@@ -13,8 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from avgcn.checkpoint import PACKAGE_CHECKPOINTS, seed_root
-from avgcn.config import COLLISION_DISTANCE, DATA_ENV, KDE_LOG_PDF_MIN, MISS_DISTANCE, PRED_LEN, SCENES, SPLITS
-from avgcn.data import DataError, check_scene, load_split, missing_splits
+from avgcn import plausibility
+from avgcn.config import (COLLISION_DISTANCE, DATA_ENV, DT, KDE_LOG_PDF_MIN, MISS_DISTANCE, PLAUSIBLE_MEDIAN_SPEED,
+                          PLAUSIBLE_P90_SPEED, PRED_LEN, SCENES, SPLITS)
+from avgcn.data import DataError, check_scene, load_split, missing_splits, split_plausibility
 from avgcn.evaluate import evaluate
 from avgcn.predictors import EXTRA_OPTIONS, ModelError, expand_models, make_predictor
 from avgcn.progress import Progress
@@ -160,9 +162,11 @@ def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
     labels: dict[str, str] = {}  # model name -> label
     metas: dict[tuple[str, str], dict] = {}
     healths: dict[tuple[str, str], dict] = {}  # test-split attention health (the first seed's: it has no noise)
+    implausible: list[str] = []  # test files used although implausible (--force-data)
     with Progress(total, "eval") if progress else nullcontext() as bar:
         for scene in scenes:
             windows = load_split(data_dir, scene, "test")
+            implausible.extend(windows.implausible)
             for model in models:
                 predictor = make_predictor(model, scene, **options)
                 label = labels.setdefault(model, getattr(predictor, "label", None) or predictor.name)
@@ -203,6 +207,7 @@ def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
     return {"protocol": PROTOCOL, "per_pedestrian_protocol": PEDESTRIAN_PROTOCOL, "samples": samples,
             "seeds": list(seeds), "data": str(data_dir),
             "data_matches_release": not release_differences(data_dir, scenes, ("test",)),
+            "implausible_data": implausible,
             "scenes": list(scenes), "metrics": list(metrics),
             "kde_samples": kde_samples or samples if "kde" in metrics else None, "results": results}
 
@@ -421,6 +426,7 @@ def eval_table(report: dict, protocol: str = "window") -> str:
                            f"(Social-STGCNN / Trajectron++ protocol), {seed_txt}", columns))
     parts += _metric_tables(report, labels, table, pair)
     notes = [note for m in labels if (note := model_note(m, results[m]))]
+    notes += [f"IMPLAUSIBLE DATA used (--force-data): {line}" for line in report.get("implausible_data", ())]
     return "\n\n".join(parts) + ("\n" + "\n".join(notes) if notes else "")
 
 
@@ -512,11 +518,25 @@ def check_data(data_dir: str | Path) -> tuple[str, list[str], bool]:
         errors.append(f"{Path(data_dir) / key}: ends without a newline: probably cut short (a last line cut "
                       "in the middle of a number still parses)")
         status[key] += ", ends without a newline"
+    figures: dict[str, str] = {}  # file name -> its plausibility figures (files repeat across folds)
+    for scene in SCENES:
+        for split in SPLITS:
+            try:
+                for name, p in split_plausibility(data_dir, scene, split).items():
+                    found = plausibility.problems(p)
+                    figures.setdefault(name, plausibility.describe(p) + (f"  IMPLAUSIBLE: {'; '.join(found)}"
+                                                                         if found else ""))
+            except DataError:
+                pass  # unreadable: already an error above
     counts: dict[str, int] = {}
     for s in status.values():
         counts[s] = counts.get(s, 0) + 1
     width = max(len(k) for k in status)
     lines = ["", text_table(["fold", "split", "files", "windows", "pedestrians", "largest"], rows, left=2), "",
              *(f"{k.ljust(width)}  {v}" for k, v in status.items()), "",
+             f"plausibility (speeds per step of {DT:g} s; expected for walking crowds in metres at 2.5 Hz: median "
+             f"{PLAUSIBLE_MEDIAN_SPEED[0]:g}-{PLAUSIBLE_MEDIAN_SPEED[1]:g} m/s, p90 {PLAUSIBLE_P90_SPEED[0]:g}-"
+             f"{PLAUSIBLE_P90_SPEED[1]:g} m/s):",
+             *(f"  {name.ljust(max(map(len, figures)))}  {line}" for name, line in sorted(figures.items())), "",
              "files: " + ", ".join(f"{n} {s}" for s, n in counts.items())]
     return "\n".join(lines), errors, all(s == IDENTICAL for s in status.values())

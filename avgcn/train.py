@@ -119,6 +119,12 @@ def training_finished(out: str | Path) -> bool:
     return done >= tc["epochs"] or stops_early(tc.get("patience", 0), done, ck["best"].get("epoch", 0))
 
 
+def _implausible(*splits: Windows) -> dict:
+    """``{"implausible_data": [lines]}`` when a split holds files used although implausible (--force-data), else {}."""
+    lines = list(dict.fromkeys(line for w in splits for line in w.implausible))
+    return {"implausible_data": lines} if lines else {}
+
+
 def _resume_state(out: Path, kind: str, resume: bool, cfg):
     """The ``.last`` state of ``out`` to continue from, checked to be a training of ``cfg``."""
     last = last_path(out)
@@ -220,7 +226,7 @@ def train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: str | 
         rng.bit_generator.state = state["rng"]
         start, best = state["meta"]["epoch"], state["best"]
     meta_base = {"gaze_source": cfg.gaze, "beta": beta, "sigma": cfg.sigma, "train_config": asdict(cfg),
-                 "data_sha256": train.data_sha256, "val_sha256": val.data_sha256}
+                 "data_sha256": train.data_sha256, "val_sha256": val.data_sha256, **_implausible(train, val)}
     n_batches = math.ceil(train.num_windows / cfg.batch_size)
     if cfg.max_batches:
         n_batches = min(n_batches, cfg.max_batches)
@@ -332,7 +338,7 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
                  "data_sha256": train.data_sha256,
                  "val_sha256": val.data_sha256,
                  "gaze_source": att_meta["gaze_source"] if att_meta else "n/a (no attention network)",
-                 "attention_meta": att_meta or {}}
+                 "attention_meta": att_meta or {}, **_implausible(train, val)}
     n_batches = math.ceil(train.num_windows / cfg.batch_size)
     if cfg.max_batches:
         n_batches = min(n_batches, cfg.max_batches)
