@@ -14,7 +14,7 @@ from avgcn.influence import paired_ade, window_influence, window_noise
 from avgcn.models.base import Prediction, has_paired_noise
 from avgcn.models.baseline import constant_velocity
 from avgcn.models.sgan import SGAN_SETS
-from avgcn.predictors import make_predictor, predict_windows
+from avgcn.predictors import make_predictor, model_specs, predict_windows
 from tests.synthetic import straight, windows_of
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
@@ -31,7 +31,7 @@ def model(name: str, scene: str = "zara1"):
         pytest.skip(f"Social-GAN checkpoints not in {SGAN_DIR}")
     if name == "stgcnn" and not (SGAN_DIR / "social-stgcnn").is_dir():
         pytest.skip(f"Social-STGCNN weights not in {SGAN_DIR}/social-stgcnn")
-    return make_predictor(name, scene, sgan_dir=SGAN_DIR)
+    return make_predictor(model_specs([name], {"sgan_dir": SGAN_DIR if name.startswith(("sgan", "stgcnn")) else None})[0], scene)
 
 
 # ----------------------------------------------------------------------------- the protocol
