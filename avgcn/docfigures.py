@@ -17,7 +17,8 @@ markdown is rendered) that say where it comes from::
   comma-separated (``+.3f,.3f``: a signed mean and its std). A negative number gets the minus sign U+2212 (the prose's);
   strings and integers are written as they are.
 
-A whole block of a generated ``results/*.md`` (its code block) is included with::
+A whole block of a generated ``results/*.md`` (its code blocks, or its markdown tables where it has no
+code block) is included with::
 
     <!--results-table FILE.md-->
     ...
@@ -111,14 +112,16 @@ class _Sources:
         return self.docs[name]
 
     def table(self, name: str) -> str:
-        """The code blocks of a generated results/NAME.md (fences included)."""
+        """The code blocks of a generated results/NAME.md (fences included), or where it has none its
+        markdown tables (runs of lines starting with ``|``)."""
         path = self.dir / name
         if not path.is_file():
             raise FileNotFoundError(f"results/{name} does not exist")
-        blocks = re.findall(r"^```\n.*?^```$", path.read_text(), re.S | re.M)
+        text = path.read_text()
+        blocks = re.findall(r"^```\n.*?^```$", text, re.S | re.M) or re.findall(r"^(?:\|.*\n?)+", text, re.M)
         if not blocks:
-            raise ValueError(f"results/{name} holds no code block")
-        return "\n\n".join(blocks)
+            raise ValueError(f"results/{name} holds no code block and no table")
+        return "\n\n".join(b.rstrip("\n") for b in blocks)
 
 
 def _figure(spec: str, default_file: str | None, sources: _Sources) -> tuple[str, str]:
@@ -168,6 +171,26 @@ def _code_spans(text: str) -> list[tuple[int, int]]:
     return fences + inline
 
 
+LINE_START = re.compile(r"^[ ]{0,3}<!--(?:r\s|results[\s-])", re.M)
+
+
+def _check_line_starts(text: str, code: list[tuple[int, int]], name: str) -> None:
+    """Refuse a marker that begins a line of prose: markdown takes such a line for an HTML block (it
+    ends the paragraph and shows the rest of the line unrendered). A directive or table marker alone
+    on its line after a blank line is fine."""
+    for m in LINE_START.finditer(text):
+        if any(a <= m.start() < b for a, b in code):
+            continue
+        line_end = text.find("\n", m.start())
+        line = text[m.start():line_end if line_end >= 0 else len(text)].strip()
+        before = text[:m.start()].rstrip(" ")
+        alone = bool(re.fullmatch(r"<!--(?:results\s+\S+\.json|results-table\s+\S+\.md|/results-table)\s*-->", line))
+        if not (alone and (before == "" or before.endswith("\n\n") or line.startswith("<!--/results-table"))):
+            raise FigureError(f"{name}:{_line(text, m.start())}: a marker begins this line: markdown would take it for "
+                              "an HTML block and show the rest of the line unrendered; put text before it (or the "
+                              "directive alone on its line after a blank one)")
+
+
 def _line(text: str, pos: int) -> int:
     return text.count("\n", 0, pos) + 1
 
@@ -180,6 +203,7 @@ def render_text(text: str, results_dir: str | Path, name: str = "<text>") -> tup
     mismatches: list[Mismatch] = []
 
     code = _code_spans(text)
+    _check_line_starts(text, code, name)
     defaults = [(m.start(), m.group("file")) for m in DEFAULT_FILE.finditer(text)
                 if not any(a <= m.start() < b for a, b in code)]
 

@@ -8,6 +8,7 @@ For each sampling model and scene: Trajectron++'s KDE-NLL from M samples per win
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -42,12 +43,22 @@ def measure(models: list[str], scenes: list[str], data_dir: Path, samples: list[
     return results
 
 
+def _by_command(doc: dict) -> dict[str, list[str]]:
+    """{command: [the models whose rows it made]}, in the rows' order."""
+    out: dict[str, list[str]] = {}
+    for label in doc["results"]:
+        out.setdefault(doc["commands"][label], []).append(label)
+    return out
+
+
 def to_markdown(doc: dict) -> str:
     ms = doc["samples"]
     lines = ["# KDE-NLL against the number of samples", "",
              "Trajectron++'s KDE-NLL (nats; Gaussian KDE with Scott's bandwidth over the M samples per pedestrian "
              "and step, log-density clipped at -20, mean over steps and pedestrians) on the test split, seed 0, "
-             f"for M in {ms}. Written by `scripts/kde_samples.py`; command: `{doc['command']}`.", "",
+             f"for M in {ms}. Written by `scripts/kde_samples.py`; "
+             + ("; ".join(f"{', '.join(labels)}: `{cmd}`" for cmd, labels in _by_command(doc).items())
+                if len(set(doc.get("commands", {}).values())) > 1 else f"command: `{doc['command']}`") + ".", "",
              "| model | scene | " + " | ".join(f"M={m}" for m in ms) + f" | M={ms[0]} minus M={ms[-1]} |",
              "|---|---|" + "---:|" * (len(ms) + 1)]
     for label, by_scene in doc["results"].items():
@@ -66,14 +77,27 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenes", default="eth,hotel", help="comma-separated scenes (default: the two smallest)")
     ap.add_argument("--samples", default=",".join(map(str, SAMPLES)), help="comma-separated M")
     ap.add_argument("--out", default="results/kde_samples", help="output path without suffix")
+    ap.add_argument("--keep-others", action="store_true",
+                    help="keep the rows of OUT.json's other models (re-run only what is stale, e.g. new weights); "
+                         "each model's rows say which command made them")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     samples = [int(m) for m in args.samples.split(",")]
     options = {"sgan_dir": args.sgan_dir, "stgcnn_dir": args.stgcnn_dir}
     results = measure(args.models.split(","), args.scenes.split(","), resolve_data_dir(args.data), samples, options)
-    command = "python scripts/kde_samples.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    doc = {"samples": samples, "seed": 0, "data": portable_folder(resolve_data_dir(args.data)), "command": command.strip(),
-           "results": results}
+    command = ("python scripts/kde_samples.py " + " ".join(argv if argv is not None else sys.argv[1:])).strip()
+    commands = {label: command for label in results}
+    old = Path(f"{args.out}.json")
+    if args.keep_others and old.is_file():
+        before = json.loads(old.read_text())
+        if before["samples"] != samples or before.get("seed") != 0:
+            print(f"error: {old}: other samples or seed than this run; --keep-others cannot merge them", file=sys.stderr)
+            return 1
+        kept = {label: rows for label, rows in before["results"].items() if label not in results}
+        commands = {**{label: before.get("commands", {}).get(label, before["command"]) for label in kept}, **commands}
+        results = {**kept, **results}
+    doc = {"samples": samples, "seed": 0, "data": portable_folder(resolve_data_dir(args.data)), "command": command,
+           "commands": commands, "results": results}
     print(f"wrote {write_result(args.out, doc, to_markdown(doc))} and {args.out}.json", file=sys.stderr)
     return 0
 

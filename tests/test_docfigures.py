@@ -58,9 +58,9 @@ def test_markers_in_code_are_examples(tmp_path):
 
 
 def test_an_included_table_follows_its_results_file(tmp_path):
-    root = _tree(tmp_path, "before\n<!--results-table r.md-->\n```\nscene  ade\neth    0.600\n```\n<!--/results-table-->\n")
+    root = _tree(tmp_path, "before\n\n<!--results-table r.md-->\n```\nscene  ade\neth    0.600\n```\n<!--/results-table-->\n")
     [m] = docfigures.check_tree(root)
-    assert (m.line, m.docs, m.results) == (5, "eth    0.600", "eth    0.605")
+    assert (m.line, m.docs, m.results) == (6, "eth    0.600", "eth    0.605")
     docfigures.render_tree(root)
     assert docfigures.check_tree(root) == []
 
@@ -90,3 +90,36 @@ def test_results_check_command_exits_1_naming_the_figure(tmp_path):
                         capture_output=True, text=True, cwd=ROOT)
     assert ok.returncode == 0, ok.stderr
     assert "agree with results/" in ok.stdout
+
+
+def test_a_markdown_table_is_included_where_the_results_file_has_no_code_block(tmp_path):
+    root = _tree(tmp_path, "<!--results-table t.md-->\n<!--/results-table-->\n")
+    (root / "results" / "t.md").write_text("# t\n\nintro\n\n| a | b |\n|---|---|\n| 1 | 2 |\n\nafter\n")
+    out, changed = docfigures.render_text((root / "docs" / "a.md").read_text(), root / "results", "a.md")
+    assert out == "<!--results-table t.md-->\n| a | b |\n|---|---|\n| 1 | 2 |\n<!--/results-table-->\n"
+    assert len(changed) == 1
+
+
+def test_merged_eval_documents_are_one_table():
+    from avgcn.results import merge_eval
+
+    entry = lambda ade: {"eth": {"ade": ade, "fde": 2 * ade, "paper": {"ade": 0.6, "fde": 1.0}}}  # noqa: E731
+    run = {"samples": 20, "seeds": [0], "scenes": ["eth"], "metrics": [], "kde_samples": None, "data_matches_release": True}
+    auto = {**run, "results": {"cv": {"eth": {"ade": 1.0, "fde": 2.0}}, "avgcn": entry(0.6)}}
+    canonical = {**run, "results": {"avgcn": entry(0.61)}}
+    doc = merge_eval([(auto, {"avgcn": "avgcn (frame auto)"}), (canonical, {"avgcn": "avgcn (canonical)"})], ["n"])
+    assert list(doc["results"]) == ["cv", "avgcn (frame auto)", "avgcn (canonical)"] and doc["notes"] == ["n"]
+    assert "paper" in doc["results"]["avgcn (frame auto)"]["eth"] and "paper" not in doc["results"]["avgcn (canonical)"]["eth"]
+    with pytest.raises(ValueError, match="metrics differ"):
+        merge_eval([(auto, {}), ({**canonical, "metrics": ["kde"]}, {"avgcn": "x"})])
+    with pytest.raises(ValueError, match="two models labelled 'avgcn'"):
+        merge_eval([(auto, {}), (canonical, {})])
+
+
+def test_a_marker_beginning_a_line_of_prose_is_refused(tmp_path):
+    """Markdown takes a line starting with '<!--' for an HTML block: the rest of it would show unrendered."""
+    root = _tree(tmp_path, "AVGCN on average\n<!--r r.json results.avgcn.average.ade-->0.399<!--/r--> m\n")
+    with pytest.raises(docfigures.FigureError, match=r"^docs/a.md:2: a marker begins this line"):
+        docfigures.check_tree(root)
+    (root / "docs" / "a.md").write_text("x\n\n<!--results r.json-->\n| a |\n|---|\n| <!--r samples-->20<!--/r--> |\n")
+    assert docfigures.check_tree(root) == []

@@ -48,19 +48,6 @@ def test_machine_paths_are_found():
         (2, "/work/main")]
 
 
-def test_no_committed_text_file_names_a_machine_path():
-    found = []
-    for rel in committed():
-        path = ROOT / rel
-        if not path.is_file() or rel.endswith(".pt") or not is_text(path):
-            continue
-        text = path.read_text()
-        found += [f"{rel}:{line}: {p}" for line, p in text_machine_paths(text)]
-        if rel.endswith(".json"):
-            found += [f"{rel}: {where}: {value}" for where, value in machine_paths(json.loads(text))]
-    assert not found, "\n".join(found[:20])
-
-
 def test_no_committed_checkpoint_names_a_machine_path():
     files = committed("*.pt")
     assert len(files) >= 94

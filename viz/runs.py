@@ -13,8 +13,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-import avgcn
-from avgcn.checkpoint import portable_gaze, portable_name  # noqa: F401 (viz names them)
+from avgcn.checkpoint import portable_gaze, portable_name
 from avgcn.config import FIELD_VARIANTS, OBS_LEN, PRED_LEN, SEQ_LEN
 from avgcn.data import DataError, Windows
 from avgcn.metrics import best_of_k_window, single
