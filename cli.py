@@ -290,6 +290,35 @@ def data_bench(
                + report.text_table(["load", "cold ms", "warm ms", "cold/warm"], rows))
 
 
+# ----------------------------------------------------------------------------- export
+
+export_app = typer.Typer(help="Write the test windows out for a model outside this package (its predictions come "
+                         "back with `avgcn eval --predictions FILE`).", no_args_is_help=True)
+app.add_typer(export_app, name="export")
+
+
+@export_app.command("windows")
+@user_errors
+def export_windows_cmd(
+    scene: Annotated[str, typer.Option("--scene", "-s", help="Test scene whose windows are written.", show_default=False)],
+    out: Annotated[Path, typer.Option(help="File to write: CSV, or Parquet for a .parquet name.", show_default=False)],
+    with_future: Annotated[bool, typer.Option(
+        "--with-future", help="Also write the ground truth (steps 1..12); without it only what a model may see.")] = False,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
+) -> None:
+    """Write the observed steps of every test window of a scene as a long table.
+
+    Columns window, pedestrian, step, x, y: window is the window's number in the test split (as in
+    `avgcn eval` and `viz scene --window`), pedestrian the dataset's id, step -7..0 (0 the last
+    observed; 1..12 with --with-future), x and y in metres in the dataset's world frame. An external
+    model answers with window, pedestrian, sample, step, x, y for steps 1..12 (docs/usage.md).
+    """
+    from avgcn.external import export_windows
+
+    windows, rows = export_windows(resolve_data_dir(data), check_scene(scene), out, with_future)
+    typer.echo(f"wrote {out}: {windows} windows of {scene}, {rows} rows (steps -7..{12 if with_future else 0})")
+
+
 # ----------------------------------------------------------------------------- training
 
 train_app = typer.Typer(
@@ -626,16 +655,25 @@ def sweep_status_cmd(directory: SweepDirArg) -> None:
 # ----------------------------------------------------------------------------- evaluation
 
 
+PredictionsOpt = Annotated[Optional[Path], typer.Option(
+    "--predictions", show_default=False, help="An external model's predictions for the test windows of one --scene "
+    "(CSV or .parquet, columns window, pedestrian, sample, step, x, y; step 1..12; see `avgcn export windows` and "
+    "docs/usage.md), scored as a built-in model.")]
+PredictionsNameOpt = Annotated[Optional[str], typer.Option(
+    "--name", show_default=False, help="The --predictions row's label (default: the file's name without suffix).")]
+
+
 @app.command("eval")
 @user_errors
 def eval_cmd(
-    model: Annotated[str, typer.Option(
-        "--model", "-m", help="Model(s), comma-separated: cv (constant velocity), sgan (the released "
+    model: Annotated[Optional[str], typer.Option(
+        "--model", "-m", show_default=False, help="Model(s), comma-separated: cv (constant velocity), sgan (the released "
         "Social-GAN generators), stgcnn (the released Social-STGCNN), avgcn, a plug-in package.module:factory "
         "(called factory(scene, **options)) or an installed plug-in's name (entry point group avgcn.predictors); "
-        "docs/usage.md, 'Your own model'.")] = "cv",
+        "docs/usage.md, 'Your own model'; default cv, none with --predictions).")] = None,
     scene: Annotated[str, typer.Option(
         "--scene", "-s", help="Test scene(s), comma-separated, or 'all' (eth,hotel,univ,zara1,zara2).")] = "all",
+    predictions: PredictionsOpt = None, name: PredictionsNameOpt = None,
     data: DataOpt = None, force_data: ForceDataOpt = False,
     samples: Annotated[int, typer.Option(
         "--samples", "-k", min=1, help="Samples per window K for best-of-K.")] = NUM_SAMPLES,
@@ -683,9 +721,13 @@ def eval_cmd(
     if variant not in (None, *VARIANTS, "all"):
         raise ModelError(f"unknown variant {variant!r}; valid variants: {', '.join(VARIANTS)}, all")
     torch.set_num_threads(threads)  # 1: on 2 shared cores, 2 threads make AVGCN 2-3x slower
-    models = report.split_list(model)
-    if not models:
+    models = report.split_list(model if model is not None else "" if predictions else "cv")
+    if not models and predictions is None:
         raise ModelError("no model given; e.g. --model cv")
+    if name is not None and predictions is None:
+        raise ModelError("--name labels the --predictions file's row: give --predictions FILE")
+    if predictions is not None and (seeds > 1 or train_seeds is not None or kde_samples is not None):
+        raise ModelError("--predictions are fixed samples: --seeds, --train-seeds and --kde-samples do not apply")
     chosen = parse_metrics(metrics)
     if kde_samples is not None and "kde" not in chosen:
         raise ModelError("--kde-samples is for KDE-NLL: add --metrics kde (or all)")
@@ -693,8 +735,12 @@ def eval_cmd(
 
     options = {"variant": variant, "checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir,
                "allow_other_fold": allow_other_fold or None, **report.parse_options(opt or [])}
-    specs = model_specs(models, options)  # each model gets the options it takes; one no model takes is refused
+    specs = model_specs(models, options) if models else []  # each model gets the options it takes; one no model takes is refused
     scenes = report.parse_scenes(scene)
+    if predictions is not None:
+        from avgcn.external import predictions_spec
+
+        specs.append(predictions_spec(predictions, resolve_data_dir(data), scenes, samples, name))
     if train_seeds is not None:
         result = report.run_train_seeds_eval(specs, scenes, resolve_data_dir(data), samples,
                                              list(range(seed, seed + seeds)), report.parse_seeds(train_seeds),
@@ -873,15 +919,26 @@ def viz_scene_cmd(
     force_data: ForceDataOpt = False,
     cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
     allow_other_fold: OtherFoldOpt = False, model: VizModelOpt = "avgcn", opt: VizOptionOpt = None,
+    predictions: PredictionsOpt = None, name: PredictionsNameOpt = None,
 ) -> None:
     """Record one scene's test windows with an AVGCN checkpoint into a .rrd (help: see the decorator)."""
     from viz import commands
 
     scene, viewer = commands.connect_target(scene, connect, url)
     _warn_if_not_release(data, [check_scene(scene)])
+    options = report.parse_options(opt or [])
+    if predictions is not None:  # the file's samples instead of a model
+        from avgcn.external import predictions_spec
+
+        if model != "avgcn" or options:
+            raise ModelError("--predictions replaces --model and its -o options: give one or the other")
+        spec = predictions_spec(predictions, resolve_data_dir(data), [scene], samples, name)
+        model, options = spec.name, dict(spec.options)
+    elif name is not None:
+        raise ModelError("--name labels the --predictions file's view: give --predictions FILE")
     result = commands.viz_scene(scene, _selection(window, frames, all_, focal), variant, checkpoint, samples, seed,
                                 out, viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold,
-                                model, report.parse_options(opt or []))
+                                model, options)
     typer.echo(result.message())
 
 
@@ -907,6 +964,7 @@ def compare_cmd(
     force_data: ForceDataOpt = False,
     cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
     allow_other_fold: OtherFoldOpt = False, opt: VizOptionOpt = None,
+    predictions: PredictionsOpt = None, name: PredictionsNameOpt = None,
 ) -> None:
     """Record AVGCN and other models side by side on the same windows into one .rrd.
 
@@ -921,10 +979,18 @@ def compare_cmd(
 
     scene, viewer = commands.connect_target(scene, connect, url)
     _warn_if_not_release(data, [check_scene(scene)])
-    result = commands.compare_models(scene, report.split_list(models), _selection(window, frames, all_, focal), variant,
+    names, options = report.split_list(models), report.parse_options(opt or [])
+    if predictions is not None:  # one more view: the file's samples
+        from avgcn.external import predictions_spec
+
+        spec = predictions_spec(predictions, resolve_data_dir(data), [scene], samples, name)
+        names, options = [*names, spec.name], {**options, **spec.options}
+    elif name is not None:
+        raise ModelError("--name labels the --predictions file's view: give --predictions FILE")
+    result = commands.compare_models(scene, names, _selection(window, frames, all_, focal), variant,
                                      checkpoint, sgan_set, sgan_dir, sgan_checkpoint, stgcnn_dir, samples, seed, out,
                                      viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold,
-                                     report.parse_options(opt or []))
+                                     options)
     typer.echo(result.message())
 
 
