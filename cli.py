@@ -3,6 +3,10 @@
 Commands parse options and print; the work lives in ``avgcn.report``, ``avgcn.release``,
 ``avgcn.train`` and ``avgcn.data``. Expected failures (bad data, unknown model, unreadable path)
 end in one line ``error: <message>`` on stderr and exit code 1.
+
+Imports are lazy: at module level only typer and plain-Python modules (``avgcn.config``,
+``avgcn.errors``, ``avgcn.userconfig``, ``viz.options``), so that ``--help``, a usage error or
+``avgcn data check`` never load torch, rerun or ray; each command imports what it uses.
 """
 from __future__ import annotations
 
@@ -12,24 +16,17 @@ from enum import Enum
 from pathlib import Path
 from typing import Annotated, Optional
 
-import torch
 import typer
 from typer.core import TyperGroup
 
-from avgcn import __version__, release, report, sweep, train
-from avgcn.checkpoint import CheckpointError
-from avgcn.config import (ALPHA, BETA, CACHE_ENV, DATA_ENV, FIELD_ANGLE_DEG, NUM_SAMPLES, SCENES, SGAN_DIR_ENV,
-                          STGCNN_DIR_ENV, VARIANTS)
-from avgcn.data import (LOCATIONS, DataError, bench_cache, check_data_folder, check_scene, clear_cache, locate_data_dir,
-                        resolve_data_dir, windows_cache_dir)
-from avgcn.models.attention import load_attention
-from avgcn.evaluate import METRICS, parse_metrics
-from avgcn.predictors import EXTRA_OPTIONS, ModelError
-from avgcn.models.sgan import find_sets, locate_sgan_dir
-from avgcn.models.stgcnn import weights_path
+from avgcn import __version__
+from avgcn.config import (ALPHA, BETA, CACHE_ENV, DATA_ENV, EXTRA_OPTIONS, FIELD_ANGLE_DEG, FRAME_RULES, LOCATIONS,
+                          METRICS, NUM_SAMPLES, PROTOCOLS, SCENES, SGAN_DIR_ENV, STGCNN_DIR_ENV, VARIANTS,
+                          describe_recipe)
+from avgcn.errors import EXPECTED_ERRORS, DataError, ModelError
 from avgcn.userconfig import ConfigError, keep
-from avgcn.gaze import gaze_label, gaze_source, parse_sigma
-from avgcn.models.frame import FRAME_RULES
+from viz import DEFAULT_VIEWER_URL
+from viz.options import DEFAULT_RULE, VizError, parse_window_list
 
 # Typer's own usage errors are click exceptions; found through the MRO so that both the click
 # Typer vendors (typer >= 0.2x) and the click package it used before do
@@ -100,7 +97,7 @@ class Format(str, Enum):
     json = "json"
 
 
-BestOfProtocol = Enum("BestOfProtocol", {p: p for p in report.PROTOCOLS}, type=str)
+BestOfProtocol = Enum("BestOfProtocol", {p: p for p in PROTOCOLS}, type=str)
 
 
 def user_errors(command):
@@ -110,7 +107,7 @@ def user_errors(command):
     def wrapper(*args, **kwargs):
         try:
             return command(*args, **kwargs)
-        except (DataError, ModelError, CheckpointError, ConfigError, sweep.SweepError, OSError) as e:
+        except (*EXPECTED_ERRORS, ConfigError, OSError) as e:
             typer.echo(f"error: {one_line(e) or type(e).__name__}", err=True)
             raise typer.Exit(1) from None
 
@@ -145,8 +142,11 @@ def data_check(
     each file whether it is byte-identical (sha256) to the release. Exits 1 if any file is invalid
     (unreadable, or ending without a newline: cut short), with --strict also on any difference.
     """
+    from avgcn.data import locate_data_dir, locate_sgan_dir
+    from avgcn.release import check_data
+
     where = locate_data_dir(data)
-    text, errors, identical = report.check_data(where.path)
+    text, errors, identical = check_data(where.path)
     sgan = locate_sgan_dir()
     typer.echo(f"data: {where.path} (from {where.source})\nSocial-GAN checkpoints: {sgan.path} (from {sgan.source})\n{text}")
     for e in errors:
@@ -162,6 +162,9 @@ def data_check(
 
 def _warn_if_not_release(data: Optional[Path], scenes: list[str]) -> None:
     """One warning line on stderr when the test files of ``scenes`` are not the Social-GAN release's."""
+    from avgcn import release
+    from avgcn.data import resolve_data_dir
+
     warning = release.data_warning(resolve_data_dir(data), scenes)
     if warning:
         typer.echo(f"warning: {warning}", err=True)
@@ -198,6 +201,9 @@ def data_download(
         return
     if scenes_dir is not None:
         raise DataError("--scenes-dir goes with --scenes")
+    from avgcn import release
+    from avgcn.data import resolve_data_dir
+
     data_dir = resolve_data_dir(data)
     if not force and all(s == release.IDENTICAL for s in release.compare_with_release(data_dir).values()):
         typer.echo(f"{data_dir} already holds the Social-GAN release (use --force to fetch again)")
@@ -231,14 +237,20 @@ def data_use(
         raise DataError("nothing to keep: give a data folder DIR, --sgan-dir DIR and/or --stgcnn-dir DIR")
     lines = []
     if folder is not None:
+        from avgcn.data import check_data_folder
+
         check_data_folder(folder)
         lines.append(f"data folder {folder.resolve()} (--data and ${DATA_ENV} override it)")
         path = keep("data", folder)
     if sgan_dir is not None:
+        from avgcn.models.sgan import find_sets
+
         find_sets(sgan_dir)
         lines.append(f"Social-GAN folder {sgan_dir.resolve()} (--sgan-dir and ${SGAN_DIR_ENV} override it)")
         path = keep("sgan_dir", sgan_dir)
     if stgcnn_dir is not None:
+        from avgcn.models.stgcnn import weights_path
+
         if not any(weights_path(stgcnn_dir, s) for s in SCENES):
             raise DataError(f"{stgcnn_dir}: no Social-STGCNN weights (SCENE/val_best.pth) in it")
         lines.append(f"Social-STGCNN folder {stgcnn_dir.resolve()} (--stgcnn-dir and ${STGCNN_DIR_ENV} override it)")
@@ -253,6 +265,8 @@ def data_use(
     """)
 @user_errors
 def data_clear_cache() -> None:
+    from avgcn.data import clear_cache, windows_cache_dir
+
     n = clear_cache()
     typer.echo(f"removed {n} cached file(s) from {windows_cache_dir()}")
 
@@ -269,11 +283,14 @@ def data_bench(
     prints the medians and their ratio. Cold runs use a temporary cache folder; yours is left
     alone.
     """
+    from avgcn.data import bench_cache, resolve_data_dir
+    from avgcn.tables import text_table
+
     result = bench_cache(resolve_data_dir(data), repeat)
     rows = [[name, f"{r['cold_s'] * 1e3:.1f}", f"{r['warm_s'] * 1e3:.1f}", f"{r['ratio']:.1f}x"]
             for name, r in result.items()]
     typer.echo(f"median of {repeat} runs\n"
-               + report.text_table(["load", "cold ms", "warm ms", "cold/warm"], rows))
+               + text_table(["load", "cold ms", "warm ms", "cold/warm"], rows))
 
 
 # ----------------------------------------------------------------------------- training
@@ -303,8 +320,8 @@ Frame = Enum("Frame", {f: f for f in FRAME_RULES}, type=str)
 
 TrainSceneOpt = Annotated[str, typer.Option("--scene", "-s", help="Fold, named by its test scene: eth, hotel, univ, zara1, zara2.")]
 TrainRecipeOpt = Annotated[Optional[Recipe], typer.Option(
-    show_default=False, help=f"fast (default): the project's shorter schedule ({train.describe_recipe('fast')}); "
-    f"as-written: the paper's ({train.describe_recipe('as-written')}). Options given below override it.")]
+    show_default=False, help=f"fast (default): the project's shorter schedule ({describe_recipe('fast')}); "
+    f"as-written: the paper's ({describe_recipe('as-written')}). Options given below override it.")]
 TrainAsWrittenOpt = Annotated[bool, typer.Option("--as-written", help="Same as --recipe as-written.")]
 TrainGazeOpt = Annotated[str, typer.Option(
     help="Gaze of the attention loss: proxy (computed from the observed tracks: PROXY gaze, NOT "
@@ -339,7 +356,16 @@ def _say(line: Optional[str]) -> None:
 
 
 def _recipe(recipe: Optional[Recipe], as_written: bool) -> str:
+    from avgcn import train
+
     return train.choose_recipe(recipe.value if recipe else None, as_written)
+
+
+def _threads(threads: int) -> None:
+    """CPU threads for torch (1: on 2 shared cores, 2 threads make AVGCN 2-3x slower)."""
+    import torch
+
+    torch.set_num_threads(threads)
 
 
 @train_app.command("attention")
@@ -367,7 +393,10 @@ def train_attention_cmd(
     Writes OUT (the epoch with the lowest validation loss) and OUT.last (the latest epoch, what
     --resume reads). The gaze source is printed and stored in the checkpoint.
     """
-    torch.set_num_threads(threads)
+    from avgcn import train
+    from avgcn.gaze import gaze_label, gaze_source, parse_sigma
+
+    _threads(threads)
     data_dir = train.fold_data_dir(data, scene)
     gaze_source(gaze)  # a bad gaze source fails before anything else
     if sigma is not None:
@@ -428,7 +457,11 @@ def train_predictor_cmd(
     Writes OUT (the epoch with the lowest validation ADE, best of 20) and OUT.last (the latest
     epoch, what --resume reads). Evaluate it with `avgcn eval -m avgcn --variant V --checkpoint OUT`.
     """
-    torch.set_num_threads(threads)
+    from avgcn import train
+    from avgcn.gaze import gaze_label
+    from avgcn.models.attention import load_attention
+
+    _threads(threads)
     data_dir = train.fold_data_dir(data, scene, holdout or "")
     train.check_variants([variant])
     out = train.default_out(out, f"{scene}-{variant}.pt")
@@ -481,7 +514,10 @@ def train_fold_cmd(
 
     Predictors agcn/avgcn use the fold's new attention network. One line per training is printed.
     """
-    torch.set_num_threads(threads)
+    from avgcn import report, train
+    from avgcn.gaze import gaze_label, gaze_source, parse_sigma
+
+    _threads(threads)
     scenes = report.parse_scenes(scene)
     data_dir = [train.fold_data_dir(data, s) for s in scenes][0]  # every fold's data is checked first
     names = train.check_variants(report.split_list(variants))
@@ -515,10 +551,13 @@ SweepDirArg = Annotated[Path, typer.Argument(help="The sweep folder (--out of `a
 
 
 def _int_list(value: str, what: str) -> list[int]:
+    from avgcn import report
+    from avgcn.errors import SweepError
+
     try:
         return [int(v) for v in report.split_list(value)]
     except ValueError:
-        raise sweep.SweepError(f"{what}: expected comma-separated integers, got {value!r}") from None
+        raise SweepError(f"{what}: expected comma-separated integers, got {value!r}") from None
 
 
 @sweep_app.command("train")
@@ -556,6 +595,9 @@ def sweep_train_cmd(
     changed setting in the same folder is refused. Failed trials are retried, then listed; the exit
     code is 1 if any failed. Evaluate with `avgcn sweep eval DIR`.
     """
+    from avgcn import report, sweep
+    from avgcn.data import resolve_data_dir
+
     scene_list = report.parse_scenes(scenes)
     seed_list = _int_list(seeds, "--seeds")
     recipe_name = (recipe or Recipe.fast).value
@@ -593,6 +635,9 @@ def sweep_eval_cmd(
     and the paired differences between variants that share seeds. The table is the per-window
     best-of-K (Social-GAN protocol); the JSON also holds the per-pedestrian one.
     """
+    from avgcn import report, sweep
+    from avgcn.data import resolve_data_dir
+
     result = sweep.sweep_eval(directory, resolve_data_dir(data), samples, progress=True)
     md, js = sweep.write_summary(directory, result)
     typer.echo(report.to_json(result) if fmt is Format.json else md.read_text())
@@ -603,8 +648,11 @@ def sweep_eval_cmd(
 @user_errors
 def sweep_status_cmd(directory: SweepDirArg) -> None:
     """List a sweep's trials: done, running, interrupted, failed (with its error) or pending."""
+    from avgcn import sweep
+    from avgcn.tables import text_table
+
     rows = sweep.sweep_status(directory)
-    typer.echo(report.text_table(["trial", "state", "detail"], [[r["id"], r["state"], r["detail"]] for r in rows], left=3))
+    typer.echo(text_table(["trial", "state", "detail"], [[r["id"], r["state"], r["detail"]] for r in rows], left=3))
     counts = {s: sum(r["state"] == s for r in rows) for s in dict.fromkeys(r["state"] for r in rows)}
     typer.echo(", ".join(f"{n} {s}" for s, n in counts.items()))
 
@@ -665,7 +713,11 @@ def eval_cmd(
     """
     if variant not in (None, *VARIANTS, "all"):
         raise ModelError(f"unknown variant {variant!r}; valid variants: {', '.join(VARIANTS)}, all")
-    torch.set_num_threads(threads)  # 1: on 2 shared cores, 2 threads make AVGCN 2-3x slower
+    from avgcn import report
+    from avgcn.data import resolve_data_dir
+    from avgcn.evaluate import parse_metrics
+
+    _threads(threads)
     models = report.split_list(model)
     if not models:
         raise ModelError("no model given; e.g. --model cv")
@@ -710,7 +762,8 @@ def bench_cmd(
     scene for the dashboard, peak memory of each (a fresh subprocess per item) and parameter
     counts. Folds without a trained AVGCN checkpoint are timed with untrained weights (said so).
     """
-    from avgcn import bench
+    from avgcn import bench, report
+    from avgcn.data import resolve_data_dir
     from viz.bench import bench_recording
 
     result = bench.run_bench(resolve_data_dir(data), sgan_dir, quick=quick, repeat=repeat, threads=threads,
@@ -721,9 +774,6 @@ def bench_cmd(
 
 # ----------------------------------------------------------------------------- dashboard (Rerun)
 # The work lives in viz.commands; rerun is imported only when a dashboard command runs.
-
-from viz import DEFAULT_VIEWER_URL  # noqa: E402
-from viz.runs import DEFAULT_RULE, VizError, parse_window_list  # noqa: E402
 
 viz_app = typer.Typer(help="Rerun dashboard: record a scene's windows, predictions, attention and visual "
                       "fields into one .rrd (open it with `rerun FILE`).", no_args_is_help=True)
@@ -803,6 +853,7 @@ def viz_scene_cmd(
     allow_other_fold: OtherFoldOpt = False,
 ) -> None:
     """Record one scene's test windows with an AVGCN checkpoint into a .rrd (help: see the decorator)."""
+    from avgcn.data import check_scene
     from viz import commands
 
     scene, viewer = commands.connect_target(scene, connect, url)
@@ -842,6 +893,8 @@ def compare_cmd(
     the notes rank the windows where the first model wins or loses most. Window choice as in
     `avgcn viz scene`.
     """
+    from avgcn import report
+    from avgcn.data import check_scene
     from viz import commands
 
     scene, viewer = commands.connect_target(scene, connect, url)

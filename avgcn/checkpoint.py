@@ -16,14 +16,11 @@ from pathlib import Path
 import torch
 
 import avgcn
+from avgcn.errors import CheckpointError
 
 FORMAT = "avgcn-checkpoint"
 FORMAT_VERSION = 1
 PACKAGE_CHECKPOINTS = Path(__file__).parent / "checkpoints"
-
-
-class CheckpointError(ValueError):
-    """A checkpoint cannot be used; the message is one line naming the file."""
 
 
 def git_commit() -> str:

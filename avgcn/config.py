@@ -32,3 +32,53 @@ REPRODUCTION_TOLERANCE = (0.03, 0.05)  # ADE, FDE (m): allowed |mean over seeds 
 COLLISION_DISTANCE = 0.2  # m: two pedestrians closer than this collide (TrajNet++: two 0.1 m discs)
 MISS_DISTANCE = 2.0  # m: a pedestrian is missed when no sample ends within this of its last true position
 KDE_LOG_PDF_MIN = -20.0  # Trajectron++ clips each step's KDE log-density here
+
+# What the command line offers (plain Python here, so that --help needs no torch)
+PROTOCOLS = ("window", "pedestrian", "both")  # best-of-K tables of `avgcn eval`; the JSON always holds both
+METRICS = ("mean", "miss", "collision", "kde")  # figures `avgcn eval --metrics` adds to ADE/FDE (avgcn.evaluate)
+EXTRA_OPTIONS = ("sgan_set", "sgan_checkpoint", "stgcnn_checkpoint")  # `avgcn eval --opt KEY=VALUE` keys
+FRAMES = ("world", "canonical")  # coordinate frames a predictor uses (avgcn.models.frame)
+FRAME_RULES = (*FRAMES, "auto")  # what a training may ask for; auto: see avgcn.train.resolve_frame
+
+# recording locations of the files (zara1/zara2/zara03 are one place, univ's files another)
+LOCATIONS: dict[str, tuple[str, ...]] = {
+    "eth": ("biwi_eth",), "hotel": ("biwi_hotel",),
+    "univ": ("students001", "students003", "uni_examples"),
+    "zara": ("crowds_zara01", "crowds_zara02", "crowds_zara03"),
+}
+
+# ----------------------------------------------------------------------------- training recipes (avgcn.train)
+
+RECIPES: dict[str, dict] = {
+    # the paper's recipe as written: Adam 1e-4, 200 epochs, plain L2 + alpha KL
+    "as-written": {"lr": 1e-4, "epochs": 200, "variety_k": 1, "rotate": False, "residual_decoder": False,
+                   "shared_noise": False, "frame": "world"},
+    # the project's default: shorter schedule, best-of-20 variety loss per window (Social-GAN; 20 as
+    # the evaluation's samples), one noise vector per window (so that a window's sample is one joint
+    # future, which the per-window best-of-20 rewards), residual decoder (learns constant velocity in
+    # tens of steps instead of thousands); no rotation (worse on validation, results/recipe_ablation.md);
+    # frame auto: canonical where the test scene is a new place (better on held-out locations,
+    # results/cross_location_selection.md), world where the fold trains on its place (better on the val splits)
+    "fast": {"lr": 1e-3, "epochs": 60, "variety_k": NUM_SAMPLES, "rotate": False, "residual_decoder": True,
+             "shared_noise": True, "frame": "auto"},
+}
+ATTENTION_RECIPES: dict[str, dict] = {
+    # the paper's: learned sigma (log sigma^2 = mean_j q_ij, trained through the KL)
+    "as-written": {"lr": 1e-3, "epochs": 100, "sigma": "learned", "patience": 0},
+    # the project's: sigma chosen on the val splits (docs/attention.md, results/sigma_selection.md), up to
+    # 100 epochs with early stopping on the val loss (the 20 epochs before stopped while still improving)
+    "fast": {"lr": 1e-3, "epochs": 100, "sigma": "bounded:0.5,2", "patience": 10},
+}
+
+
+def describe_recipe(recipe: str) -> str:
+    """One line on a recipe's predictor and attention settings, for --help."""
+    r, a = RECIPES[recipe], ATTENTION_RECIPES[recipe]
+    loss = f"best-of-{r['variety_k']} variety loss" if r["variety_k"] > 1 else "plain L2 + alpha KL"
+    opts = [f"Adam {r['lr']:g}", f"{r['epochs']} epochs", loss,
+            "one noise vector per window" if r["shared_noise"] else "noise per pedestrian",
+            "residual decoder" if r["residual_decoder"] else "plain decoder",
+            "rotation" if r["rotate"] else "no rotation",
+            "canonical frame for a new test place, else world" if r["frame"] == "auto" else f"{r['frame']} frame"]
+    stop = f", early stopping after {a['patience']} epochs without progress" if a["patience"] else ""
+    return f"predictors: {', '.join(opts)}; attention: Adam {a['lr']:g}, {a['epochs']} epochs{stop}, sigma {a['sigma']}"

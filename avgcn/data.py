@@ -14,19 +14,19 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
-import torch
 
-from avgcn.config import CACHE_ENV, DATA_ENV, DECIMALS, MIN_PEDS, OBS_LEN, PRED_LEN, SCENES, SEQ_LEN, SPLITS
+from avgcn.config import (CACHE_ENV, DATA_ENV, DECIMALS, LOCATIONS, MIN_PEDS, OBS_LEN, PRED_LEN, SCENES, SEQ_LEN,
+                          SGAN_DIR_ENV, SPLITS)
+from avgcn.errors import DataError
 from avgcn.userconfig import Location, locate
 
+if TYPE_CHECKING:
+    import torch
+
 CACHE_VERSION = 1
-
-
-class DataError(ValueError):
-    """Bad input data; the message is one line naming the file (and line) at fault."""
 
 
 # ----------------------------------------------------------------------------- locations
@@ -47,6 +47,12 @@ def locate_data_dir(option: str | Path | None = None) -> Location:
 def resolve_data_dir(option: str | Path | None = None) -> Path:
     """The data folder (see :func:`locate_data_dir`)."""
     return locate_data_dir(option).path
+
+
+def locate_sgan_dir(sgan_dir: str | Path | None = None) -> Location:
+    """The Social-GAN checkpoint folder and where it came from: ``sgan_dir`` (--sgan-dir), else
+    $AVGCN_SGAN_DIR, else the user config (`avgcn data use --sgan-dir`), else the per-user cache's ``sgan``."""
+    return locate("sgan_dir", sgan_dir, SGAN_DIR_ENV, user_cache_dir() / "sgan")
 
 
 def windows_cache_dir() -> Path:
@@ -109,6 +115,8 @@ def read_trajectories(path: str | Path) -> np.ndarray:
 
 def parse_trajectories(raw: bytes, name: str) -> np.ndarray:
     """Parse and validate the bytes of one trajectory file; errors name ``name`` and the line."""
+    import pandas as pd  # here, not at the top: `avgcn --help` and the window cache need no pandas
+
     text = raw.decode("utf-8", errors="replace")
     lines = text.splitlines()
     if not any(line.strip() for line in lines):
@@ -287,14 +295,6 @@ def load_split(data_dir: str | Path, scene: str, split: str, cache: bool = True)
     )
 
 
-# recording locations of the files (zara1/zara2/zara03 are one place, univ's files another)
-LOCATIONS: dict[str, tuple[str, ...]] = {
-    "eth": ("biwi_eth",), "hotel": ("biwi_hotel",),
-    "univ": ("students001", "students003", "uni_examples"),
-    "zara": ("crowds_zara01", "crowds_zara02", "crowds_zara03"),
-}
-
-
 def recording(name: str) -> str:
     """The recording a split file holds (``.../crowds_zara02_train.txt`` -> ``crowds_zara02``)."""
     return Path(name).stem.removesuffix("_train").removesuffix("_val")
@@ -409,10 +409,13 @@ def bench_cache(data_dir: str | Path, repeat: int = 5) -> dict[str, dict[str, fl
 
 
 # ----------------------------------------------------------------------------- batches
+# torch is imported by the functions that make tensors: checking data and the window cache need none
 
 
 def relative(obs: torch.Tensor) -> torch.Tensor:
     """Displacements x_t - x_{t-1} of observed tracks (..., T, 2); the first one is 0."""
+    import torch
+
     return torch.cat([torch.zeros_like(obs[..., :1, :]), obs[..., 1:, :] - obs[..., :-1, :]], dim=-2)
 
 
@@ -436,6 +439,8 @@ class Batch:
     @property
     def fut_rel(self) -> torch.Tensor:
         """(B, N, PRED_LEN, 2) future displacements (targets only, never features)."""
+        import torch
+
         full = torch.cat([self.obs[..., -1:, :], self.fut], dim=-2)
         return (full[..., 1:, :] - full[..., :-1, :]) * self.mask[..., None, None]
 
@@ -446,6 +451,8 @@ class Batch:
 
 def make_batch(win: Windows, idx: np.ndarray | list[int]) -> Batch:
     """Pad windows ``idx`` of ``win`` into one Batch."""
+    import torch
+
     idx = np.asarray(idx, dtype=np.int64)
     sizes = win.sizes[idx]
     b, n = len(idx), int(sizes.max()) if len(idx) else 0

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import torch
 
-from avgcn.config import EVAL_BATCH_WINDOWS, NUM_SAMPLES
+from avgcn.config import EVAL_BATCH_WINDOWS, METRICS, NUM_SAMPLES
 from avgcn.data import Batch, Windows
 from avgcn.health import RowStats
 from avgcn.metrics import Totals, best_of_k_pedestrian, best_of_k_window, collision_counts, kde_nll, misses, single
@@ -17,7 +17,6 @@ from avgcn.predictors import ModelError, Predictor, predict_windows
 
 # beyond best-of-K ADE/FDE (both protocols, always computed): the deterministic prediction's ADE/FDE
 # (always computed where a model has one; "mean" shows its table), miss rate, collision rates, KDE-NLL
-METRICS = ("mean", "miss", "collision", "kde")
 KDE_MIN_SAMPLES = 3  # fewer samples give no KDE (a singular covariance)
 
 

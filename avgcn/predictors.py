@@ -12,7 +12,7 @@ from collections.abc import Iterator
 
 import torch
 
-from avgcn.config import EVAL_BATCH_WINDOWS, VARIANTS
+from avgcn.config import EVAL_BATCH_WINDOWS, EXTRA_OPTIONS, VARIANTS
 from avgcn.data import Batch, Windows, iter_batches
 from avgcn.models.base import ModelError, Prediction, Predictor
 from avgcn.models.baseline import ConstantVelocity
@@ -25,7 +25,6 @@ __all__ = ["ModelError", "Prediction", "Predictor", "make_predictor", "expand_mo
 
 MODELS = ("cv", "sgan", "stgcnn", "avgcn")  # the names make_predictor takes (sgan: its checkpoint sets too; avgcn:VARIANT)
 # the options make_predictor's models take beyond those `avgcn eval` has flags for (-o KEY=VALUE)
-EXTRA_OPTIONS = ("sgan_set", "sgan_checkpoint", "stgcnn_checkpoint")
 OPTIONS = ("variant", "checkpoint", "allow_other_fold", "sgan_dir", "stgcnn_dir", *EXTRA_OPTIONS)
 
 

@@ -13,8 +13,9 @@ from contextlib import AbstractContextManager, nullcontext
 from pathlib import Path
 
 from avgcn.checksums import RELEASE_SHA256
-from avgcn.config import SCENES, SPLITS
-from avgcn.data import DATA_ENV, DataError
+from avgcn.config import DATA_ENV, SCENES, SPLITS
+from avgcn.errors import DataError
+from avgcn.tables import text_table
 
 # agrimgupta92/sgan scripts/download_data.sh fetches this archive with wget (there `?dl=0`);
 # `?dl=1` asks Dropbox for the file itself rather than its preview page.
@@ -175,3 +176,42 @@ def download(data_dir: str | Path, url: str | Path | None = None,
             shutil.rmtree(new[-1], ignore_errors=True)
         raise
     return status
+
+
+# ----------------------------------------------------------------------------- data check
+
+
+def check_data(data_dir: str | Path) -> tuple[str, list[str], bool]:
+    """Validate every fold/split and compare every file with the release.
+
+    Returns (text report, one-line errors, whether every file is identical to the release).
+    """
+    from avgcn.data import load_split  # numpy and pandas only when the files are read
+
+    if not Path(data_dir).is_dir():
+        raise DataError(f"data folder {data_dir} does not exist; point --data (or ${DATA_ENV}) at "
+                        "an ETH/UCY copy in the Social-GAN layout, or run `avgcn data download`")
+    rows, errors = [], []
+    for scene in SCENES:
+        for split in SPLITS:
+            try:
+                w = load_split(data_dir, scene, split)
+            except DataError as e:
+                errors.append(str(e))
+                rows.append([scene, split, "", "", "", "invalid"])
+                continue
+            rows.append([scene, split, len(w.files), w.num_windows, w.num_peds,
+                         int(w.sizes.max()) if w.num_windows else 0])
+    status = compare_with_release(data_dir)
+    for key in unterminated(data_dir):
+        errors.append(f"{Path(data_dir) / key}: ends without a newline: probably cut short (a last line cut "
+                      "in the middle of a number still parses)")
+        status[key] += ", ends without a newline"
+    counts: dict[str, int] = {}
+    for s in status.values():
+        counts[s] = counts.get(s, 0) + 1
+    width = max(len(k) for k in status)
+    lines = ["", text_table(["fold", "split", "files", "windows", "pedestrians", "largest"], rows, left=2), "",
+             *(f"{k.ljust(width)}  {v}" for k, v in status.items()), "",
+             "files: " + ", ".join(f"{n} {s}" for s, n in counts.items())]
+    return "\n".join(lines), errors, all(s == IDENTICAL for s in status.values())

@@ -13,18 +13,19 @@ from pathlib import Path
 import numpy as np
 
 from avgcn.checkpoint import PACKAGE_CHECKPOINTS, seed_root
-from avgcn.config import COLLISION_DISTANCE, DATA_ENV, KDE_LOG_PDF_MIN, MISS_DISTANCE, PRED_LEN, SCENES, SPLITS
+from avgcn.config import (COLLISION_DISTANCE, DATA_ENV, KDE_LOG_PDF_MIN, MISS_DISTANCE, PRED_LEN, PROTOCOLS,  # noqa: F401
+                          SCENES)
 from avgcn.data import DataError, check_scene, load_split, missing_splits
 from avgcn.evaluate import evaluate
 from avgcn.predictors import EXTRA_OPTIONS, ModelError, expand_models, make_predictor
 from avgcn.progress import Progress
 from avgcn.reference import PAPER, STGCNN_OFFICIAL
 from avgcn.seedstats import paired_difference, seed_stats
-from avgcn.release import IDENTICAL, compare_with_release, release_differences, unterminated
+from avgcn.tables import text_table  # noqa: F401 (re-exported)
+from avgcn.release import release_differences
 
 PROTOCOL = "best-of-K, min per window (Social-GAN)"
 PEDESTRIAN_PROTOCOL = "best-of-K, min per pedestrian (Social-STGCNN, Trajectron++)"
-PROTOCOLS = ("window", "pedestrian", "both")  # what the table shows; the JSON always holds both
 # published per-pedestrian figures shown beside a model in the per-pedestrian table
 PEDESTRIAN_REFERENCE = {"stgcnn": ("official script", STGCNN_OFFICIAL)}
 
@@ -75,19 +76,6 @@ def parse_options(items: Iterable[str], valid: Sequence[str] = EXTRA_OPTIONS) ->
             raise ModelError(f"unknown model option {key!r} in -o {item}; valid keys: {', '.join(valid)}")
         options[key] = value
     return options
-
-
-# ----------------------------------------------------------------------------- text tables
-
-
-def text_table(headers: Sequence[str], rows: Iterable[Sequence[object]], left: int = 1) -> str:
-    """Fixed-width table; the first ``left`` columns are left-aligned, the others right-aligned."""
-    cells = [[str(h) for h in headers]] + [["" if c is None else str(c) for c in r] for r in rows]
-    widths = [max(len(r[i]) for r in cells) for i in range(len(headers))]
-    lines = ["  ".join(c.ljust(w) if i < left else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
-             for r in cells]
-    lines.insert(1, "  ".join("-" * w for w in widths))
-    return "\n".join(line.rstrip() for line in lines)
 
 
 # ----------------------------------------------------------------------------- evaluation
@@ -483,40 +471,3 @@ def model_note(label: str, entry: dict) -> str:
 def to_json(report: dict) -> str:
     """The report as one JSON document (paths and other objects as strings)."""
     return json.dumps(report, indent=2, default=str)
-
-
-# ----------------------------------------------------------------------------- data check
-
-
-def check_data(data_dir: str | Path) -> tuple[str, list[str], bool]:
-    """Validate every fold/split and compare every file with the release.
-
-    Returns (text report, one-line errors, whether every file is identical to the release).
-    """
-    if not Path(data_dir).is_dir():
-        raise DataError(f"data folder {data_dir} does not exist; point --data (or ${DATA_ENV}) at "
-                        "an ETH/UCY copy in the Social-GAN layout, or run `avgcn data download`")
-    rows, errors = [], []
-    for scene in SCENES:
-        for split in SPLITS:
-            try:
-                w = load_split(data_dir, scene, split)
-            except DataError as e:
-                errors.append(str(e))
-                rows.append([scene, split, "", "", "", "invalid"])
-                continue
-            rows.append([scene, split, len(w.files), w.num_windows, w.num_peds,
-                         int(w.sizes.max()) if w.num_windows else 0])
-    status = compare_with_release(data_dir)
-    for key in unterminated(data_dir):
-        errors.append(f"{Path(data_dir) / key}: ends without a newline: probably cut short (a last line cut "
-                      "in the middle of a number still parses)")
-        status[key] += ", ends without a newline"
-    counts: dict[str, int] = {}
-    for s in status.values():
-        counts[s] = counts.get(s, 0) + 1
-    width = max(len(k) for k in status)
-    lines = ["", text_table(["fold", "split", "files", "windows", "pedestrians", "largest"], rows, left=2), "",
-             *(f"{k.ljust(width)}  {v}" for k, v in status.items()), "",
-             "files: " + ", ".join(f"{n} {s}" for s, n in counts.items())]
-    return "\n".join(lines), errors, all(s == IDENTICAL for s in status.values())

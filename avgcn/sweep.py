@@ -42,6 +42,7 @@ from pathlib import Path
 from avgcn.checkpoint import CheckpointError, atomic_write_bytes, atomic_write_text, first_line, load_checkpoint
 from avgcn.config import ATTENTION_VARIANTS, NUM_SAMPLES, SPLITS, VARIANTS
 from avgcn.data import check_holdout, load_split, split_dir
+from avgcn.errors import SweepError
 from avgcn.gaze import gaze_source
 from avgcn.models.frame import FRAME_RULES
 from avgcn.seedstats import paired_difference, seed_stats
@@ -56,10 +57,6 @@ SWEEP_VERSION = 1
 CRASH_ENV = "AVGCN_SWEEP_CRASH_DIR"  # fault injection (tests): see _maybe_crash
 # fields of the training configs that are the grid's own axes or its plumbing, not --set options
 NOT_SETTABLE = ("scene", "variant", "seed", "attention_checkpoint", "extra")
-
-
-class SweepError(ValueError):
-    """A sweep cannot run or be read as asked; the message is one line."""
 
 
 # ----------------------------------------------------------------------------- the grid

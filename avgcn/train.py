@@ -16,7 +16,8 @@ import numpy as np
 import torch
 
 from avgcn.checkpoint import PACKAGE_CHECKPOINTS, CheckpointError, load_checkpoint, save_checkpoint
-from avgcn.config import ALPHA, ATTENTION_VARIANTS, BETA, EVAL_BATCH_WINDOWS, FIELD_ANGLE_DEG, NUM_SAMPLES, VARIANTS
+from avgcn.config import (ALPHA, ATTENTION_RECIPES, ATTENTION_VARIANTS, BETA, EVAL_BATCH_WINDOWS, FIELD_ANGLE_DEG,  # noqa: F401
+                          NUM_SAMPLES, RECIPES, VARIANTS, describe_recipe)
 from avgcn.data import (Batch, Windows, check_holdout, holdout_splits, iter_batches, load_split, resolve_data_dir,
                         seen_test_location, split_dir)
 from avgcn.gaze import Sigma, gaze_coverage, gaze_source, gt_log_attention, kl_attention, parse_sigma
@@ -378,41 +379,6 @@ class _Null:
 
 
 # ----------------------------------------------------------------------------- recipes
-
-RECIPES: dict[str, dict] = {
-    # the paper's recipe as written: Adam 1e-4, 200 epochs, plain L2 + alpha KL
-    "as-written": {"lr": 1e-4, "epochs": 200, "variety_k": 1, "rotate": False, "residual_decoder": False,
-                   "shared_noise": False, "frame": "world"},
-    # the project's default: shorter schedule, best-of-20 variety loss per window (Social-GAN; 20 as
-    # the evaluation's samples), one noise vector per window (so that a window's sample is one joint
-    # future, which the per-window best-of-20 rewards), residual decoder (learns constant velocity in
-    # tens of steps instead of thousands); no rotation (worse on validation, results/recipe_ablation.md);
-    # frame auto: canonical where the test scene is a new place (better on held-out locations,
-    # results/cross_location_selection.md), world where the fold trains on its place (better on the val splits)
-    "fast": {"lr": 1e-3, "epochs": 60, "variety_k": NUM_SAMPLES, "rotate": False, "residual_decoder": True,
-             "shared_noise": True, "frame": "auto"},
-}
-ATTENTION_RECIPES: dict[str, dict] = {
-    # the paper's: learned sigma (log sigma^2 = mean_j q_ij, trained through the KL)
-    "as-written": {"lr": 1e-3, "epochs": 100, "sigma": "learned", "patience": 0},
-    # the project's: sigma chosen on the val splits (docs/attention.md, results/sigma_selection.md), up to
-    # 100 epochs with early stopping on the val loss (the 20 epochs before stopped while still improving)
-    "fast": {"lr": 1e-3, "epochs": 100, "sigma": "bounded:0.5,2", "patience": 10},
-}
-
-
-def describe_recipe(recipe: str) -> str:
-    """One line on a recipe's predictor and attention settings, for --help."""
-    r, a = RECIPES[recipe], ATTENTION_RECIPES[recipe]
-    loss = f"best-of-{r['variety_k']} variety loss" if r["variety_k"] > 1 else "plain L2 + alpha KL"
-    opts = [f"Adam {r['lr']:g}", f"{r['epochs']} epochs", loss,
-            "one noise vector per window" if r["shared_noise"] else "noise per pedestrian",
-            "residual decoder" if r["residual_decoder"] else "plain decoder",
-            "rotation" if r["rotate"] else "no rotation",
-            "canonical frame for a new test place, else world" if r["frame"] == "auto" else f"{r['frame']} frame"]
-    stop = f", early stopping after {a['patience']} epochs without progress" if a["patience"] else ""
-    return f"predictors: {', '.join(opts)}; attention: Adam {a['lr']:g}, {a['epochs']} epochs{stop}, sigma {a['sigma']}"
-
 
 def recipe_settings(recipe: str, table: dict[str, dict], **given) -> dict:
     """The settings of ``recipe`` in ``table`` (RECIPES or ATTENTION_RECIPES), with each of the

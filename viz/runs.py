@@ -15,13 +15,10 @@ import torch
 
 import avgcn
 from avgcn.config import FIELD_VARIANTS, OBS_LEN, PRED_LEN, SEQ_LEN
-from avgcn.data import DataError, Windows
+from avgcn.data import Windows
 from avgcn.metrics import best_of_k_window, single
 from avgcn.predictors import predict_windows
-
-
-class VizError(DataError):
-    """Bad dashboard input (window out of range, unknown pedestrian, ...); one-line message."""
+from viz.options import DEFAULT_RULE, DEFAULT_WINDOWS, VizError, parse_window_list  # noqa: F401 (re-exported)
 
 
 @dataclass
@@ -83,19 +80,6 @@ def parse_frames(text: str) -> tuple[float, float]:
         return float(a) if a.strip() else -np.inf, float(b) if b.strip() else np.inf
     except ValueError:
         raise VizError(f"--frames {text!r}: expected A:B (dataset frame ids, e.g. 0:500)") from None
-
-
-def parse_window_list(values: list[str]) -> list[int]:
-    """Window numbers from repeated and/or comma-separated values ('3', '5,7')."""
-    out = []
-    for v in values:
-        for part in str(v).split(","):
-            if part.strip():
-                try:
-                    out.append(int(part))
-                except ValueError:
-                    raise VizError(f"--window {part!r}: not a window number") from None
-    return out
 
 
 def explicit_windows(windows: Windows, numbers: list[int] | None = None, frames: str | None = None,
@@ -288,11 +272,6 @@ def run_model(label: str, predictor, sw: SceneWindows, num_samples: int, seed: i
 
 # ----------------------------------------------------------------------------- default selection
 
-DEFAULT_WINDOWS = 10
-DEFAULT_RULE = ("the 10 most informative windows: the 4 with most pedestrians, the 3 with the largest "
-                "best-of-K ADE of the first model and the 3 with the most concentrated attention (highest mean "
-                "over pedestrians of the largest weight given to another pedestrian), ties to the earlier "
-                "window, duplicates replaced by the next of the same kind, shown in window order")
 
 
 def attention_concentration(run: ModelRun) -> np.ndarray:

@@ -13,6 +13,7 @@ from typing import Protocol
 import torch
 
 from avgcn.data import Batch
+from avgcn.errors import ModelError  # noqa: F401  (raised by the models, defined without torch)
 
 
 @dataclass
@@ -28,7 +29,3 @@ class Predictor(Protocol):
     name: str
 
     def predict(self, batch: Batch, num_samples: int, generator: torch.Generator) -> Prediction: ...
-
-
-class ModelError(ValueError):
-    """A model cannot be built (unknown name, missing or bad checkpoint); one-line message."""

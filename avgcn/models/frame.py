@@ -13,8 +13,7 @@ from __future__ import annotations
 
 import torch
 
-FRAMES = ("world", "canonical")  # what a model uses
-FRAME_RULES = (*FRAMES, "auto")  # what a training may ask for; auto: see avgcn.train.resolve_frame
+from avgcn.config import FRAME_RULES, FRAMES  # noqa: F401
 
 
 def canonical_rotation(obs_rel: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:

@@ -25,10 +25,9 @@ from torch import nn
 
 from avgcn.checkpoint import load_weights_only, sha256_file
 from avgcn.config import OBS_LEN, PRED_LEN, REPRODUCTION_TOLERANCE, SCENES, SGAN_DIR_ENV  # noqa: F401 (tolerance: re-exported)
-from avgcn.data import Batch, relative, user_cache_dir
+from avgcn.data import Batch, locate_sgan_dir, relative  # noqa: F401 (locate_sgan_dir: re-exported)
 from avgcn.models.base import ModelError, Prediction
 from avgcn.reference import PAPER
-from avgcn.userconfig import Location, locate
 
 SET_OF_POOLING = {"none": "sgan-models", "pool_net": "sgan-p-models"}  # checkpoint set per pooling type
 SGAN_SETS = tuple(SET_OF_POOLING.values())
@@ -256,12 +255,6 @@ class SganPredictor:
 
 
 # ----------------------------------------------------------------------------- locating checkpoints
-
-
-def locate_sgan_dir(sgan_dir: str | Path | None = None) -> Location:
-    """The Social-GAN checkpoint folder and where it came from: ``sgan_dir`` (--sgan-dir), else
-    $AVGCN_SGAN_DIR, else the user config (`avgcn data use --sgan-dir`), else the per-user cache's ``sgan``."""
-    return locate("sgan_dir", sgan_dir, SGAN_DIR_ENV, user_cache_dir() / "sgan")
 
 
 def find_sets(sgan_dir: str | Path | None = None) -> dict[str, Path]:
