@@ -26,6 +26,7 @@ SGAN_DIR_ENV = "AVGCN_SGAN_DIR"  # the Social-GAN checkpoints folder (beats the 
 STGCNN_DIR_ENV = "AVGCN_STGCNN_DIR"  # the Social-STGCNN weights folder (loses to --stgcnn-dir)
 CACHE_ENV = "AVGCN_CACHE"  # the window cache folder
 CONFIG_ENV = "AVGCN_CONFIG"  # the user config file that `avgcn data use` writes (tests point it at a temp file)
+FORCE_DATA_ENV = "AVGCN_FORCE_DATA"  # "1": implausible data is used anyway (set by --force-data), and said so
 REPRODUCTION_TOLERANCE = (0.03, 0.05)  # ADE, FDE (m): allowed |mean over seeds - published| for released models
 
 # Metrics beyond ADE/FDE (docs/fair_comparison.md)
@@ -82,3 +83,11 @@ def describe_recipe(recipe: str) -> str:
             "canonical frame for a new test place, else world" if r["frame"] == "auto" else f"{r['frame']} frame"]
     stop = f", early stopping after {a['patience']} epochs without progress" if a["patience"] else ""
     return f"predictors: {', '.join(opts)}; attention: Adam {a['lr']:g}, {a['epochs']} epochs{stop}, sigma {a['sigma']}"
+
+# Plausibility of trajectory data (avgcn/plausibility.py): walking crowds at 2.5 Hz, in metres. Speeds are
+# per step of DT between consecutive unique frames; the release's files measure median 0.50-2.53 m/s and
+# 90th percentile 1.13-3.10 m/s (docs/usage.md), pixels are ~100x, tracks sampled at 10 Hz ~1/4.
+PLAUSIBLE_MEDIAN_SPEED = (0.25, 3.5)  # m/s: median over all steps (standing people included)
+PLAUSIBLE_P90_SPEED = (0.8, 4.0)  # m/s: 90th percentile (the walkers)
+PLAUSIBILITY_MIN_STEPS = 50  # fewer measured steps: the speeds are not judged (said so)
+REGULAR_FRAME_SHARE = 0.95  # at least this share of frame-id steps are multiples of the most common one

@@ -13,7 +13,7 @@ from contextlib import AbstractContextManager, nullcontext
 from pathlib import Path
 
 from avgcn.checksums import RELEASE_SHA256
-from avgcn.config import DATA_ENV, SCENES, SPLITS
+from avgcn.config import DATA_ENV, DT, PLAUSIBLE_MEDIAN_SPEED, PLAUSIBLE_P90_SPEED, SCENES, SPLITS
 from avgcn.errors import DataError
 from avgcn.tables import text_table
 
@@ -186,7 +186,8 @@ def check_data(data_dir: str | Path) -> tuple[str, list[str], bool]:
 
     Returns (text report, one-line errors, whether every file is identical to the release).
     """
-    from avgcn.data import load_split  # numpy and pandas only when the files are read
+    from avgcn import plausibility  # numpy and pandas only when the files are read
+    from avgcn.data import load_split, split_plausibility
 
     if not Path(data_dir).is_dir():
         raise DataError(f"data folder {data_dir} does not exist; point --data (or ${DATA_ENV}) at "
@@ -207,11 +208,25 @@ def check_data(data_dir: str | Path) -> tuple[str, list[str], bool]:
         errors.append(f"{Path(data_dir) / key}: ends without a newline: probably cut short (a last line cut "
                       "in the middle of a number still parses)")
         status[key] += ", ends without a newline"
+    figures: dict[str, str] = {}  # file name -> its plausibility figures (files repeat across folds)
+    for scene in SCENES:
+        for split in SPLITS:
+            try:
+                for name, p in split_plausibility(data_dir, scene, split).items():
+                    found = plausibility.problems(p)
+                    figures.setdefault(name, plausibility.describe(p) + (f"  IMPLAUSIBLE: {'; '.join(found)}"
+                                                                         if found else ""))
+            except DataError:
+                pass  # unreadable: already an error above
     counts: dict[str, int] = {}
     for s in status.values():
         counts[s] = counts.get(s, 0) + 1
     width = max(len(k) for k in status)
     lines = ["", text_table(["fold", "split", "files", "windows", "pedestrians", "largest"], rows, left=2), "",
              *(f"{k.ljust(width)}  {v}" for k, v in status.items()), "",
+             f"plausibility (speeds per step of {DT:g} s; expected for walking crowds in metres at 2.5 Hz: median "
+             f"{PLAUSIBLE_MEDIAN_SPEED[0]:g}-{PLAUSIBLE_MEDIAN_SPEED[1]:g} m/s, p90 {PLAUSIBLE_P90_SPEED[0]:g}-"
+             f"{PLAUSIBLE_P90_SPEED[1]:g} m/s):",
+             *(f"  {name.ljust(max(map(len, figures)))}  {line}" for name, line in sorted(figures.items())), "",
              "files: " + ", ".join(f"{n} {s}" for s, n in counts.items())]
     return "\n".join(lines), errors, all(s == IDENTICAL for s in status.values())
