@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import torch
 
-from avgcn.config import EVAL_BATCH_WINDOWS, VARIANTS
+from avgcn.config import EVAL_BATCH_WINDOWS, EXTRA_OPTIONS, VARIANTS
 from avgcn.data import Batch, Windows, iter_batches
 from avgcn.models.base import ModelError, Prediction, Predictor
 from avgcn.models.baseline import ConstantVelocity
@@ -46,8 +46,7 @@ BUILTIN_OPTIONS: dict[str, tuple[str, ...]] = {
     "avgcn": ("variant", "checkpoint", "allow_other_fold"),
 }
 OPTIONS = tuple(dict.fromkeys(o for opts in BUILTIN_OPTIONS.values() for o in opts))
-# the options of the built-in models beyond those `avgcn eval` has flags for
-EXTRA_OPTIONS = ("sgan_set", "sgan_checkpoint", "stgcnn_checkpoint")
+# EXTRA_OPTIONS (avgcn.config): the options of the built-in models beyond those `avgcn eval` has flags for
 
 
 @dataclass(frozen=True)
