@@ -272,6 +272,35 @@ def data_use(
     typer.echo("\n".join(f"kept {line} in {path}" for line in lines))
 
 
+@data_app.command("add")
+@user_errors
+def data_add(
+    name: Annotated[str, typer.Argument(help="The scene's name, for --scene NAME in every command.", show_default=False)],
+    folder: Annotated[Path, typer.Argument(
+        metavar="DIR", show_default=False, help="Folder with test/ (and, to train, train/ and val/) of .txt files "
+        "(Social-GAN format: frame pedestrian x y, metres) or .csv files (header frame,pedestrian,x,y).")],
+    homography: Annotated[Optional[Path], typer.Option(
+        show_default=False, help="3x3 pixel -> metre homography (text, row by row) for .csv files in pixels.")] = None,
+    fps: Annotated[Optional[float], typer.Option(
+        show_default=False, help="Frame ids per second (default: consecutive frames are 0.4 s apart); faster "
+        "tracks are subsampled to 2.5 Hz.")] = None,
+    replace: Annotated[bool, typer.Option("--replace", help="Overwrite your scene of that name.")] = False,
+    force_data: ForceDataOpt = False,
+) -> None:
+    """Check and register your own tracks as a scene (docs/usage.md, 'Your own data').
+
+    Every file is checked on the way in (numbers, no pedestrian twice in a frame, a regular frame step,
+    walking speeds in metres at 2.5 Hz: pixels or another frame rate are refused) and stored, converted
+    to the Social-GAN format, beside the user config. Then eval, export, viz scene and explain take
+    --scene NAME, with a fold's model chosen explicitly (-o fold=zara1, or --checkpoint FILE for AVGCN).
+    """
+    from avgcn.userscenes import add_scene, user_scenes_dir
+
+    for s in add_scene(name, folder, homography, fps, replace):
+        typer.echo(f"{name}/{s.split}: {s.files} file(s), {s.windows} windows, {s.pedestrians} pedestrians")
+    typer.echo(f"added scene {name} ({user_scenes_dir() / name}); e.g. avgcn eval --model cv,avgcn -o fold=zara1 --scene {name}")
+
+
 @data_app.command("clear-cache", help=f"""Delete the cached window arrays.
 
     The cache lies in ${CACHE_ENV} or the per-user cache; it is rebuilt from the text files on

@@ -63,10 +63,22 @@ def windows_cache_dir() -> Path:
 
 
 def check_scene(scene: str) -> str:
-    """Return ``scene`` if it is a known scene name, else raise a one-line error listing them."""
-    if scene not in SCENES:
-        raise DataError(f"unknown scene {scene!r}; valid scenes: {', '.join(SCENES)}")
+    """Return ``scene`` if it is a known scene name (ETH/UCY, or the user's own: ``avgcn data add``), else
+    raise a one-line error listing them."""
+    from avgcn.userscenes import user_scene_dir, user_scenes
+
+    if scene not in SCENES and user_scene_dir(scene) is None:
+        own = user_scenes()
+        raise DataError(f"unknown scene {scene!r}; valid scenes: {', '.join(SCENES)}"
+                        + (f", and yours: {', '.join(own)}" if own else " (or one of yours: `avgcn data add NAME DIR`)"))
     return scene
+
+
+def is_user_scene(scene: str) -> bool:
+    """Whether ``scene`` is one of the user's own scenes (``avgcn data add``), not an ETH/UCY one."""
+    from avgcn.userscenes import user_scene_dir
+
+    return scene not in SCENES and user_scene_dir(scene) is not None
 
 
 def split_dir(data_dir: Path, scene: str, split: str) -> Path:
@@ -75,6 +87,13 @@ def split_dir(data_dir: Path, scene: str, split: str) -> Path:
     if split not in SPLITS:
         raise DataError(f"unknown split {split!r}; valid splits: {', '.join(SPLITS)}")
     d = Path(data_dir) / scene / split
+    if is_user_scene(scene):  # the user's own scene: kept beside the user config, whatever the data folder
+        from avgcn.userscenes import user_scene_dir
+
+        d = user_scene_dir(scene) / split
+        if not d.is_dir():
+            raise DataError(f"your scene {scene} has no {split}/ split ({d.parent}); `avgcn data add {scene} DIR "
+                            f"--replace` with DIR/{split}/ adds it")
     if not d.is_dir():
         hint = "" if Path(data_dir).is_dir() else f" (data folder {data_dir} does not exist)"
         raise DataError(

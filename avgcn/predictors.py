@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import torch
 
-from avgcn.config import EVAL_BATCH_WINDOWS, EXTRA_OPTIONS, VARIANTS
+from avgcn.config import EVAL_BATCH_WINDOWS, EXTRA_OPTIONS, SCENES, VARIANTS
 from avgcn.data import Batch, Windows, iter_batches
 from avgcn.models.base import ModelError, Prediction, Predictor
 from avgcn.models.baseline import ConstantVelocity
@@ -41,10 +41,12 @@ ENTRY_POINT_GROUP = "avgcn.predictors"  # installed plug-ins: [project.entry-poi
 # the options each built-in model takes (`avgcn eval` has flags for some; -o KEY=VALUE gives any)
 BUILTIN_OPTIONS: dict[str, tuple[str, ...]] = {
     "cv": (),
-    "sgan": ("sgan_dir", "sgan_set", "sgan_checkpoint"),
-    "stgcnn": ("stgcnn_dir", "stgcnn_checkpoint", "sgan_dir"),  # sgan_dir: social-stgcnn/ beside the Social-GAN sets
-    "avgcn": ("variant", "checkpoint", "allow_other_fold"),
+    "sgan": ("sgan_dir", "sgan_set", "sgan_checkpoint", "fold"),
+    "stgcnn": ("stgcnn_dir", "stgcnn_checkpoint", "sgan_dir", "fold"),  # sgan_dir: social-stgcnn/ beside the Social-GAN sets
+    "avgcn": ("variant", "checkpoint", "allow_other_fold", "fold"),
 }
+# fold: whose model (the fold's committed AVGCN checkpoint, released generator) runs on the scene; for a user's
+# own scene (`avgcn data add`) it must be chosen (an AVGCN --checkpoint FILE also does)
 OPTIONS = tuple(dict.fromkeys(o for opts in BUILTIN_OPTIONS.values() for o in opts))
 # EXTRA_OPTIONS (avgcn.config): the options of the built-in models beyond those `avgcn eval` has flags for
 
@@ -140,20 +142,31 @@ def make_predictor(spec: ModelSpec | str, scene: str) -> Predictor:
     _check_options(spec, BUILTIN_OPTIONS[builtin])
     if model == "cv":
         return ConstantVelocity()
+    fold, own = options.pop("fold", None), scene not in SCENES  # own: the user's scene, in no fold's training data
+    if fold is not None:
+        if fold not in SCENES:
+            raise ModelError(f"unknown fold {fold!r}; valid folds: {', '.join(SCENES)}")
+        if not own and fold != scene and not options.get("allow_other_fold"):
+            raise ModelError(f"the {fold} fold's {builtin} was trained on {scene}'s files: not a test result on {scene}"
+                             + (" (--allow-other-fold to do it anyway)" if builtin == "avgcn" else ""))
+    elif own and not (builtin == "avgcn" and options.get("checkpoint")):
+        raise ModelError(f"{scene} is your own scene: choose whose {builtin} runs on it, -o fold=FOLD (one of "
+                         f"{', '.join(SCENES)})" + (" or --checkpoint FILE" if builtin == "avgcn" else ""))
+    build = fold or scene  # the fold the model is built for
     if builtin == "sgan":
         # a released Social-GAN generator: ``model`` is sgan, sgan-models or sgan-p-models; options
         # sgan_dir (else $AVGCN_SGAN_DIR), sgan_set, sgan_checkpoint (one file)
-        return sgan_predictor(model, scene, **options)
+        return sgan_predictor(model, build, **options)
     if model == "stgcnn":
         # the released Social-STGCNN of the fold: options stgcnn_dir (else $AVGCN_STGCNN_DIR, else
         # social-stgcnn/ beside the Social-GAN checkpoints), stgcnn_checkpoint (one file)
-        return stgcnn_predictor(scene, **options)
+        return stgcnn_predictor(build, **options)
     variant = model.partition(":")[2] or options.get("variant") or None  # None: the checkpoint file's
     if variant == "all":
         raise ModelError("variant 'all' stands for several models: expand the spec with avgcn.predictors.expand_specs")
     checkpoint = options.get("checkpoint")
-    return AvgcnPredictor.from_checkpoint(scene, variant, str(checkpoint) if checkpoint else None,
-                                          other_fold=bool(options.get("allow_other_fold")))
+    return AvgcnPredictor.from_checkpoint(build, variant, str(checkpoint) if checkpoint else None,
+                                          other_fold=bool(options.get("allow_other_fold")) or own)
 
 
 def _plugin(spec: ModelSpec, scene: str) -> Predictor:

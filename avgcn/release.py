@@ -79,12 +79,18 @@ def release_differences(data_dir: str | Path, scenes: Iterable[str] = SCENES,
                         splits: Iterable[str] = SPLITS) -> dict[str, str]:
     """{scene/split/name.txt: status} of the files of those splits that are not the release's
     (changed, extra or missing)."""
+    scenes = list(scenes)
+    own = {f"{s}/": "your own scene (avgcn data add)" for s in scenes if s not in SCENES}  # never the release's
     prefixes = tuple(f"{s}/{sp}/" for s in scenes for sp in splits)
-    return {k: v for k, v in compare_with_release(data_dir).items() if k.startswith(prefixes) and v != IDENTICAL}
+    return {**own, **{k: v for k, v in compare_with_release(data_dir).items() if k.startswith(prefixes) and v != IDENTICAL}}
 
 
 def data_warning(data_dir: str | Path, scenes: Iterable[str], splits: Iterable[str] = ("test",)) -> str | None:
     """One line when the files of ``scenes``/``splits`` are not the Social-GAN release's, else None."""
+    own = [s for s in scenes if s not in SCENES]
+    if own:
+        return (f"{', '.join(own)}: your own scene{'s' if len(own) > 1 else ''} (`avgcn data add`), not the Social-GAN "
+                "benchmark: its numbers compare with nothing published")
     diff = release_differences(data_dir, scenes, splits)
     cut = [k for k in unterminated(data_dir) if k.startswith(tuple(f"{s}/{sp}/" for s in scenes for sp in splits))]
     if not diff and not cut:
