@@ -127,6 +127,7 @@ def test_the_usage_docs_plugin_runs_verbatim(data_dir, tmp_path, monkeypatch):
     section = text.split("## Your own model", 1)[1]
     code = section.split("```python\n", 1)[1].split("```", 1)[0]
     (tmp_path / "my_model.py").write_text("\n".join(line[3:] for line in code.splitlines()) + "\n")
+    data_dir = data_dir.resolve()  # CI passes a relative data folder; the test runs from tmp_path
     monkeypatch.chdir(tmp_path)
     assert "avgcn eval --model cv,my_model:make --scene all" in section
     result = run("eval", "--model", "cv,my_model:make", "-o", "scale=0.3", "--scene", "eth", "--data", str(data_dir),
