@@ -19,7 +19,7 @@ from typer.core import TyperGroup
 from avgcn import __version__, release, report, sweep, train
 from avgcn.checkpoint import CheckpointError
 from avgcn.config import (ALPHA, BETA, CACHE_ENV, DATA_ENV, FIELD_ANGLE_DEG, FORCE_DATA_ENV, NUM_SAMPLES, SCENES,
-                          SGAN_DIR_ENV, STGCNN_DIR_ENV, VARIANTS)
+                          SGAN_DIR_ENV, SHAPLEY_MAX_PEDS, STGCNN_DIR_ENV, VARIANTS)
 from avgcn.data import (LOCATIONS, DataError, bench_cache, check_data_folder, check_scene, clear_cache, locate_data_dir,
                         resolve_data_dir, windows_cache_dir)
 from avgcn.models.attention import load_attention
@@ -104,6 +104,13 @@ ForceDataOpt = Annotated[bool, typer.Option(
     "90th percentile of walking crowds in metres at 2.5 Hz, regular integer frame ids, integer pedestrian ids; "
     f"docs/usage.md) anyway; every output then says so (also ${FORCE_DATA_ENV}=1).")]
 ThreadsOpt = Annotated[int, typer.Option(min=1, help="CPU threads for torch.")]
+ModelsOpt = Annotated[str, typer.Option(
+    "--model", "-m", help="Model(s), comma-separated: cv (constant velocity), sgan (the released Social-GAN "
+    "generators; sgan-models or sgan-p-models: one set), stgcnn (the released Social-STGCNN), avgcn (avgcn:VARIANT: "
+    "one variant).")]
+ScenesOpt = Annotated[str, typer.Option(
+    "--scene", "-s", help="Test scene(s), comma-separated, or 'all' (eth,hotel,univ,zara1,zara2).")]
+SamplesOpt = Annotated[int, typer.Option("--samples", "-k", min=1, help="Samples per window K for best-of-K.")]
 OtherFoldOpt = Annotated[bool, typer.Option(
     "--allow-other-fold", help="Accept an AVGCN checkpoint trained for another fold (its training data hold "
     "the test scene: the numbers are not a test result).")]
@@ -629,14 +636,10 @@ def sweep_status_cmd(directory: SweepDirArg) -> None:
 @app.command("eval")
 @user_errors
 def eval_cmd(
-    model: Annotated[str, typer.Option(
-        "--model", "-m", help="Model(s), comma-separated: cv (constant velocity), sgan (the released "
-        "Social-GAN generators), stgcnn (the released Social-STGCNN), avgcn.")] = "cv",
-    scene: Annotated[str, typer.Option(
-        "--scene", "-s", help="Test scene(s), comma-separated, or 'all' (eth,hotel,univ,zara1,zara2).")] = "all",
+    model: ModelsOpt = "cv",
+    scene: ScenesOpt = "all",
     data: DataOpt = None, force_data: ForceDataOpt = False,
-    samples: Annotated[int, typer.Option(
-        "--samples", "-k", min=1, help="Samples per window K for best-of-K.")] = NUM_SAMPLES,
+    samples: SamplesOpt = NUM_SAMPLES,
     seed: Annotated[int, typer.Option(help="First random seed.")] = 0,
     seeds: Annotated[int, typer.Option(
         min=1, help="Number of seeds (seed, seed+1, ...); the report gives their mean (std in JSON).")] = 1,
@@ -701,6 +704,46 @@ def eval_cmd(
                              kde_samples=kde_samples)
     _warn_if_not_release(data, scenes)
     typer.echo(report.to_json(result) if fmt is Format.json else report.eval_table(result, protocol.value))
+
+
+@app.command("explain")
+@user_errors
+def explain_cmd(
+    model: ModelsOpt = "avgcn",
+    scene: ScenesOpt = "all",
+    data: DataOpt = None, force_data: ForceDataOpt = False,
+    samples: SamplesOpt = NUM_SAMPLES,
+    seed: Annotated[int, typer.Option(help="Random seed (the evaluation's draws of that seed).")] = 0,
+    shapley: Annotated[int, typer.Option(
+        min=0, help=f"Also Shapley values over the neighbours by this many Monte-Carlo permutations per focal "
+        f"pedestrian, for windows of at most {SHAPLEY_MAX_PEDS} pedestrians (0: none).")] = 0,
+    checkpoint: Annotated[Optional[Path], typer.Option(
+        help="AVGCN checkpoint (file or folder) instead of the package's.", show_default=False)] = None,
+    sgan_dir: SganDirOpt = None,
+    stgcnn_dir: StgcnnDirOpt = None,
+    fmt: Annotated[Format, typer.Option(
+        "--format", help="table: text table; json: one JSON document on stdout (results/<model>/<scene>).")] = Format.table,
+    threads: ThreadsOpt = 1,
+) -> None:
+    """Which neighbours the predictions depend on: each neighbour deleted in turn, and all of them.
+
+    Per model and scene: social reliance (how far each pedestrian's samples move when it is
+    predicted alone, paired by noise draw), best-of-K ADE/FDE with and without the neighbours,
+    influence by distance band and visual field, and for attention models the rank correlation
+    of attention and influence (docs/model.md). Reads data and checkpoints only.
+    """
+    from avgcn.explain import explain_table, run_explain
+
+    torch.set_num_threads(threads)
+    models = report.split_list(model)
+    if not models:
+        raise ModelError("no model given; e.g. --model avgcn")
+    options = {"checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir}
+    scenes = report.parse_scenes(scene)
+    doc = run_explain(models, scenes, resolve_data_dir(data), samples, seed, shapley, options,
+                      progress=lambda line: typer.echo(line, err=True))
+    _warn_if_not_release(data, scenes)
+    typer.echo(report.to_json(doc) if fmt is Format.json else explain_table(doc))
 
 
 @app.command("bench")

@@ -41,3 +41,10 @@ PLAUSIBLE_MEDIAN_SPEED = (0.25, 3.5)  # m/s: median over all steps (standing peo
 PLAUSIBLE_P90_SPEED = (0.8, 4.0)  # m/s: 90th percentile (the walkers)
 PLAUSIBILITY_MIN_STEPS = 50  # fewer measured steps: the speeds are not judged (said so)
 REGULAR_FRAME_SHARE = 0.95  # at least this share of frame-id steps are multiples of the most common one
+
+# Counterfactual influence (avgcn/influence.py, `avgcn explain`; docs/model.md)
+INFLUENCE_BANDS = (1.0, 2.0, 4.0)  # m: distance bands at t_obs (0-1, 1-2, 2-4, > 4 m)
+RELIANCE_THRESHOLD = 0.1  # m: a pedestrian "relies" on its neighbours when removing them all moves it more
+SPEARMAN_MIN_NEIGHBOURS = 3  # focal pedestrians with fewer neighbours get no attention-influence correlation
+SPEARMAN_PERMUTATIONS = 100  # rounds of permuted weights for the chance level
+SHAPLEY_MAX_PEDS = 8  # Shapley values only for windows of at most this many pedestrians (2^n coalitions)

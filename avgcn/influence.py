@@ -24,7 +24,7 @@ what deletion means). Shapley values (:func:`shapley`) share the value function 
 """
 from __future__ import annotations
 
-import itertools
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -217,3 +217,73 @@ def window_influence(predictor: Predictor, windows: Windows, indices: list[int] 
                      num_samples: int = NUM_SAMPLES, seed: int = 0) -> list[WindowInfluence]:
     """Counterfactual influence of every neighbour in each window of ``indices`` (see the module)."""
     return list(iter_window_influence(predictor, windows, indices, num_samples, seed))
+
+
+# ----------------------------------------------------------------------------- Shapley values
+
+
+@dataclass
+class WindowShapley:
+    """Shapley values of the neighbours of each pedestrian of one window.
+
+    The players of focal i are its neighbours; the value of a set S of them is the paired distance
+    of i's samples predicted with only S (and i) from i's samples alone: v_i(S) = mean over K of
+    ADE(i's sample k with S, alone), so v_i(none) = 0 and v_i(all) = ``reliance[i]``. The values
+    of i sum to ``reliance[i]`` (efficiency): each permutation's marginal contributions telescope.
+    """
+
+    window: int
+    values: np.ndarray  # (n, n) m: [i, j] Shapley value of neighbour j for focal i; diag NaN
+    mc_error: np.ndarray  # (n, n) m: standard error of each value over the permutations
+    reliance: np.ndarray  # (n,) m: v_i(every neighbour), what the values of i sum to
+    sum_error: np.ndarray  # (n,) m: standard error of the sum of i's values (0 up to rounding: efficiency)
+    permutations: int
+
+
+def window_shapley(predictor: Predictor, windows: Windows, indices: list[int] | np.ndarray, permutations: int,
+                   num_samples: int = NUM_SAMPLES, seed: int = 0) -> list[WindowShapley]:
+    """Monte-Carlo Shapley values (``permutations`` random orders of the neighbours per focal
+    pedestrian, drawn from ``seed`` and the window) for each window of ``indices``.
+
+    Every coalition a permutation visits is predicted once (a copy of the window with those
+    pedestrians, paired by noise as in :func:`iter_window_influence`), all of a window's together.
+    Cost: up to 2^n copies of a window of n pedestrians; the caller picks small windows.
+    """
+    if permutations < 1:
+        raise ValueError("permutations must be at least 1")
+    indices = [int(w) for w in indices]
+    noise = window_noise(predictor, windows, indices, num_samples, seed)
+    gen = torch.Generator().manual_seed(seed)
+    out = []
+    for w in indices:
+        n = int(windows.sizes[w])
+        rng = np.random.default_rng([seed, w])
+        orders = {i: [rng.permutation([j for j in range(n) if j != i]) for _ in range(permutations)] for i in range(n)}
+        coalitions = sorted({tuple(sorted([i, *map(int, order[:t])])) for i in range(n) for order in orders[i] for t in range(n)})
+        index = {c: k for k, c in enumerate(coalitions)}
+        samples = predict_copies(predictor, windows, [Copy(w, np.array(c)) for c in coalitions], noise,
+                                 num_samples, gen)[0]  # (K, C, N, T, 2)
+
+        def of(i: int, members: tuple[int, ...]) -> torch.Tensor:  # i's samples (K, T, 2) in that coalition
+            return samples[:, index[members], members.index(i)]
+
+        values, err = np.full((n, n), np.nan), np.full((n, n), np.nan)
+        reliance, sum_error = np.zeros(n), np.zeros(n)
+        for i in range(n):
+            alone = of(i, (i,))
+            marginal = np.zeros((permutations, n))
+            for p, order in enumerate(orders[i]):
+                members, before = [i], 0.0
+                for j in order:
+                    members.append(int(j))
+                    now = float(paired_ade(of(i, tuple(sorted(members))), alone))
+                    marginal[p, j] = now - before
+                    before = now
+            others = [j for j in range(n) if j != i]
+            values[i, others] = marginal[:, others].mean(axis=0)
+            if permutations > 1:
+                err[i, others] = marginal[:, others].std(axis=0, ddof=1) / math.sqrt(permutations)
+                sum_error[i] = marginal.sum(axis=1).std(ddof=1) / math.sqrt(permutations)
+            reliance[i] = float(paired_ade(of(i, tuple(range(n))), alone)) if n > 1 else 0.0
+        out.append(WindowShapley(w, values, err, reliance, sum_error, permutations))
+    return out

@@ -1,6 +1,8 @@
 """Counterfactual influence (avgcn/influence.py) and the paired-noise protocol of every predictor."""
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 from pathlib import Path
 
@@ -10,7 +12,8 @@ import torch
 
 from avgcn.config import PRED_LEN
 from avgcn.data import Batch, Windows, iter_batches, load_split, make_batch
-from avgcn.influence import paired_ade, window_influence, window_noise
+from avgcn.explain import run_explain, spearman
+from avgcn.influence import paired_ade, window_influence, window_noise, window_shapley
 from avgcn.models.base import Prediction, has_paired_noise
 from avgcn.models.baseline import constant_velocity
 from avgcn.models.sgan import SGAN_SETS
@@ -173,3 +176,120 @@ def test_leave_one_out_equals_predicting_the_edited_window_with_the_same_noise(n
         np.testing.assert_allclose(r.influence[keep, j], want.numpy(), atol=1e-5, rtol=0)
         assert np.isnan(r.influence[j, j])
     assert np.nanmax(r.influence) > 0
+
+
+# ----------------------------------------------------------------------------- Shapley values
+
+
+def test_shapley_values_of_the_one_neighbour_that_matters():
+    [s] = window_shapley(LooksAtTheOneStanding(), five_walkers(), [0], permutations=30, num_samples=4, seed=1)
+    for i in range(5):
+        for j in range(5):
+            if i != j:
+                assert s.values[i, j] == pytest.approx(0.5 if (j == 2 and i != 2) else 0.0, abs=1e-5)
+    np.testing.assert_allclose(np.nansum(s.values, axis=1), s.reliance, atol=1e-5)
+
+
+@pytest.mark.parametrize("name", ["sgan-p-models", "avgcn"])
+def test_shapley_efficiency_and_the_exact_values_on_small_real_windows(name, data_dir):
+    predictor = model(name)
+    windows = load_split(data_dir, "zara1", "test")
+    small = [int(w) for w in np.flatnonzero(windows.sizes == 3)[:2]] + [int(np.flatnonzero(windows.sizes == 5)[0])]
+    result = window_shapley(predictor, windows, small, permutations=40, num_samples=20, seed=0)
+    infl = {r.window: r for r in window_influence(predictor, windows, small, num_samples=20, seed=0)}
+    for s in result:
+        # efficiency: the values of i sum to the effect of removing all of i's neighbours
+        np.testing.assert_allclose(np.nansum(s.values, axis=1), s.reliance, atol=1e-5)
+        np.testing.assert_allclose(s.reliance, infl[s.window].reliance, atol=1e-5)
+        assert (s.sum_error < 1e-5).all() and np.nanmax(s.mc_error) >= 0
+    # windows of 3: the exact values from the hand-edited windows (v({j}) = i's samples with j only)
+    for s in result[:2]:
+        w = s.window
+        noise = window_noise(predictor, windows, [w], 20, seed=0)[w]
+        alone_of, pair_of = {}, {}
+        for k in range(3):
+            edited = make_batch(delete(windows, w, k), [0])
+            keep = [i for i in range(3) if i != k]
+            with torch.no_grad():
+                pred = predictor.predict(edited, 20, torch.Generator(), noise=noise[:, keep][:, None]).samples[:, 0]
+            pair_of[frozenset(keep)] = dict(zip(keep, pred.transpose(0, 1)))
+        for i in range(3):
+            alone_of[i] = torch.from_numpy(infl[w].alone[:, i])
+        for i in range(3):
+            j, k = [x for x in range(3) if x != i]
+            v_j = float(paired_ade(pair_of[frozenset((i, j))][i], alone_of[i]))
+            v_k = float(paired_ade(pair_of[frozenset((i, k))][i], alone_of[i]))
+            exact_j = 0.5 * v_j + 0.5 * (s.reliance[i] - v_k)
+            assert abs(s.values[i, j] - exact_j) <= 4 * s.mc_error[i, j] + 1e-5
+
+
+# ----------------------------------------------------------------------------- aggregates and the command
+
+
+@pytest.mark.filterwarnings("ignore:An input array is constant")
+def test_spearman_matches_scipy_with_ties():
+    stats = pytest.importorskip("scipy.stats")
+    rng = np.random.default_rng(0)
+    a = rng.integers(0, 4, (50, 7)).astype(float)
+    b = rng.normal(size=(50, 7))
+    b[:5] = 1.0  # constant: undefined
+    got = spearman(a, b)
+    for row in range(50):
+        want = stats.spearmanr(a[row], b[row]).statistic
+        assert (np.isnan(got[row]) and np.isnan(want)) or got[row] == pytest.approx(want, abs=1e-12)
+
+
+def test_explain_json_holds_every_figure_and_matches_the_evaluation(data_dir):
+    from avgcn.evaluate import evaluate
+
+    doc = run_explain(["cv", "avgcn"], ["eth"], data_dir, 20, 0, shapley=0)
+    assert doc["kind"] == "influence" and set(doc["results"]) == {"cv", "avgcn"}
+    windows = load_split(data_dir, "eth", "test")
+    for name, key in (("cv", "cv"), ("avgcn", "avgcn")):
+        r = doc["results"][key]["eth"]
+        ev = evaluate(make_predictor(name, "eth"), windows, "eth").as_dict()
+        for proto in ("per_window", "per_pedestrian"):
+            for fig in ("ade", "fde"):
+                assert r[proto][fig] == pytest.approx(ev[proto][fig], abs=1e-6)
+        assert set(r["by_distance"]) == {"0-1", "1-2", "2-4", ">4"}
+        assert sum(b["pairs"] for b in r["by_distance"].values()) == r["influence"]["pairs"]
+    cv, av = doc["results"]["cv"]["eth"], doc["results"]["avgcn"]["eth"]
+    assert cv["social_reliance_m"] == 0 and cv["reliant_share"] == 0 and cv["ade_alone"] == cv["ade"]
+    assert "visual_field" in av and "visual_field" not in cv and "attention_influence_spearman" in av
+    assert -1 <= av["attention_influence_spearman"] <= 1 and av["attention_influence_spearman_focal"] > 0
+    lo, hi = av["attention_influence_spearman_chance_95"]
+    assert lo <= av["attention_influence_spearman_chance"] <= hi
+
+
+def tree_state(*roots: Path) -> dict[str, tuple[int, int, str]]:
+    return {str(p): (p.stat().st_size, p.stat().st_mtime_ns, hashlib.sha256(p.read_bytes()).hexdigest())
+            for root in roots for p in sorted(Path(root).rglob("*")) if p.is_file()}
+
+
+def test_the_command_leaves_data_and_checkpoints_untouched(data_dir):
+    from typer.testing import CliRunner
+
+    from avgcn.checkpoint import default_checkpoint
+    from cli import app
+
+    roots = [data_dir / "eth", default_checkpoint("eth", "avgcn").parent, SGAN_DIR / "sgan-p-models"]
+    before = tree_state(*roots)
+    models = "cv,sgan-p-models,avgcn" if (SGAN_DIR / "sgan-p-models").is_dir() else "cv,avgcn"
+    result = CliRunner().invoke(app, ["explain", "--model", models, "--scene", "eth", "--data", str(data_dir),
+                                      "--sgan-dir", str(SGAN_DIR), "--shapley", "3", "--format", "json"])
+    assert result.exit_code == 0, result.output
+    doc = json.loads(result.stdout)
+    assert doc["results"]["avgcn"]["eth"]["shapley"]["efficiency_gap_max_m"] < 1e-5
+    assert tree_state(*roots) == before
+
+
+def test_the_command_refuses_bad_input_in_one_line(data_dir):
+    from typer.testing import CliRunner
+
+    from cli import app
+
+    for args, word in ((["--model", "nope"], "nope"), (["--scene", "mars"], "mars"), (["--shapley", "-1"], "shapley")):
+        result = CliRunner().invoke(app, ["explain", *args, "--data", str(data_dir)])
+        assert result.exit_code != 0 and "Traceback" not in result.output
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: ") and word in lines[0], result.stderr

@@ -1,0 +1,248 @@
+"""`avgcn explain`: per model and scene, how much the predictions depend on the neighbours.
+
+From :func:`avgcn.influence.iter_window_influence` over every test window of a scene:
+
+- ``social_reliance_m``: mean over pedestrians of the paired distance between their samples
+  with every neighbour and alone; ``reliant_share``: the share whose reliance exceeds
+  RELIANCE_THRESHOLD;
+- best-of-K ``ade``/``fde`` with the neighbours and ``ade_alone``/``fde_alone`` with every
+  pedestrian predicted alone, under both protocols (``per_window``: the minimum over samples per
+  window, Social-GAN and the AVGCN paper, the headline; ``per_pedestrian``: Social-STGCNN,
+  Trajectron++), as ``avgcn eval`` labels them;
+- ``by_distance``: the influence of neighbour j on focal i by their distance at t_obs
+  (INFLUENCE_BANDS); ``visual_field``: inside vs outside i's visual field, for models that have
+  one (the variants of FIELD_VARIANTS: their predictions carry the mask);
+- for models with learned attention: ``attention_influence_spearman``, the rank correlation
+  between i's attention weights over its neighbours and their influence on i (focal pedestrians
+  with at least SPEARMAN_MIN_NEIGHBOURS neighbours whose influences are not all equal), averaged,
+  and the same with the weights permuted among i's neighbours (the chance level: mean and the
+  2.5-97.5 percentiles over SPEARMAN_PERMUTATIONS rounds);
+- with ``shapley`` P > 0: Shapley values over the neighbours of windows of at most
+  SHAPLEY_MAX_PEDS pedestrians (:func:`avgcn.influence.window_shapley`), their efficiency gap
+  and Monte-Carlo error.
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from avgcn.config import (INFLUENCE_BANDS, NUM_SAMPLES, PRED_LEN, RELIANCE_THRESHOLD, SHAPLEY_MAX_PEDS,
+                          SPEARMAN_MIN_NEIGHBOURS, SPEARMAN_PERMUTATIONS)
+from avgcn.data import load_split
+from avgcn.influence import WindowInfluence, iter_window_influence, window_shapley
+from avgcn.metrics import Totals, best_of_k_pedestrian, best_of_k_window
+from avgcn.models.base import Predictor
+from avgcn.predictors import make_predictor
+
+
+def band_names(bands: Sequence[float] = INFLUENCE_BANDS) -> list[str]:
+    """``(1, 2, 4)`` -> ``["0-1", "1-2", "2-4", ">4"]`` (metres)."""
+    edges = [0.0, *bands]
+    return [f"{a:g}-{b:g}" for a, b in zip(edges, edges[1:])] + [f">{bands[-1]:g}"]
+
+
+def summary(values: np.ndarray) -> dict:
+    """pairs, mean, median, 90th percentile and share over RELIANCE_THRESHOLD of influences (m)."""
+    if len(values) == 0:
+        return {"pairs": 0}
+    return {"pairs": int(len(values)), "mean_m": float(values.mean()), "median_m": float(np.median(values)),
+            "p90_m": float(np.percentile(values, 90)), "share_over_threshold": float((values > RELIANCE_THRESHOLD).mean())}
+
+
+def ranks(x: np.ndarray) -> np.ndarray:
+    """Ranks along the last axis, ties given their average rank (as scipy.stats.rankdata)."""
+    order = np.argsort(x, axis=-1, kind="stable")
+    r = np.empty_like(x, dtype=np.float64)
+    np.put_along_axis(r, order, np.arange(x.shape[-1], dtype=np.float64) * np.ones(x.shape[:-1] + (1,)), axis=-1)
+    flat_x, flat_r = x.reshape(-1, x.shape[-1]), r.reshape(-1, x.shape[-1])
+    for row in range(len(flat_x)):  # average the ranks of ties
+        values, inverse, counts = np.unique(flat_x[row], return_inverse=True, return_counts=True)
+        if (counts > 1).any():
+            flat_r[row] = (np.bincount(inverse, flat_r[row]) / counts)[inverse]
+    return flat_r.reshape(x.shape)
+
+
+def spearman(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Spearman's rank correlation of a and b along the last axis (NaN where one is constant)."""
+    ra, rb = ranks(a), ranks(b)
+    ra, rb = ra - ra.mean(-1, keepdims=True), rb - rb.mean(-1, keepdims=True)
+    den = np.sqrt((ra * ra).sum(-1) * (rb * rb).sum(-1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(den > 0, (ra * rb).sum(-1) / np.where(den > 0, den, 1), np.nan)
+
+
+class SceneAggregate:
+    """Running aggregates of the WindowInfluence of one model on one scene."""
+
+    def __init__(self, seed: int) -> None:
+        self.reliance: list[np.ndarray] = []
+        self.change: list[np.ndarray] = []
+        self.bands: dict[str, list[np.ndarray]] = {name: [] for name in band_names()}
+        self.field: dict[str, list[np.ndarray]] = {"inside": [], "outside": []}
+        self.has_field = False
+        self.with_, self.alone = {"window": Totals(), "pedestrian": Totals()}, {"window": Totals(), "pedestrian": Totals()}
+        self.rho: dict[str, list[float]] = {}  # weight name -> spearman per focal pedestrian
+        self.chance: dict[str, list[np.ndarray]] = {}  # weight name -> (R,) permuted spearman per focal
+        self.undefined: dict[str, int] = {}
+        self.rng = np.random.default_rng(seed)
+        self.paired = True
+        self.windows = 0
+
+    def add(self, r: WindowInfluence, fut: np.ndarray) -> None:
+        n = len(r.pedestrians)
+        self.windows += 1
+        self.paired &= r.paired
+        self.reliance.append(r.reliance)
+        off = ~np.eye(n, dtype=bool)
+        infl, dist = r.influence[off], r.distance[off]
+        self.change.append(r.best_ade_change[off])
+        edges = np.digitize(dist, INFLUENCE_BANDS, right=False)  # 0: < 1 m, ..., len: >= 4 m
+        for k, name in enumerate(self.bands):
+            self.bands[name].append(infl[edges == k])
+        if "visual_field" in r.weights:
+            self.has_field = True
+            inside = r.weights["visual_field"][off] > 0
+            self.field["inside"].append(infl[inside])
+            self.field["outside"].append(infl[~inside])
+        fut_t = torch.from_numpy(fut)[None]  # (1, n, T, 2)
+        mask = torch.ones(1, n, dtype=torch.bool)
+        for totals, samples in ((self.with_, r.samples), (self.alone, r.alone)):
+            s = torch.from_numpy(samples)[:, None]  # (K, 1, n, T, 2)
+            totals["window"].add(*best_of_k_window(s, fut_t, mask), mask)
+            totals["pedestrian"].add(*best_of_k_pedestrian(s, fut_t, mask), mask)
+        if "attention" in r.weights and n - 1 >= SPEARMAN_MIN_NEIGHBOURS:
+            for key in ("attention", "adjacency"):
+                self.add_spearman(key, r.weights[key], r.influence)
+
+    def add_spearman(self, key: str, weights: np.ndarray, influence: np.ndarray) -> None:
+        """Spearman of i's weights over its neighbours vs their influence, and the permuted chance level."""
+        n = len(weights)
+        off = ~np.eye(n, dtype=bool)
+        w, infl = weights[off].reshape(n, n - 1), influence[off].reshape(n, n - 1)
+        rho = spearman(w, infl)  # (n,)
+        ok = ~np.isnan(rho)
+        self.undefined[key] = self.undefined.get(key, 0) + int((~ok).sum())
+        if not ok.any():
+            return
+        self.rho.setdefault(key, []).extend(rho[ok].tolist())
+        perm = self.rng.permuted(np.broadcast_to(w[ok][:, None], (int(ok.sum()), SPEARMAN_PERMUTATIONS, n - 1)), axis=-1)
+        self.chance.setdefault(key, []).append(spearman(perm, np.broadcast_to(infl[ok][:, None], perm.shape)))
+
+    def result(self) -> dict:
+        rel = np.concatenate(self.reliance)
+        w, a = self.with_, self.alone
+        out = {
+            "windows": self.windows, "pedestrians": int(len(rel)), "paired": self.paired,
+            "social_reliance_m": float(rel.mean()), "reliance_threshold_m": RELIANCE_THRESHOLD,
+            "reliant_share": float((rel > RELIANCE_THRESHOLD).mean()),
+            "ade": w["window"].ade, "fde": w["window"].fde, "ade_alone": a["window"].ade, "fde_alone": a["window"].fde,
+            "per_window": {"ade": w["window"].ade, "fde": w["window"].fde,
+                           "ade_alone": a["window"].ade, "fde_alone": a["window"].fde},
+            "per_pedestrian": {"ade": w["pedestrian"].ade, "fde": w["pedestrian"].fde,
+                               "ade_alone": a["pedestrian"].ade, "fde_alone": a["pedestrian"].fde},
+            "influence": summary(np.concatenate(sum(self.bands.values(), []))),
+            "best_ade_change_mean_m": float(np.concatenate(self.change).mean()),
+            "by_distance": {name: summary(np.concatenate(v)) for name, v in self.bands.items()},
+        }
+        if self.has_field:
+            out["visual_field"] = {k: summary(np.concatenate(v)) for k, v in self.field.items()}
+        for key, rho in self.rho.items():
+            chance = np.concatenate(self.chance[key]).mean(axis=0)  # (R,) the focal average of each permutation round
+            out[f"{key}_influence_spearman"] = float(np.mean(rho))
+            out[f"{key}_influence_spearman_chance"] = float(chance.mean())
+            out[f"{key}_influence_spearman_chance_95"] = [float(np.percentile(chance, 2.5)), float(np.percentile(chance, 97.5))]
+            out[f"{key}_influence_spearman_focal"] = len(rho)
+            out[f"{key}_influence_spearman_undefined"] = self.undefined.get(key, 0)
+        return out
+
+
+def shapley_summary(predictor: Predictor, windows, permutations: int, num_samples: int, seed: int) -> dict:
+    """Shapley values of the windows of at most SHAPLEY_MAX_PEDS pedestrians: mean |phi| by distance
+    band, the largest efficiency gap |sum_j phi_ij - reliance_i| and the Monte-Carlo error."""
+    small = np.flatnonzero(windows.sizes <= SHAPLEY_MAX_PEDS)
+    values, dist, errs, gaps, err_sum = [], [], [], [], []
+    for r in window_shapley(predictor, windows, small, permutations, num_samples, seed):
+        n = len(r.reliance)
+        off = ~np.eye(n, dtype=bool)
+        pos = windows.obs[windows.window_slice(r.window), -1]
+        d = np.linalg.norm(pos[None] - pos[:, None], axis=-1)
+        values.append(r.values[off])
+        dist.append(d[off])
+        errs.append(r.mc_error[off])
+        gaps.append(np.abs(np.nansum(r.values, axis=1) - r.reliance))
+        err_sum.append(r.sum_error)
+    if not values:
+        return {"permutations": permutations, "max_pedestrians": SHAPLEY_MAX_PEDS, "windows": 0}
+    values, dist = np.concatenate(values), np.concatenate(dist)
+    edges = np.digitize(dist, INFLUENCE_BANDS)
+    return {"permutations": permutations, "max_pedestrians": SHAPLEY_MAX_PEDS, "windows": int(len(small)),
+            "pairs": int(len(values)), "mean_abs_m": float(np.abs(values).mean()),
+            "by_distance": {name: {"pairs": int((edges == k).sum()),
+                                   "mean_m": float(values[edges == k].mean()) if (edges == k).any() else None}
+                            for k, name in enumerate(band_names())},
+            "mc_error_mean_m": float(np.concatenate(errs).mean()),
+            "efficiency_gap_max_m": float(np.concatenate(gaps).max()),
+            "efficiency_mc_error_max_m": float(np.concatenate(err_sum).max())}
+
+
+def explain_scene(predictor: Predictor, windows, num_samples: int = NUM_SAMPLES, seed: int = 0,
+                  shapley: int = 0) -> dict:
+    """The aggregates of the module's docstring for ``predictor`` on ``windows``."""
+    start = time.perf_counter()
+    agg = SceneAggregate(seed)
+    for r in iter_window_influence(predictor, windows, range(windows.num_windows), num_samples, seed):
+        agg.add(r, windows.fut[windows.window_slice(r.window)])
+    out = agg.result()
+    out["seconds"] = time.perf_counter() - start
+    if shapley:
+        t = time.perf_counter()
+        out["shapley"] = shapley_summary(predictor, windows, shapley, num_samples, seed)
+        out["shapley"]["seconds"] = time.perf_counter() - t
+    return out
+
+
+def run_explain(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path, num_samples: int = NUM_SAMPLES,
+                seed: int = 0, shapley: int = 0, options: dict | None = None,
+                progress: Callable[[str], None] | None = None) -> dict:
+    """``{"kind": "influence", "samples", "seed", "shapley", "scenes", "results": {model: {scene: {...}}}}``."""
+    from avgcn.report import check_inputs
+
+    options = dict(options or {})
+    models = check_inputs(models, scenes, data_dir, options)
+    results: dict[str, dict] = {}
+    for scene in scenes:
+        windows = load_split(data_dir, scene, "test")
+        for model in models:
+            predictor = make_predictor(model, scene, **options)
+            label = getattr(predictor, "label", None) or predictor.name
+            if progress:
+                progress(f"explain {label} {scene}")
+            results.setdefault(label, {})[scene] = explain_scene(predictor, windows, num_samples, seed, shapley)
+    return {"kind": "influence", "samples": num_samples, "seed": seed, "shapley": shapley,
+            "bands_m": list(INFLUENCE_BANDS), "scenes": list(scenes), "results": results}
+
+
+def explain_table(doc: dict) -> str:
+    """The document as a text table: one row per model and scene."""
+    bands = band_names(doc.get("bands_m", INFLUENCE_BANDS))
+    head = (f"{'model':<14} {'scene':<6} {'reliance':>8} {'>0.1m':>6} {'ADE/FDE':>11} {'alone':>11} "
+            + " ".join(f"{'I ' + b:>7}" for b in bands) + f" {'in/out field':>13} {'rho att (chance)':>17}")
+    lines = [head, "-" * len(head)]
+    for model, by_scene in doc["results"].items():
+        for scene, r in by_scene.items():
+            field = r.get("visual_field")
+            fld = f"{field['inside'].get('mean_m', math.nan):.3f}/{field['outside'].get('mean_m', math.nan):.3f}" if field else "-"
+            rho = (f"{r['attention_influence_spearman']:+.2f} ({r['attention_influence_spearman_chance']:+.2f})"
+                   if "attention_influence_spearman" in r else "-")
+            band = " ".join(f"{r['by_distance'][b].get('mean_m', math.nan):>7.3f}" for b in bands)
+            lines.append(f"{model:<14} {scene:<6} {r['social_reliance_m']:>8.3f} {r['reliant_share']:>6.2f} "
+                         f"{r['ade']:.3f}/{r['fde']:.3f} {r['ade_alone']:.3f}/{r['fde_alone']:.3f} {band} {fld:>13} {rho:>17}")
+    lines.append(f"reliance, I (mean influence by distance band at t_obs), field: metres; best-of-{doc['samples']} "
+                 "ADE/FDE per window (Social-GAN protocol), with neighbours and every pedestrian alone; "
+                 "rho att: Spearman of attention vs influence (permuted weights).")
+    return "\n".join(lines)
