@@ -37,7 +37,7 @@ from avgcn.data import load_split
 from avgcn.influence import WindowInfluence, iter_window_influence, window_shapley
 from avgcn.metrics import Totals, best_of_k_pedestrian, best_of_k_window
 from avgcn.models.base import Predictor
-from avgcn.predictors import make_predictor
+from avgcn.predictors import ModelSpec, make_predictor
 
 
 def band_names(bands: Sequence[float] = INFLUENCE_BANDS) -> list[str]:
@@ -206,19 +206,19 @@ def explain_scene(predictor: Predictor, windows, num_samples: int = NUM_SAMPLES,
     return out
 
 
-def run_explain(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path, num_samples: int = NUM_SAMPLES,
-                seed: int = 0, shapley: int = 0, options: dict | None = None,
+def run_explain(models: Sequence[ModelSpec | str], scenes: Sequence[str], data_dir: str | Path,
+                num_samples: int = NUM_SAMPLES, seed: int = 0, shapley: int = 0,
                 progress: Callable[[str], None] | None = None) -> dict:
-    """``{"kind": "influence", "samples", "seed", "shapley", "scenes", "results": {model: {scene: {...}}}}``."""
+    """``{"kind": "influence", "samples", "seed", "shapley", "scenes", "results": {model: {scene: {...}}}}``
+    (``sgan`` stands for each Social-GAN set, as in ``avgcn eval``)."""
     from avgcn.report import check_inputs
 
-    options = dict(options or {})
-    models = check_inputs(models, scenes, data_dir, options)
+    specs = check_inputs([ModelSpec(m) if isinstance(m, str) else m for m in models], scenes, data_dir)
     results: dict[str, dict] = {}
     for scene in scenes:
         windows = load_split(data_dir, scene, "test")
-        for model in models:
-            predictor = make_predictor(model, scene, **options)
+        for spec in specs:
+            predictor = make_predictor(spec, scene)
             label = getattr(predictor, "label", None) or predictor.name
             if progress:
                 progress(f"explain {label} {scene}")
