@@ -25,6 +25,7 @@ from typing import Protocol
 import torch
 
 from avgcn.data import Batch
+from avgcn.errors import ModelError  # noqa: F401  (raised by the models, defined without torch)
 
 
 @dataclass
@@ -50,6 +51,3 @@ def has_paired_noise(predictor: Predictor) -> bool:
     """Whether ``predictor`` gives its noise (``draw_noise``), so that its samples can be paired."""
     return callable(getattr(predictor, "draw_noise", None))
 
-
-class ModelError(ValueError):
-    """A model cannot be built (unknown name, missing or bad checkpoint); one-line message."""
