@@ -21,8 +21,8 @@ from typer.core import TyperGroup
 
 from avgcn import __version__
 from avgcn.config import (ALPHA, BETA, CACHE_ENV, DATA_ENV, EXTRA_OPTIONS, FIELD_ANGLE_DEG, FORCE_DATA_ENV, FRAME_RULES,
-                          LOCATIONS, METRICS, NUM_SAMPLES, PROTOCOLS, SCENES, SGAN_DIR_ENV, STGCNN_DIR_ENV, VARIANTS,
-                          describe_recipe)
+                          LOCATIONS, METRICS, NUM_SAMPLES, PROTOCOLS, SCENES, SGAN_DIR_ENV, SHAPLEY_MAX_PEDS,
+                          STGCNN_DIR_ENV, VARIANTS, describe_recipe)
 from avgcn.errors import EXPECTED_ERRORS, DataError, ModelError
 from avgcn.userconfig import ConfigError, keep
 from viz import DEFAULT_VIEWER_URL
@@ -101,6 +101,14 @@ ForceDataOpt = Annotated[bool, typer.Option(
     "90th percentile of walking crowds in metres at 2.5 Hz, regular integer frame ids, integer pedestrian ids; "
     f"docs/usage.md) anyway; every output then says so (also ${FORCE_DATA_ENV}=1).")]
 ThreadsOpt = Annotated[int, typer.Option(min=1, help="CPU threads for torch.")]
+ModelsOpt = Annotated[str, typer.Option(
+    "--model", "-m", help="Model(s), comma-separated: cv (constant velocity), sgan (the released Social-GAN "
+    "generators; sgan-models or sgan-p-models: one set), stgcnn (the released Social-STGCNN), avgcn (avgcn:VARIANT: "
+    "one variant), a plug-in package.module:factory (called factory(scene, **options)) or an installed plug-in's "
+    "name (entry point group avgcn.predictors); docs/usage.md, 'Your own model'.")]
+TestScenesOpt = Annotated[str, typer.Option(
+    "--scene", "-s", help="Test scene(s), comma-separated, or 'all' (eth,hotel,univ,zara1,zara2).")]
+SamplesOpt = Annotated[int, typer.Option("--samples", "-k", min=1, help="Samples per window K for best-of-K.")]
 OtherFoldOpt = Annotated[bool, typer.Option(
     "--allow-other-fold", help="Accept an AVGCN checkpoint trained for another fold (its training data hold "
     "the test scene: the numbers are not a test result).")]
@@ -720,12 +728,10 @@ def eval_cmd(
         "Social-GAN generators), stgcnn (the released Social-STGCNN), avgcn, a plug-in package.module:factory "
         "(called factory(scene, **options)) or an installed plug-in's name (entry point group avgcn.predictors); "
         "docs/usage.md, 'Your own model'; default cv, none with --predictions).")] = None,
-    scene: Annotated[str, typer.Option(
-        "--scene", "-s", help="Test scene(s), comma-separated, or 'all' (eth,hotel,univ,zara1,zara2).")] = "all",
+    scene: TestScenesOpt = "all",
     predictions: PredictionsOpt = None, name: PredictionsNameOpt = None,
     data: DataOpt = None, force_data: ForceDataOpt = False,
-    samples: Annotated[int, typer.Option(
-        "--samples", "-k", min=1, help="Samples per window K for best-of-K.")] = NUM_SAMPLES,
+    samples: SamplesOpt = NUM_SAMPLES,
     seed: Annotated[int, typer.Option(help="First random seed.")] = 0,
     seeds: Annotated[int, typer.Option(
         min=1, help="Number of seeds (seed, seed+1, ...); the report gives their mean (std in JSON).")] = 1,
@@ -806,6 +812,50 @@ def eval_cmd(
                              kde_samples=kde_samples)
     _warn_if_not_release(data, scenes)
     typer.echo(report.to_json(result) if fmt is Format.json else report.eval_table(result, protocol.value))
+
+
+@app.command("explain")
+@user_errors
+def explain_cmd(
+    model: ModelsOpt = "avgcn",
+    scene: TestScenesOpt = "all",
+    data: DataOpt = None, force_data: ForceDataOpt = False,
+    samples: SamplesOpt = NUM_SAMPLES,
+    seed: Annotated[int, typer.Option(help="Random seed (the evaluation's draws of that seed).")] = 0,
+    shapley: Annotated[int, typer.Option(
+        min=0, help=f"Also Shapley values over the neighbours by this many Monte-Carlo permutations per focal "
+        f"pedestrian, for windows of at most {SHAPLEY_MAX_PEDS} pedestrians (0: none).")] = 0,
+    checkpoint: Annotated[Optional[Path], typer.Option(
+        help="AVGCN checkpoint (file or folder) instead of the package's.", show_default=False)] = None,
+    sgan_dir: SganDirOpt = None,
+    stgcnn_dir: StgcnnDirOpt = None,
+    fmt: Annotated[Format, typer.Option(
+        "--format", help="table: text table; json: one JSON document on stdout (results/<model>/<scene>).")] = Format.table,
+    threads: ThreadsOpt = 1,
+) -> None:
+    """Which neighbours the predictions depend on: each neighbour deleted in turn, and all of them.
+
+    Per model and scene: social reliance (how far each pedestrian's samples move when it is
+    predicted alone, paired by noise draw), best-of-K ADE/FDE with and without the neighbours,
+    influence by distance band and visual field, and for attention models the rank correlation
+    of attention and influence (docs/model.md). Reads data and checkpoints only.
+    """
+    from avgcn import report
+    from avgcn.data import resolve_data_dir
+    from avgcn.explain import explain_table, run_explain
+    from avgcn.predictors import model_specs
+
+    _threads(threads)
+    models = report.split_list(model)
+    if not models:
+        raise ModelError("no model given; e.g. --model avgcn")
+
+    specs = model_specs(models, {"checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir})
+    scenes = report.parse_scenes(scene)
+    doc = run_explain(specs, scenes, resolve_data_dir(data), samples, seed, shapley,
+                      progress=lambda line: typer.echo(line, err=True))
+    _warn_if_not_release(data, scenes)
+    typer.echo(report.to_json(doc) if fmt is Format.json else explain_table(doc))
 
 
 @app.command("bench")
