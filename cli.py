@@ -861,6 +861,9 @@ def explain_cmd(
     fmt: Annotated[Format, typer.Option(
         "--format", help="table: text table; json: one JSON document on stdout (results/<model>/<scene>).")] = Format.table,
     threads: ThreadsOpt = 1,
+    opt: Annotated[Optional[list[str]], typer.Option(
+        "--opt", "-o", show_default=False, help="Model option KEY=VALUE, to the models that take KEY (as in `avgcn "
+        "eval -o`: a plug-in's options, fold=FOLD for your own scene).")] = None,
 ) -> None:
     """Which neighbours the predictions depend on: each neighbour deleted in turn, and all of them.
 
@@ -879,7 +882,8 @@ def explain_cmd(
     if not models:
         raise ModelError("no model given; e.g. --model avgcn")
 
-    specs = model_specs(models, {"checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir})
+    specs = model_specs(models, {"checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir,
+                                 **report.parse_options(opt or [])})
     scenes = report.parse_scenes(scene)
     doc = run_explain(specs, scenes, resolve_data_dir(data), samples, seed, shapley,
                       progress=lambda line: typer.echo(line, err=True))

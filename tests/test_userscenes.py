@@ -149,3 +149,12 @@ def test_replace_and_unknown_scene_lists_yours(tmp_path, data_dir):
     assert_one_line_error(add("mine", d), "you have a scene 'mine' already", "--replace")
     assert add("mine", d, "--replace").exit_code == 0
     assert_one_line_error(run("eval", "-m", "cv", "-s", "nope", "--data", str(data_dir)), "and yours: mine")
+
+
+def test_explain_on_a_users_scene_and_with_a_plugin(tmp_path, data_dir):
+    traj = zara1(data_dir)
+    assert add("zmoved", user_dir(tmp_path, moved(traj[traj[:, 0] <= 400]))).exit_code == 0  # a few windows
+    result = run("explain", "-m", "avgcn.models.social_force:social_force,avgcn", "-o", "fold=zara1", "-o", "speed_std=0.2",
+                 "-s", "zmoved", "-k", "3", "--data", str(data_dir), "--format", "json")
+    assert result.exit_code == 0, result.output
+    assert {"socialforce", "avgcn"} <= set(json.loads(result.stdout)["results"])
