@@ -193,16 +193,17 @@ def shapley_summary(predictor: Predictor, windows, permutations: int, num_sample
 def explain_scene(predictor: Predictor, windows, num_samples: int = NUM_SAMPLES, seed: int = 0,
                   shapley: int = 0) -> dict:
     """The aggregates of the module's docstring for ``predictor`` on ``windows``."""
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     agg = SceneAggregate(seed)
     for r in iter_window_influence(predictor, windows, range(windows.num_windows), num_samples, seed):
         agg.add(r, windows.fut[windows.window_slice(r.window)])
     out = agg.result()
-    out["seconds"] = time.perf_counter() - start
+    # wall and CPU time of this process (one torch thread: CPU time is the wall time of an idle core)
+    out["seconds"], out["cpu_seconds"] = time.perf_counter() - start, time.process_time() - cpu
     if shapley:
-        t = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         out["shapley"] = shapley_summary(predictor, windows, shapley, num_samples, seed)
-        out["shapley"]["seconds"] = time.perf_counter() - t
+        out["shapley"]["seconds"], out["shapley"]["cpu_seconds"] = time.perf_counter() - start, time.process_time() - cpu
     return out
 
 
@@ -223,8 +224,35 @@ def run_explain(models: Sequence[ModelSpec | str], scenes: Sequence[str], data_d
             if progress:
                 progress(f"explain {label} {scene}")
             results.setdefault(label, {})[scene] = explain_scene(predictor, windows, num_samples, seed, shapley)
+    for by_scene in results.values():
+        by_scene["average"] = scene_average(list(by_scene.values()))
     return {"kind": "influence", "samples": num_samples, "seed": seed, "shapley": shapley,
             "bands_m": list(INFLUENCE_BANDS), "scenes": list(scenes), "results": results}
+
+
+AVERAGED = ("social_reliance_m", "reliant_share", "ade", "fde", "ade_alone", "fde_alone",
+            "attention_influence_spearman", "attention_influence_spearman_chance",
+            "adjacency_influence_spearman", "adjacency_influence_spearman_chance", "seconds", "cpu_seconds")
+
+
+def scene_average(entries: list[dict]) -> dict:
+    """The unweighted mean over scenes of the figures of AVERAGED and of both protocols' ADE/FDE
+    (``seconds`` and ``cpu_seconds``: the sum), where every scene has them."""
+    out: dict = {"scenes": len(entries)}
+    for key in AVERAGED:
+        if all(key in e for e in entries):
+            values = [e[key] for e in entries]
+            out[key] = float(np.sum(values) if key.endswith("seconds") else np.mean(values))
+    for proto in ("per_window", "per_pedestrian"):
+        out[proto] = {k: float(np.mean([e[proto][k] for e in entries])) for k in entries[0][proto]}
+    return out
+
+
+def _rho(r: dict) -> str:
+    """Attention-influence Spearman (permuted chance) of a table row, or -."""
+    if "attention_influence_spearman" not in r:
+        return "-"
+    return f"{r['attention_influence_spearman']:+.2f} ({r['attention_influence_spearman_chance']:+.2f})"
 
 
 def explain_table(doc: dict) -> str:
@@ -235,10 +263,15 @@ def explain_table(doc: dict) -> str:
     lines = [head, "-" * len(head)]
     for model, by_scene in doc["results"].items():
         for scene, r in by_scene.items():
+            if scene == "average":
+                rho = _rho(r)
+                lines.append(f"{model:<14} {'avg':<6} {r['social_reliance_m']:>8.3f} {r['reliant_share']:>6.2f} "
+                             f"{r['ade']:.3f}/{r['fde']:.3f} {r['ade_alone']:.3f}/{r['fde_alone']:.3f} "
+                             + " ".join(f"{'':>7}" for _ in bands) + f" {'':>13} {rho:>17}")
+                continue
             field = r.get("visual_field")
             fld = f"{field['inside'].get('mean_m', math.nan):.3f}/{field['outside'].get('mean_m', math.nan):.3f}" if field else "-"
-            rho = (f"{r['attention_influence_spearman']:+.2f} ({r['attention_influence_spearman_chance']:+.2f})"
-                   if "attention_influence_spearman" in r else "-")
+            rho = _rho(r)
             band = " ".join(f"{r['by_distance'][b].get('mean_m', math.nan):>7.3f}" for b in bands)
             lines.append(f"{model:<14} {scene:<6} {r['social_reliance_m']:>8.3f} {r['reliant_share']:>6.2f} "
                          f"{r['ade']:.3f}/{r['fde']:.3f} {r['ade_alone']:.3f}/{r['fde_alone']:.3f} {band} {fld:>13} {rho:>17}")

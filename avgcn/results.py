@@ -47,6 +47,11 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     stem = Path(args.stem)
     doc = json.loads(stem.with_suffix(".json").read_text())
+    if doc.get("kind") == "influence":  # an `avgcn explain` document
+        from avgcn.explain import explain_table
+
+        write_result(stem, None, markdown(args.command, explain_table(doc)))
+        return
     render = train_seeds_table if "train_seeds" in doc else eval_table
     write_result(stem, None, markdown(args.command, render(doc, args.protocol)))
 
