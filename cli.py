@@ -19,7 +19,7 @@ from typer.core import TyperGroup
 from avgcn import __version__, release, report, sweep, train
 from avgcn.checkpoint import CheckpointError
 from avgcn.config import (ALPHA, BETA, CACHE_ENV, DATA_ENV, FIELD_ANGLE_DEG, NUM_SAMPLES, SCENES, SGAN_DIR_ENV,
-                          STGCNN_DIR_ENV, VARIANTS)
+                          STGCNN_DIR_ENV, TPP_DERIVATIVES, TPP_DIR_ENV, VARIANTS)
 from avgcn.data import (LOCATIONS, DataError, bench_cache, check_data_folder, check_scene, clear_cache, locate_data_dir,
                         resolve_data_dir, windows_cache_dir)
 from avgcn.models.attention import load_attention
@@ -89,6 +89,16 @@ StgcnnDirOpt = Annotated[Optional[Path], typer.Option(
     "--stgcnn-dir", show_default=False,
     help="Folder with the released Social-STGCNN weights (<scene>/val_best.pth, or a clone of "
     f"abduallahmohamed/Social-STGCNN; default: ${STGCNN_DIR_ENV}, else social-stgcnn/ in the Social-GAN folder).")]
+TppDirOpt = Annotated[Optional[Path], typer.Option(
+    "--tpp-dir", show_default=False,
+    help="Folder with the released Trajectron++ pedestrian models (<scene>_vel/model_registrar-100.pt and config.json, "
+    f"or a clone of StanfordASL/Trajectron-plus-plus at commit 37040ca6; default: ${TPP_DIR_ENV}, else "
+    "trajectron-pp/ in the Social-GAN folder).")]
+TppDerivativesOpt = Annotated[Optional[str], typer.Option(
+    "--tpp-derivatives", show_default=False,
+    help=f"Trajectron++'s input velocities and accelerations: {TPP_DERIVATIVES[0]} (backward differences, leak-free; "
+    f"the default) or {TPP_DERIVATIVES[1]} (np.gradient, as its weights were trained: uses 2 future positions). "
+    "--model tpp:gradient names it per model.")]
 ThreadsOpt = Annotated[int, typer.Option(min=1, help="CPU threads for torch.")]
 OtherFoldOpt = Annotated[bool, typer.Option(
     "--allow-other-fold", help="Accept an AVGCN checkpoint trained for another fold (its training data hold "
@@ -617,7 +627,8 @@ def sweep_status_cmd(directory: SweepDirArg) -> None:
 def eval_cmd(
     model: Annotated[str, typer.Option(
         "--model", "-m", help="Model(s), comma-separated: cv (constant velocity), sgan (the released "
-        "Social-GAN generators), stgcnn (the released Social-STGCNN), avgcn.")] = "cv",
+        "Social-GAN generators), stgcnn (the released Social-STGCNN), tpp (the released Trajectron++, leak-free "
+        "inputs; tpp:gradient: as trained, uses 2 future positions), avgcn.")] = "cv",
     scene: Annotated[str, typer.Option(
         "--scene", "-s", help="Test scene(s), comma-separated, or 'all' (eth,hotel,univ,zara1,zara2).")] = "all",
     data: DataOpt = None,
@@ -634,6 +645,8 @@ def eval_cmd(
     allow_other_fold: OtherFoldOpt = False,
     sgan_dir: SganDirOpt = None,
     stgcnn_dir: StgcnnDirOpt = None,
+    tpp_dir: TppDirOpt = None,
+    tpp_derivatives: TppDerivativesOpt = None,
     opt: Annotated[Optional[list[str]], typer.Option(
         "--opt", "-o", show_default=False,
         help=f"Extra model option KEY=VALUE, passed on to the model (repeatable; keys: {', '.join(EXTRA_OPTIONS)}), "
@@ -672,8 +685,11 @@ def eval_cmd(
     chosen = parse_metrics(metrics)
     if kde_samples is not None and "kde" not in chosen:
         raise ModelError("--kde-samples is for KDE-NLL: add --metrics kde (or all)")
+    if tpp_derivatives is not None and not any(m == "tpp" or m.startswith("tpp:") for m in models):
+        raise ModelError("--tpp-derivatives is for Trajectron++: add tpp to --model")
     options = {"variant": variant, "checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir,
-               "allow_other_fold": allow_other_fold, **report.parse_options(opt or [])}
+               "tpp_dir": tpp_dir, "tpp_derivatives": tpp_derivatives, "allow_other_fold": allow_other_fold,
+               **report.parse_options(opt or [])}
     scenes = report.parse_scenes(scene)
     if train_seeds is not None:
         result = report.run_train_seeds_eval(models, scenes, resolve_data_dir(data), samples,
@@ -817,7 +833,8 @@ def viz_scene_cmd(
 def compare_cmd(
     models: Annotated[str, typer.Argument(
         metavar="MODELS", show_default=False,
-        help="Models to record beside AVGCN, comma-separated: sgan (or sgan-models, sgan-p-models), stgcnn, cv; "
+        help="Models to record beside AVGCN, comma-separated: sgan (or sgan-models, sgan-p-models), stgcnn, tpp "
+        "(tpp:gradient: as trained, uses 2 future positions), cv; "
         "name avgcn too to choose its place (the first view is the one the others are compared with).")],
     scene: SceneArg, url: UrlArg = None,
     sgan_checkpoint: Annotated[Optional[Path], typer.Option(
@@ -827,6 +844,8 @@ def compare_cmd(
         show_default=False, help="Checkpoint set of sgan: sgan-models or sgan-p-models (default sgan-models where "
         "the folder holds it, else the set it holds).")] = None,
     stgcnn_dir: StgcnnDirOpt = None,
+    tpp_dir: TppDirOpt = None,
+    tpp_derivatives: TppDerivativesOpt = None,
     window: WindowOpt = None, frames: FramesOpt = None, all_: AllOpt = False, variant: VizVariantOpt = None,
     checkpoint: VizCheckpointOpt = None, samples: VizSamplesOpt = NUM_SAMPLES, seed: SeedOpt = 0,
     focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
@@ -848,7 +867,8 @@ def compare_cmd(
     _warn_if_not_release(data, [check_scene(scene)])
     result = commands.compare_models(scene, report.split_list(models), _selection(window, frames, all_, focal), variant,
                                      checkpoint, sgan_set, sgan_dir, sgan_checkpoint, stgcnn_dir, samples, seed, out,
-                                     viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold)
+                                     viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold,
+                                     tpp_dir=tpp_dir, tpp_derivatives=tpp_derivatives)
     typer.echo(result.message())
 
 

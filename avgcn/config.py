@@ -24,9 +24,14 @@ EVAL_BATCH_WINDOWS = 128  # windows per batch when a model runs over windows (so
 DATA_ENV = "AVGCN_DATA"  # the ETH/UCY folder (beats the user config, loses to --data)
 SGAN_DIR_ENV = "AVGCN_SGAN_DIR"  # the Social-GAN checkpoints folder (beats the user config, loses to --sgan-dir)
 STGCNN_DIR_ENV = "AVGCN_STGCNN_DIR"  # the Social-STGCNN weights folder (loses to --stgcnn-dir)
+TPP_DIR_ENV = "AVGCN_TPP_DIR"  # the Trajectron++ models folder (<scene>_vel/...; loses to --tpp-dir)
+# Trajectron++'s input derivatives: backward differences (leak-free, the default) or np.gradient (as its
+# released weights were trained: the last observed velocity and acceleration use 2 future positions)
+TPP_DERIVATIVES = ("backward", "gradient")
 CACHE_ENV = "AVGCN_CACHE"  # the window cache folder
 CONFIG_ENV = "AVGCN_CONFIG"  # the user config file that `avgcn data use` writes (tests point it at a temp file)
 REPRODUCTION_TOLERANCE = (0.03, 0.05)  # ADE, FDE (m): allowed |mean over seeds - published| for released models
+TPP_REPRODUCTION_TOLERANCE = (0.02, 0.04)  # ADE, FDE (m): the same for Trajectron++ (per scene, both derivative modes)
 
 # Metrics beyond ADE/FDE (docs/fair_comparison.md)
 COLLISION_DISTANCE = 0.2  # m: two pedestrians closer than this collide (TrajNet++: two 0.1 m discs)

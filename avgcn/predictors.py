@@ -19,14 +19,17 @@ from avgcn.models.baseline import ConstantVelocity
 from avgcn.models.predictor import AvgcnPredictor
 from avgcn.models.sgan import sgan_model_names, sgan_predictor
 from avgcn.models.stgcnn import stgcnn_predictor
+from avgcn.models.tpp import tpp_predictor
 
 __all__ = ["ModelError", "Prediction", "Predictor", "make_predictor", "expand_models", "predict_windows", "MODELS",
            "OPTIONS", "EXTRA_OPTIONS"]
 
-MODELS = ("cv", "sgan", "stgcnn", "avgcn")  # the names make_predictor takes (sgan: its checkpoint sets too; avgcn:VARIANT)
+# the names make_predictor takes (sgan: its checkpoint sets too; avgcn:VARIANT; tpp:DERIVATIVES)
+MODELS = ("cv", "sgan", "stgcnn", "tpp", "avgcn")
 # the options make_predictor's models take beyond those `avgcn eval` has flags for (-o KEY=VALUE)
-EXTRA_OPTIONS = ("sgan_set", "sgan_checkpoint", "stgcnn_checkpoint")
-OPTIONS = ("variant", "checkpoint", "allow_other_fold", "sgan_dir", "stgcnn_dir", *EXTRA_OPTIONS)
+EXTRA_OPTIONS = ("sgan_set", "sgan_checkpoint", "stgcnn_checkpoint", "tpp_model")
+OPTIONS = ("variant", "checkpoint", "allow_other_fold", "sgan_dir", "stgcnn_dir", "tpp_dir", "tpp_derivatives",
+           *EXTRA_OPTIONS)
 
 
 def make_predictor(model: str, scene: str, **options) -> Predictor:
@@ -45,6 +48,15 @@ def make_predictor(model: str, scene: str, **options) -> Predictor:
         # the released Social-STGCNN of the fold: options stgcnn_dir (else $AVGCN_STGCNN_DIR, else
         # social-stgcnn/ beside the Social-GAN checkpoints), stgcnn_checkpoint (one file)
         return stgcnn_predictor(scene, **options)
+    if model == "tpp" or model.startswith("tpp:"):
+        # the released Trajectron++ <scene>_vel model: options tpp_dir (else $AVGCN_TPP_DIR, else
+        # trajectron-pp/ beside the Social-GAN checkpoints), tpp_derivatives (backward, leak-free, the
+        # default; gradient: as trained, uses 2 future positions; tpp:gradient names it), tpp_model
+        named, given = model.partition(":")[2], options.get("tpp_derivatives")
+        if named and given and named != given:
+            raise ModelError(f"--model {model} and --tpp-derivatives {given} contradict each other")
+        derivatives = named or given
+        return tpp_predictor(scene, **{**options, "tpp_derivatives": derivatives})
     if model == "avgcn" or model.startswith("avgcn:"):
         variant = model.partition(":")[2] or options.get("variant") or None  # None: the checkpoint file's
         return AvgcnPredictor.from_checkpoint(scene, variant, options.get("checkpoint"),

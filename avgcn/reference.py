@@ -38,3 +38,15 @@ STGCNN_PAPER: dict[str, tuple[float, float]] = {
     "eth": (0.64, 1.11), "hotel": (0.49, 0.85), "univ": (0.44, 0.79), "zara1": (0.34, 0.53),
     "zara2": (0.30, 0.48), "average": (0.44, 0.75),
 }
+
+# Trajectron++'s released `_vel` weights (StanfordASL/Trajectron-plus-plus@37040ca6): its official
+# experiments/pedestrians/evaluate.py re-run on CPU on its own windows (best-of-20, minimum ADE and
+# FDE separately per window; seed 0; ../shared/external/trajectron-pp/SOURCE.md), with the derivatives
+# the weights were trained with (np.gradient) and with the repository's later backward differences.
+TPP_OFFICIAL: dict[str, dict[str, tuple[float, float]]] = {
+    "gradient": {"eth": (0.402, 0.841), "hotel": (0.117, 0.200), "univ": (0.199, 0.444), "zara1": (0.152, 0.331),
+                 "zara2": (0.114, 0.250), "average": (0.197, 0.413)},
+    "backward": {"eth": (1.238, 1.926), "hotel": (0.610, 0.907), "univ": (0.469, 0.834), "zara1": (0.391, 0.623),
+                 "zara2": (0.268, 0.439), "average": (0.595, 0.946)},
+}
+TPP_OFFICIAL_WINDOWS = {"eth": 364, "hotel": 1197, "univ": 24334, "zara1": 2356, "zara2": 5910}

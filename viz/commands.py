@@ -190,11 +190,14 @@ def compare_models(scene: str, models: list[str], sel: Selection, variant: str |
                    checkpoint: str | Path | None = None, sgan_set: str | None = None, sgan_dir: str | Path | None = None,
                    sgan_checkpoint: str | Path | None = None, stgcnn_dir: str | Path | None = None,
                    samples: int = NUM_SAMPLES, seed: int = 0, out: Path | None = None, connect: str | None = None,
-                   data: str | Path | None = None, drawing: Drawing | None = None, other_fold: bool = False) -> Result:
+                   data: str | Path | None = None, drawing: Drawing | None = None, other_fold: bool = False,
+                   tpp_dir: str | Path | None = None, tpp_derivatives: str | None = None) -> Result:
     """`avgcn compare MODELS SCENE`: AVGCN and ``models`` side by side on the same windows, one view each
-    (AVGCN first unless ``models`` places it): cv, sgan / sgan-models / sgan-p-models, stgcnn, avgcn."""
+    (AVGCN first unless ``models`` places it): cv, sgan / sgan-models / sgan-p-models, stgcnn, tpp, avgcn."""
     check_scene(scene)
     names = list(dict.fromkeys(models))
+    if tpp_derivatives is not None and not any(n == "tpp" or n.startswith("tpp:") for n in names):
+        raise VizError("--tpp-derivatives is for Trajectron++: add tpp to MODELS")
     if not names:
         raise VizError("no model to compare; e.g. `avgcn compare sgan,stgcnn SCENE`")
     if "avgcn" not in names:
@@ -205,8 +208,9 @@ def compare_models(scene: str, models: list[str], sel: Selection, variant: str |
             built.append(avgcn_model(scene, variant, checkpoint, other_fold))
         elif name == "sgan" or name in SGAN_SETS:
             built.append(sgan_model(scene, name if name in SGAN_SETS else sgan_set, sgan_dir, sgan_checkpoint))
-        else:  # cv, stgcnn (an unknown name: one line listing the valid ones)
-            predictor = make_predictor(name, scene, stgcnn_dir=stgcnn_dir, sgan_dir=sgan_dir)
+        else:  # cv, stgcnn, tpp (an unknown name: one line listing the valid ones)
+            predictor = make_predictor(name, scene, stgcnn_dir=stgcnn_dir, sgan_dir=sgan_dir, tpp_dir=tpp_dir,
+                                       tpp_derivatives=tpp_derivatives)
             built.append((predictor.name, predictor))
     labels = [label for label, _ in built]
     if len(set(labels)) != len(labels):
