@@ -18,8 +18,8 @@ from typer.core import TyperGroup
 
 from avgcn import __version__, release, report, sweep, train
 from avgcn.checkpoint import CheckpointError
-from avgcn.config import (ALPHA, BETA, CACHE_ENV, DATA_ENV, FIELD_ANGLE_DEG, NUM_SAMPLES, SCENES, SGAN_DIR_ENV,
-                          STGCNN_DIR_ENV, TPP_DERIVATIVES, TPP_DIR_ENV, VARIANTS)
+from avgcn.config import (ALPHA, BETA, CACHE_ENV, DATA_ENV, FIELD_ANGLE_DEG, FORCE_DATA_ENV, NUM_SAMPLES, SCENES,
+                          SGAN_DIR_ENV, STGCNN_DIR_ENV, TPP_DERIVATIVES, TPP_DIR_ENV, VARIANTS)
 from avgcn.data import (LOCATIONS, DataError, bench_cache, check_data_folder, check_scene, clear_cache, locate_data_dir,
                         resolve_data_dir, windows_cache_dir)
 from avgcn.models.attention import load_attention
@@ -99,6 +99,20 @@ TppDerivativesOpt = Annotated[Optional[str], typer.Option(
     help=f"Trajectron++'s input velocities and accelerations: {TPP_DERIVATIVES[0]} (backward differences, leak-free; "
     f"the default) or {TPP_DERIVATIVES[1]} (np.gradient, as its weights were trained: uses 2 future positions). "
     "--model tpp:gradient names it per model.")]
+def _force_data(value: bool) -> bool:
+    """--force-data: implausible data (pixels, another frame rate, non-integer ids) is used anyway, in this
+    process and those it starts (avgcn.plausibility reads the environment variable)."""
+    if value:
+        import os
+
+        os.environ[FORCE_DATA_ENV] = "1"
+    return value
+
+
+ForceDataOpt = Annotated[bool, typer.Option(
+    "--force-data", callback=_force_data, help="Use data that fails the plausibility checks (median speed and "
+    "90th percentile of walking crowds in metres at 2.5 Hz, regular integer frame ids, integer pedestrian ids; "
+    f"docs/usage.md) anyway; every output then says so (also ${FORCE_DATA_ENV}=1).")]
 ThreadsOpt = Annotated[int, typer.Option(min=1, help="CPU threads for torch.")]
 OtherFoldOpt = Annotated[bool, typer.Option(
     "--allow-other-fold", help="Accept an AVGCN checkpoint trained for another fold (its training data hold "
@@ -145,7 +159,7 @@ def main(version: Annotated[bool, typer.Option(
 @data_app.command("check")
 @user_errors
 def data_check(
-    data: DataOpt = None,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
     strict: Annotated[bool, typer.Option(
         "--strict", help="Also exit 1 when any file differs from the Social-GAN release (changed, extra or missing).")] = False,
 ) -> None:
@@ -270,7 +284,7 @@ def data_clear_cache() -> None:
 @data_app.command("bench")
 @user_errors
 def data_bench(
-    data: DataOpt = None,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
     repeat: Annotated[int, typer.Option(min=1, help="Runs per measurement; the median is shown.")] = 5,
 ) -> None:
     """Time cold and warm loads of the window cache.
@@ -368,7 +382,7 @@ def train_attention_cmd(
     out: TrainOutOpt = None,
     resume: TrainResumeOpt = False,
     force: TrainForceOpt = False,
-    data: DataOpt = None,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
     threads: ThreadsOpt = 1,
     max_batches: TrainMaxBatchesOpt = None,
 ) -> None:
@@ -429,7 +443,7 @@ def train_predictor_cmd(
     out: TrainOutOpt = None,
     resume: TrainResumeOpt = False,
     force: TrainForceOpt = False,
-    data: DataOpt = None,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
     threads: ThreadsOpt = 1,
     max_batches: TrainMaxBatchesOpt = None,
 ) -> None:
@@ -483,7 +497,7 @@ def train_fold_cmd(
     resume: Annotated[bool, typer.Option(
         "--resume", help="Continue every training that has a .last file; start the others.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite the fold's existing files instead of refusing.")] = False,
-    data: DataOpt = None,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
     threads: ThreadsOpt = 1,
     max_batches: TrainMaxBatchesOpt = None,
 ) -> None:
@@ -558,7 +572,7 @@ def sweep_train_cmd(
     shared_data: Annotated[bool, typer.Option(
         "--shared-data", help="Workers read --data at the same path (a shared filesystem); default: the "
         "fold's files are shipped through Ray's object store, once per node.")] = False,
-    data: DataOpt = None,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
 ) -> None:
     """Train a grid of attention networks and predictors, one Ray task each.
 
@@ -595,7 +609,7 @@ def sweep_eval_cmd(
     samples: Annotated[int, typer.Option("--samples", "-k", min=1, help="Samples per window K for best-of-K.")] = NUM_SAMPLES,
     fmt: Annotated[Format, typer.Option(
         "--format", help="table: the Markdown summary; json: the JSON document (both are written to DIR).")] = Format.table,
-    data: DataOpt = None,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
 ) -> None:
     """Evaluate a sweep's finished predictors on their folds' test splits; write DIR/summary.md and .json.
 
@@ -628,10 +642,12 @@ def eval_cmd(
     model: Annotated[str, typer.Option(
         "--model", "-m", help="Model(s), comma-separated: cv (constant velocity), sgan (the released "
         "Social-GAN generators), stgcnn (the released Social-STGCNN), tpp (the released Trajectron++, leak-free "
-        "inputs; tpp:gradient: as trained, uses 2 future positions), avgcn.")] = "cv",
+        "inputs; tpp:gradient: as trained, uses 2 future positions), avgcn, a plug-in package.module:factory "
+        "(called factory(scene, **options)) or an installed plug-in's name (entry point group avgcn.predictors); "
+        "docs/usage.md, 'Your own model'.")] = "cv",
     scene: Annotated[str, typer.Option(
         "--scene", "-s", help="Test scene(s), comma-separated, or 'all' (eth,hotel,univ,zara1,zara2).")] = "all",
-    data: DataOpt = None,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
     samples: Annotated[int, typer.Option(
         "--samples", "-k", min=1, help="Samples per window K for best-of-K.")] = NUM_SAMPLES,
     seed: Annotated[int, typer.Option(help="First random seed.")] = 0,
@@ -649,8 +665,9 @@ def eval_cmd(
     tpp_derivatives: TppDerivativesOpt = None,
     opt: Annotated[Optional[list[str]], typer.Option(
         "--opt", "-o", show_default=False,
-        help=f"Extra model option KEY=VALUE, passed on to the model (repeatable; keys: {', '.join(EXTRA_OPTIONS)}), "
-        "e.g. -o sgan_set=sgan-p-models.")] = None,
+        help=f"Model option KEY=VALUE, passed on to the models that take KEY (repeatable; built-in keys beyond the "
+        f"flags: {', '.join(EXTRA_OPTIONS)}; a plug-in's: its factory's keyword arguments); a key no model takes is "
+        "refused. E.g. -o sgan_set=sgan-p-models.")] = None,
     protocol: Annotated[BestOfProtocol, typer.Option(
         help="Best-of-K protocol of the table: window (the minimum over samples per window: Social-GAN, the AVGCN "
         "paper; the headline), pedestrian (per pedestrian: Social-STGCNN, Trajectron++) or both. The JSON holds both.")] = BestOfProtocol.window,
@@ -685,21 +702,24 @@ def eval_cmd(
     chosen = parse_metrics(metrics)
     if kde_samples is not None and "kde" not in chosen:
         raise ModelError("--kde-samples is for KDE-NLL: add --metrics kde (or all)")
+    from avgcn.predictors import model_specs
+
     if tpp_derivatives is not None and not any(m == "tpp" or m.startswith("tpp:") for m in models):
         raise ModelError("--tpp-derivatives is for Trajectron++: add tpp to --model")
     options = {"variant": variant, "checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir,
-               "tpp_dir": tpp_dir, "tpp_derivatives": tpp_derivatives, "allow_other_fold": allow_other_fold,
+               "tpp_dir": tpp_dir, "tpp_derivatives": tpp_derivatives, "allow_other_fold": allow_other_fold or None,
                **report.parse_options(opt or [])}
+    specs = model_specs(models, options)  # each model gets the options it takes; one no model takes is refused
     scenes = report.parse_scenes(scene)
     if train_seeds is not None:
-        result = report.run_train_seeds_eval(models, scenes, resolve_data_dir(data), samples,
+        result = report.run_train_seeds_eval(specs, scenes, resolve_data_dir(data), samples,
                                              list(range(seed, seed + seeds)), report.parse_seeds(train_seeds),
-                                             options, progress=True)
+                                             progress=True)
         _warn_if_not_release(data, scenes)
         typer.echo(report.to_json(result) if fmt is Format.json else report.train_seeds_table(result, protocol.value))
         return
-    result = report.run_eval(models, scenes, resolve_data_dir(data), samples,
-                             list(range(seed, seed + seeds)), options, progress=True, metrics=chosen,
+    result = report.run_eval(specs, scenes, resolve_data_dir(data), samples,
+                             list(range(seed, seed + seeds)), progress=True, metrics=chosen,
                              kde_samples=kde_samples)
     _warn_if_not_release(data, scenes)
     typer.echo(report.to_json(result) if fmt is Format.json else report.eval_table(result, protocol.value))
@@ -713,7 +733,7 @@ def bench_cmd(
         "few batches and extrapolated, no memory measurement.")] = False,
     fmt: Annotated[Format, typer.Option(
         "--format", help="table: text tables; json: one JSON document on stdout.")] = Format.table,
-    data: DataOpt = None,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
     sgan_dir: SganDirOpt = None,
     repeat: Annotated[Optional[int], typer.Option(
         min=1, show_default=False, help="Runs per measurement (default 3, 1 with --quick); medians and min-max are shown.")] = None,
@@ -740,6 +760,52 @@ def bench_cmd(
 
 from viz import DEFAULT_VIEWER_URL  # noqa: E402
 from viz.runs import DEFAULT_RULE, VizError, parse_window_list  # noqa: E402
+
+results_app = typer.Typer(
+    help="The figures of README.md and docs/*.md rendered from results/*.json (marked blocks; docs/results.md).",
+    no_args_is_help=True,
+)
+app.add_typer(results_app, name="results")
+RootOpt = Annotated[Path, typer.Option(
+    "--root", help="The repository root: README.md, docs/ and results/.")]
+
+
+def _doc_figures(root: Path, render: bool) -> None:
+    from avgcn import docfigures
+
+    if not (root / "results").is_dir() or not docfigures.doc_files(root):
+        raise DataError(f"{root}: not the repository root (no results/ folder or no README.md/docs/*.md)")
+    try:
+        found = docfigures.render_tree(root) if render else docfigures.check_tree(root)
+    except docfigures.FigureError as e:
+        raise DataError(str(e)) from None
+    total = docfigures.count_figures(root)
+    if render:
+        typer.echo(f"{total} marked figures and tables; {len(found)} rewritten")
+        for m in found:
+            typer.echo(f"  {m}")
+        return
+    for m in found:
+        typer.echo(f"error: {m}", err=True)
+    if found:
+        raise typer.Exit(1)
+    typer.echo(f"{total} marked figures and tables agree with results/")
+
+
+@results_app.command("check")
+@user_errors
+def results_check_cmd(root: RootOpt = Path(".")) -> None:
+    """Fail, naming file, line and figure, where a marked figure of README.md or docs/*.md differs from
+    the results file it cites."""
+    _doc_figures(root, render=False)
+
+
+@results_app.command("render")
+@user_errors
+def results_render_cmd(root: RootOpt = Path(".")) -> None:
+    """Rewrite every marked figure and table of README.md and docs/*.md from results/ (make_results.sh runs it)."""
+    _doc_figures(root, render=True)
+
 
 viz_app = typer.Typer(help="Rerun dashboard: record a scene's windows, predictions, attention and visual "
                       "fields into one .rrd (open it with `rerun FILE`).", no_args_is_help=True)
@@ -787,6 +853,11 @@ RelativeOpt = Annotated[bool, typer.Option(
 ScenesOpt = Annotated[Optional[Path], typer.Option(
     "--scenes", show_default=False, help="Folder of scene photos and homographies (SCENE/reference.png, SCENE/H.txt; "
     "default $AVGCN_SCENES, else where `avgcn data download --scenes` puts them).")]
+VizModelOpt = Annotated[str, typer.Option(
+    "--model", "-m", help="The model recorded: avgcn, or a plug-in package.module:factory or installed plug-in "
+    "name (docs/usage.md, 'Your own model'), with its options as -o KEY=VALUE.")]
+VizOptionOpt = Annotated[Optional[list[str]], typer.Option(
+    "--opt", "-o", show_default=False, help="A plug-in's option KEY=VALUE (repeatable), as in `avgcn eval -o`.")]
 ConnectOpt = Annotated[bool, typer.Option(
     "--connect", help=f"Stream live to a running viewer: --connect [URL] (default {DEFAULT_VIEWER_URL}).")]
 
@@ -815,8 +886,9 @@ def viz_scene_cmd(
     scene: SceneArg, url: UrlArg = None, window: WindowOpt = None, frames: FramesOpt = None, all_: AllOpt = False,
     variant: VizVariantOpt = None, checkpoint: VizCheckpointOpt = None, samples: VizSamplesOpt = NUM_SAMPLES,
     seed: SeedOpt = 0, focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
+    force_data: ForceDataOpt = False,
     cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
-    allow_other_fold: OtherFoldOpt = False,
+    allow_other_fold: OtherFoldOpt = False, model: VizModelOpt = "avgcn", opt: VizOptionOpt = None,
 ) -> None:
     """Record one scene's test windows with an AVGCN checkpoint into a .rrd (help: see the decorator)."""
     from viz import commands
@@ -824,7 +896,8 @@ def viz_scene_cmd(
     scene, viewer = commands.connect_target(scene, connect, url)
     _warn_if_not_release(data, [check_scene(scene)])
     result = commands.viz_scene(scene, _selection(window, frames, all_, focal), variant, checkpoint, samples, seed,
-                                out, viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold)
+                                out, viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold,
+                                model, report.parse_options(opt or []))
     typer.echo(result.message())
 
 
@@ -834,7 +907,8 @@ def compare_cmd(
     models: Annotated[str, typer.Argument(
         metavar="MODELS", show_default=False,
         help="Models to record beside AVGCN, comma-separated: sgan (or sgan-models, sgan-p-models), stgcnn, tpp "
-        "(tpp:gradient: as trained, uses 2 future positions), cv; "
+        "(tpp:gradient: as trained, uses 2 future positions), cv, "
+        "a plug-in package.module:factory (options: -o KEY=VALUE); "
         "name avgcn too to choose its place (the first view is the one the others are compared with).")],
     scene: SceneArg, url: UrlArg = None,
     sgan_checkpoint: Annotated[Optional[Path], typer.Option(
@@ -849,8 +923,9 @@ def compare_cmd(
     window: WindowOpt = None, frames: FramesOpt = None, all_: AllOpt = False, variant: VizVariantOpt = None,
     checkpoint: VizCheckpointOpt = None, samples: VizSamplesOpt = NUM_SAMPLES, seed: SeedOpt = 0,
     focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
+    force_data: ForceDataOpt = False,
     cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
-    allow_other_fold: OtherFoldOpt = False,
+    allow_other_fold: OtherFoldOpt = False, opt: VizOptionOpt = None,
 ) -> None:
     """Record AVGCN and other models side by side on the same windows into one .rrd.
 
@@ -868,7 +943,7 @@ def compare_cmd(
     result = commands.compare_models(scene, report.split_list(models), _selection(window, frames, all_, focal), variant,
                                      checkpoint, sgan_set, sgan_dir, sgan_checkpoint, stgcnn_dir, samples, seed, out,
                                      viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold,
-                                     tpp_dir=tpp_dir, tpp_derivatives=tpp_derivatives)
+                                     report.parse_options(opt or []), tpp_dir=tpp_dir, tpp_derivatives=tpp_derivatives)
     typer.echo(result.message())
 
 
@@ -916,7 +991,7 @@ def viz_bench_cmd(
     checkpoint: VizCheckpointOpt = None,
     compare: Annotated[bool, typer.Option("--compare", help="Also time `compare sgan SCENE --all`.")] = False,
     sgan_dir: SganDirOpt = None,
-    data: DataOpt = None,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
 ) -> None:
     """Time recording a whole scene (--all, inference included): windows/s and bytes/window."""
     from viz import bench

@@ -19,7 +19,7 @@ from avgcn.models.tpp.inputs import batch_inputs, derivative
 from avgcn.models.tpp.model import NOISE_DIM, TrajectronPP
 from avgcn.models.tpp.protocol import score, tpp_windows
 from avgcn.models.tpp.weights import LEGACY_MAGIC, read_registrar
-from avgcn.predictors import ModelError, make_predictor
+from avgcn.predictors import ModelError, ModelSpec, make_predictor
 from avgcn.reference import TPP_OFFICIAL
 from tests.badfiles import assert_one_line, evil_file
 
@@ -272,8 +272,8 @@ def test_eth_reproduces_the_official_script_as_trained(data_dir):
 def test_on_social_gan_windows_the_leak_is_large(data_dir):
     windows = load_split(data_dir, "eth", "test")
     batch = make_batch(windows, np.arange(40))
-    fair = make_predictor("tpp", "eth", tpp_dir=TPP_DIR)
-    leaky = make_predictor("tpp:gradient", "eth", tpp_dir=TPP_DIR)
+    fair = make_predictor(ModelSpec("tpp", {"tpp_dir": TPP_DIR}), "eth")
+    leaky = make_predictor(ModelSpec("tpp:gradient", {"tpp_dir": TPP_DIR}), "eth")
     assert fair.label == "tpp" and leaky.label == "tpp:gradient (uses 2 future positions)"
     err = {}
     for name, p in (("fair", fair), ("leaky", leaky)):
@@ -281,7 +281,7 @@ def test_on_social_gan_windows_the_leak_is_large(data_dir):
         err[name] = float(((s - batch.fut).norm(dim=-1).mean(-1).min(0).values[batch.mask]).mean())
     assert err["leaky"] < 0.7 * err["fair"]
     with pytest.raises(ModelError, match="contradict"):
-        make_predictor("tpp:gradient", "eth", tpp_dir=TPP_DIR, tpp_derivatives="backward")
+        make_predictor(ModelSpec("tpp:gradient", {"tpp_dir": TPP_DIR, "tpp_derivatives": "backward"}), "eth")
 
 
 # ----------------------------------------------------------------------------- CLI
