@@ -274,7 +274,7 @@ def test_on_social_gan_windows_the_leak_is_large(data_dir):
     batch = make_batch(windows, np.arange(40))
     fair = make_predictor(ModelSpec("tpp", {"tpp_dir": TPP_DIR}), "eth")
     leaky = make_predictor(ModelSpec("tpp:gradient", {"tpp_dir": TPP_DIR}), "eth")
-    assert fair.label == "tpp" and leaky.label == "tpp:gradient (uses 2 future positions)"
+    assert fair.label == "tpp" and leaky.label == "tpp-gradient (uses 2 future positions)"
     err = {}
     for name, p in (("fair", fair), ("leaky", leaky)):
         s = p.predict(batch, 20, torch.Generator().manual_seed(0)).samples
@@ -298,3 +298,18 @@ def test_cli_refuses_derivatives_without_tpp_and_names_missing_weights(tmp_path,
     assert out.exit_code == 1 and "--tpp-derivatives is for Trajectron++" in out.output
     out = runner.invoke(app, ["eval", "--model", "tpp", "--scene", "eth", "--tpp-dir", str(tmp_path)])
     assert out.exit_code == 1 and "commit 37040ca6" in out.output and len(out.output.strip().splitlines()) == 1
+
+
+@needs_weights
+def test_compare_draws_both_derivative_modes_beside_avgcn(data_dir, tmp_path):
+    from tests.test_viz import entities, rows
+    from viz.commands import Selection, compare_models
+
+    out = tmp_path / "tpp.rrd"
+    result = compare_models("zara1", ["tpp", "tpp:gradient"], Selection(windows=["0,1"]), out=out, data=data_dir,
+                            tpp_dir=TPP_DIR)
+    assert result.windows == 2
+    paths = entities(out)
+    for model in ("avgcn", "tpp", "tpp-gradient"):
+        assert f"/metrics/ade/{model}/best_of_20" in paths, model
+        assert rows(out, f"/scene/world/{model}/best").column("window").to_pylist() == [0, 1]

@@ -131,7 +131,7 @@ class TppPredictor:
     def __init__(self, model: TrajectronPP, meta: dict, derivatives: str = DERIVATIVES[0]):
         self.model, self.meta = model, meta
         self.derivatives = check_derivatives(derivatives)
-        self.name = "tpp" if derivatives == DERIVATIVES[0] else f"tpp:{derivatives}"
+        self.name = "tpp" if derivatives == DERIVATIVES[0] else f"tpp-{derivatives}"  # an entity name: no colon
         self.label = f"{self.name} ({LEAK_LABEL[derivatives]})" if LEAK_LABEL[derivatives] else self.name
 
     @property
