@@ -21,8 +21,8 @@ from typer.core import TyperGroup
 
 from avgcn import __version__
 from avgcn.config import (ALPHA, BETA, CACHE_ENV, DATA_ENV, EXTRA_OPTIONS, FIELD_ANGLE_DEG, FORCE_DATA_ENV, FRAME_RULES,
-                          LOCATIONS, METRICS, NUM_SAMPLES, PROTOCOLS, SCENES, SGAN_DIR_ENV, STGCNN_DIR_ENV,
-                          TPP_DERIVATIVES, TPP_DIR_ENV, VARIANTS, describe_recipe)
+                          LOCATIONS, METRICS, NUM_SAMPLES, PROTOCOLS, SCENES, SGAN_DIR_ENV, SHAPLEY_MAX_PEDS,
+                          STGCNN_DIR_ENV, TPP_DERIVATIVES, TPP_DIR_ENV, VARIANTS, describe_recipe)
 from avgcn.errors import EXPECTED_ERRORS, DataError, ModelError
 from avgcn.userconfig import ConfigError, keep
 from viz import DEFAULT_VIEWER_URL
@@ -111,6 +111,14 @@ ForceDataOpt = Annotated[bool, typer.Option(
     "90th percentile of walking crowds in metres at 2.5 Hz, regular integer frame ids, integer pedestrian ids; "
     f"docs/usage.md) anyway; every output then says so (also ${FORCE_DATA_ENV}=1).")]
 ThreadsOpt = Annotated[int, typer.Option(min=1, help="CPU threads for torch.")]
+ModelsOpt = Annotated[str, typer.Option(
+    "--model", "-m", help="Model(s), comma-separated: cv (constant velocity), sgan (the released Social-GAN "
+    "generators; sgan-models or sgan-p-models: one set), stgcnn (the released Social-STGCNN), avgcn (avgcn:VARIANT: "
+    "one variant), a plug-in package.module:factory (called factory(scene, **options)) or an installed plug-in's "
+    "name (entry point group avgcn.predictors); docs/usage.md, 'Your own model'.")]
+TestScenesOpt = Annotated[str, typer.Option(
+    "--scene", "-s", help="Test scene(s), comma-separated, or 'all' (eth,hotel,univ,zara1,zara2).")]
+SamplesOpt = Annotated[int, typer.Option("--samples", "-k", min=1, help="Samples per window K for best-of-K.")]
 OtherFoldOpt = Annotated[bool, typer.Option(
     "--allow-other-fold", help="Accept an AVGCN checkpoint trained for another fold (its training data hold "
     "the test scene: the numbers are not a test result).")]
@@ -315,6 +323,36 @@ def data_bench(
             for name, r in result.items()]
     typer.echo(f"median of {repeat} runs\n"
                + text_table(["load", "cold ms", "warm ms", "cold/warm"], rows))
+
+
+# ----------------------------------------------------------------------------- export
+
+export_app = typer.Typer(help="Write the test windows out for a model outside this package (its predictions come "
+                         "back with `avgcn eval --predictions FILE`).", no_args_is_help=True)
+app.add_typer(export_app, name="export")
+
+
+@export_app.command("windows")
+@user_errors
+def export_windows_cmd(
+    scene: Annotated[str, typer.Option("--scene", "-s", help="Test scene whose windows are written.", show_default=False)],
+    out: Annotated[Path, typer.Option(help="File to write: CSV, or Parquet for a .parquet name.", show_default=False)],
+    with_future: Annotated[bool, typer.Option(
+        "--with-future", help="Also write the ground truth (steps 1..12); without it only what a model may see.")] = False,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
+) -> None:
+    """Write the observed steps of every test window of a scene as a long table.
+
+    Columns window, pedestrian, step, x, y: window is the window's number in the test split (as in
+    `avgcn eval` and `viz scene --window`), pedestrian the dataset's id, step -7..0 (0 the last
+    observed; 1..12 with --with-future), x and y in metres in the dataset's world frame. An external
+    model answers with window, pedestrian, sample, step, x, y for steps 1..12 (docs/usage.md).
+    """
+    from avgcn.data import check_scene, resolve_data_dir
+    from avgcn.external import export_windows
+
+    windows, rows = export_windows(resolve_data_dir(data), check_scene(scene), out, with_future)
+    typer.echo(f"wrote {out}: {windows} windows of {scene}, {rows} rows (steps -7..{12 if with_future else 0})")
 
 
 # ----------------------------------------------------------------------------- training
@@ -684,20 +722,27 @@ def sweep_status_cmd(directory: SweepDirArg) -> None:
 # ----------------------------------------------------------------------------- evaluation
 
 
+PredictionsOpt = Annotated[Optional[Path], typer.Option(
+    "--predictions", show_default=False, help="An external model's predictions for the test windows of one --scene "
+    "(CSV or .parquet, columns window, pedestrian, sample, step, x, y; step 1..12; see `avgcn export windows` and "
+    "docs/usage.md), scored as a built-in model.")]
+PredictionsNameOpt = Annotated[Optional[str], typer.Option(
+    "--name", show_default=False, help="The --predictions row's label (default: the file's name without suffix).")]
+
+
 @app.command("eval")
 @user_errors
 def eval_cmd(
-    model: Annotated[str, typer.Option(
-        "--model", "-m", help="Model(s), comma-separated: cv (constant velocity), sgan (the released "
+    model: Annotated[Optional[str], typer.Option(
+        "--model", "-m", show_default=False, help="Model(s), comma-separated: cv (constant velocity), sgan (the released "
         "Social-GAN generators), stgcnn (the released Social-STGCNN), tpp (the released Trajectron++, leak-free "
         "inputs; tpp:gradient: as trained, uses 2 future positions), avgcn, a plug-in package.module:factory "
         "(called factory(scene, **options)) or an installed plug-in's name (entry point group avgcn.predictors); "
-        "docs/usage.md, 'Your own model'.")] = "cv",
-    scene: Annotated[str, typer.Option(
-        "--scene", "-s", help="Test scene(s), comma-separated, or 'all' (eth,hotel,univ,zara1,zara2).")] = "all",
+        "docs/usage.md, 'Your own model'; default cv, none with --predictions).")] = None,
+    scene: TestScenesOpt = "all",
+    predictions: PredictionsOpt = None, name: PredictionsNameOpt = None,
     data: DataOpt = None, force_data: ForceDataOpt = False,
-    samples: Annotated[int, typer.Option(
-        "--samples", "-k", min=1, help="Samples per window K for best-of-K.")] = NUM_SAMPLES,
+    samples: SamplesOpt = NUM_SAMPLES,
     seed: Annotated[int, typer.Option(help="First random seed.")] = 0,
     seeds: Annotated[int, typer.Option(
         min=1, help="Number of seeds (seed, seed+1, ...); the report gives their mean (std in JSON).")] = 1,
@@ -748,9 +793,13 @@ def eval_cmd(
     from avgcn.evaluate import parse_metrics
 
     _threads(threads)
-    models = report.split_list(model)
-    if not models:
+    models = report.split_list(model if model is not None else "" if predictions else "cv")
+    if not models and predictions is None:
         raise ModelError("no model given; e.g. --model cv")
+    if name is not None and predictions is None:
+        raise ModelError("--name labels the --predictions file's row: give --predictions FILE")
+    if predictions is not None and (seeds > 1 or train_seeds is not None or kde_samples is not None):
+        raise ModelError("--predictions are fixed samples: --seeds, --train-seeds and --kde-samples do not apply")
     chosen = parse_metrics(metrics)
     if kde_samples is not None and "kde" not in chosen:
         raise ModelError("--kde-samples is for KDE-NLL: add --metrics kde (or all)")
@@ -761,8 +810,12 @@ def eval_cmd(
     options = {"variant": variant, "checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir,
                "tpp_dir": tpp_dir, "tpp_derivatives": tpp_derivatives, "allow_other_fold": allow_other_fold or None,
                **report.parse_options(opt or [])}
-    specs = model_specs(models, options)  # each model gets the options it takes; one no model takes is refused
+    specs = model_specs(models, options) if models else []  # each model gets the options it takes; one no model takes is refused
     scenes = report.parse_scenes(scene)
+    if predictions is not None:
+        from avgcn.external import predictions_spec
+
+        specs.append(predictions_spec(predictions, resolve_data_dir(data), scenes, samples, name))
     if train_seeds is not None:
         result = report.run_train_seeds_eval(specs, scenes, resolve_data_dir(data), samples,
                                              list(range(seed, seed + seeds)), report.parse_seeds(train_seeds),
@@ -775,6 +828,50 @@ def eval_cmd(
                              kde_samples=kde_samples)
     _warn_if_not_release(data, scenes)
     typer.echo(report.to_json(result) if fmt is Format.json else report.eval_table(result, protocol.value))
+
+
+@app.command("explain")
+@user_errors
+def explain_cmd(
+    model: ModelsOpt = "avgcn",
+    scene: TestScenesOpt = "all",
+    data: DataOpt = None, force_data: ForceDataOpt = False,
+    samples: SamplesOpt = NUM_SAMPLES,
+    seed: Annotated[int, typer.Option(help="Random seed (the evaluation's draws of that seed).")] = 0,
+    shapley: Annotated[int, typer.Option(
+        min=0, help=f"Also Shapley values over the neighbours by this many Monte-Carlo permutations per focal "
+        f"pedestrian, for windows of at most {SHAPLEY_MAX_PEDS} pedestrians (0: none).")] = 0,
+    checkpoint: Annotated[Optional[Path], typer.Option(
+        help="AVGCN checkpoint (file or folder) instead of the package's.", show_default=False)] = None,
+    sgan_dir: SganDirOpt = None,
+    stgcnn_dir: StgcnnDirOpt = None,
+    fmt: Annotated[Format, typer.Option(
+        "--format", help="table: text table; json: one JSON document on stdout (results/<model>/<scene>).")] = Format.table,
+    threads: ThreadsOpt = 1,
+) -> None:
+    """Which neighbours the predictions depend on: each neighbour deleted in turn, and all of them.
+
+    Per model and scene: social reliance (how far each pedestrian's samples move when it is
+    predicted alone, paired by noise draw), best-of-K ADE/FDE with and without the neighbours,
+    influence by distance band and visual field, and for attention models the rank correlation
+    of attention and influence (docs/model.md). Reads data and checkpoints only.
+    """
+    from avgcn import report
+    from avgcn.data import resolve_data_dir
+    from avgcn.explain import explain_table, run_explain
+    from avgcn.predictors import model_specs
+
+    _threads(threads)
+    models = report.split_list(model)
+    if not models:
+        raise ModelError("no model given; e.g. --model avgcn")
+
+    specs = model_specs(models, {"checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir})
+    scenes = report.parse_scenes(scene)
+    doc = run_explain(specs, scenes, resolve_data_dir(data), samples, seed, shapley,
+                      progress=lambda line: typer.echo(line, err=True))
+    _warn_if_not_release(data, scenes)
+    typer.echo(report.to_json(doc) if fmt is Format.json else explain_table(doc))
 
 
 @app.command("bench")
@@ -939,6 +1036,7 @@ def viz_scene_cmd(
     force_data: ForceDataOpt = False,
     cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
     allow_other_fold: OtherFoldOpt = False, model: VizModelOpt = "avgcn", opt: VizOptionOpt = None,
+    predictions: PredictionsOpt = None, name: PredictionsNameOpt = None,
 ) -> None:
     """Record one scene's test windows with an AVGCN checkpoint into a .rrd (help: see the decorator)."""
     from avgcn import report
@@ -947,9 +1045,20 @@ def viz_scene_cmd(
 
     scene, viewer = commands.connect_target(scene, connect, url)
     _warn_if_not_release(data, [check_scene(scene)])
+    options = report.parse_options(opt or [])
+    if predictions is not None:  # the file's samples instead of a model
+        from avgcn.data import resolve_data_dir
+        from avgcn.external import predictions_spec
+
+        if model != "avgcn" or options:
+            raise ModelError("--predictions replaces --model and its -o options: give one or the other")
+        spec = predictions_spec(predictions, resolve_data_dir(data), [scene], samples, name)
+        model, options = spec.name, dict(spec.options)
+    elif name is not None:
+        raise ModelError("--name labels the --predictions file's view: give --predictions FILE")
     result = commands.viz_scene(scene, _selection(window, frames, all_, focal), variant, checkpoint, samples, seed,
                                 out, viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold,
-                                model, report.parse_options(opt or []))
+                                model, options)
     typer.echo(result.message())
 
 
@@ -978,6 +1087,7 @@ def compare_cmd(
     force_data: ForceDataOpt = False,
     cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
     allow_other_fold: OtherFoldOpt = False, opt: VizOptionOpt = None,
+    predictions: PredictionsOpt = None, name: PredictionsNameOpt = None,
 ) -> None:
     """Record AVGCN and other models side by side on the same windows into one .rrd.
 
@@ -994,10 +1104,19 @@ def compare_cmd(
 
     scene, viewer = commands.connect_target(scene, connect, url)
     _warn_if_not_release(data, [check_scene(scene)])
-    result = commands.compare_models(scene, report.split_list(models), _selection(window, frames, all_, focal), variant,
+    names, options = report.split_list(models), report.parse_options(opt or [])
+    if predictions is not None:  # one more view: the file's samples
+        from avgcn.data import resolve_data_dir
+        from avgcn.external import predictions_spec
+
+        spec = predictions_spec(predictions, resolve_data_dir(data), [scene], samples, name)
+        names, options = [*names, spec.name], {**options, **spec.options}
+    elif name is not None:
+        raise ModelError("--name labels the --predictions file's view: give --predictions FILE")
+    result = commands.compare_models(scene, names, _selection(window, frames, all_, focal), variant,
                                      checkpoint, sgan_set, sgan_dir, sgan_checkpoint, stgcnn_dir, samples, seed, out,
                                      viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold,
-                                     report.parse_options(opt or []), tpp_dir=tpp_dir, tpp_derivatives=tpp_derivatives)
+                                     options, tpp_dir=tpp_dir, tpp_derivatives=tpp_derivatives)
     typer.echo(result.message())
 
 
