@@ -32,17 +32,20 @@ from avgcn.models.baseline import ConstantVelocity
 from avgcn.models.predictor import AvgcnPredictor
 from avgcn.models.sgan import sgan_model_names, sgan_predictor
 from avgcn.models.stgcnn import stgcnn_predictor
+from avgcn.models.tpp import tpp_predictor
 
 __all__ = ["ModelError", "Prediction", "Predictor", "ModelSpec", "make_predictor", "model_options", "model_specs",
            "expand_specs", "predict_windows", "MODELS", "OPTIONS", "EXTRA_OPTIONS", "ENTRY_POINT_GROUP"]
 
-MODELS = ("cv", "sgan", "stgcnn", "avgcn")  # the built-in names (sgan: its checkpoint sets too; avgcn:VARIANT)
+# the built-in names (sgan: its checkpoint sets too; avgcn:VARIANT; tpp:DERIVATIVES)
+MODELS = ("cv", "sgan", "stgcnn", "tpp", "avgcn")
 ENTRY_POINT_GROUP = "avgcn.predictors"  # installed plug-ins: [project.entry-points."avgcn.predictors"] NAME = "pkg.mod:factory"
 # the options each built-in model takes (`avgcn eval` has flags for some; -o KEY=VALUE gives any)
 BUILTIN_OPTIONS: dict[str, tuple[str, ...]] = {
     "cv": (),
     "sgan": ("sgan_dir", "sgan_set", "sgan_checkpoint"),
     "stgcnn": ("stgcnn_dir", "stgcnn_checkpoint", "sgan_dir"),  # sgan_dir: social-stgcnn/ beside the Social-GAN sets
+    "tpp": ("tpp_dir", "tpp_derivatives", "tpp_model", "sgan_dir"),  # sgan_dir: trajectron-pp/ beside the sets
     "avgcn": ("variant", "checkpoint", "allow_other_fold"),
 }
 OPTIONS = tuple(dict.fromkeys(o for opts in BUILTIN_OPTIONS.values() for o in opts))
@@ -64,7 +67,7 @@ class ModelSpec:
 
 def _builtin(name: str) -> str | None:
     """The built-in model ``name`` belongs to (sgan-models -> sgan, avgcn:agcn -> avgcn), or None."""
-    base = name.partition(":")[0] if name.startswith("avgcn:") else name
+    base = name.partition(":")[0] if name.startswith(("avgcn:", "tpp:")) else name
     if base.startswith("sgan"):
         return "sgan"
     return base if base in BUILTIN_OPTIONS else None
@@ -148,6 +151,14 @@ def make_predictor(spec: ModelSpec | str, scene: str) -> Predictor:
         # the released Social-STGCNN of the fold: options stgcnn_dir (else $AVGCN_STGCNN_DIR, else
         # social-stgcnn/ beside the Social-GAN checkpoints), stgcnn_checkpoint (one file)
         return stgcnn_predictor(scene, **options)
+    if builtin == "tpp":
+        # the released Trajectron++ <scene>_vel model: options tpp_dir (else $AVGCN_TPP_DIR, else
+        # trajectron-pp/ beside the Social-GAN checkpoints), tpp_derivatives (backward, leak-free, the
+        # default; gradient: as trained, uses 2 future positions; tpp:gradient names it), tpp_model
+        named, given = model.partition(":")[2], options.get("tpp_derivatives")
+        if named and given and named != given:
+            raise ModelError(f"--model {model} and --tpp-derivatives {given} contradict each other")
+        return tpp_predictor(scene, **{**options, "tpp_derivatives": named or given})
     variant = model.partition(":")[2] or options.get("variant") or None  # None: the checkpoint file's
     if variant == "all":
         raise ModelError("variant 'all' stands for several models: expand the spec with avgcn.predictors.expand_specs")

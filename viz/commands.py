@@ -203,12 +203,15 @@ def compare_models(scene: str, models: list[str], sel: Selection, variant: str |
                    sgan_checkpoint: str | Path | None = None, stgcnn_dir: str | Path | None = None,
                    samples: int = NUM_SAMPLES, seed: int = 0, out: Path | None = None, connect: str | None = None,
                    data: str | Path | None = None, drawing: Drawing | None = None, other_fold: bool = False,
-                   options: dict | None = None) -> Result:
+                   options: dict | None = None, tpp_dir: str | Path | None = None,
+                   tpp_derivatives: str | None = None) -> Result:
     """`avgcn compare MODELS SCENE`: AVGCN and ``models`` side by side on the same windows, one view each
-    (AVGCN first unless ``models`` places it): cv, sgan / sgan-models / sgan-p-models, stgcnn, avgcn, a
+    (AVGCN first unless ``models`` places it): cv, sgan / sgan-models / sgan-p-models, stgcnn, tpp, avgcn, a
     plug-in (``options``: the -o KEY=VALUE, given to the models other than avgcn and sgan that take them)."""
     check_scene(scene)
     names = list(dict.fromkeys(models))
+    if tpp_derivatives is not None and not any(n == "tpp" or n.startswith("tpp:") for n in names):
+        raise VizError("--tpp-derivatives is for Trajectron++: add tpp to MODELS")
     if not names:
         raise VizError("no model to compare; e.g. `avgcn compare sgan,stgcnn SCENE`")
     if "avgcn" not in names:
@@ -221,10 +224,12 @@ def compare_models(scene: str, models: list[str], sel: Selection, variant: str |
             built.append(avgcn_model(scene, variant, checkpoint, other_fold))
         elif name == "sgan" or name in SGAN_SETS:
             built.append(sgan_model(scene, name if name in SGAN_SETS else sgan_set, sgan_dir, sgan_checkpoint))
-        else:  # cv, stgcnn, a plug-in (an unknown name: one line listing the valid ones)
+        else:  # cv, stgcnn, tpp, a plug-in (an unknown name: one line listing the valid ones)
             spec = specs[name]
             if name == "stgcnn":
                 spec = spec.with_options(stgcnn_dir=stgcnn_dir, sgan_dir=sgan_dir)
+            elif name == "tpp" or name.startswith("tpp:"):
+                spec = spec.with_options(tpp_dir=tpp_dir, tpp_derivatives=tpp_derivatives, sgan_dir=sgan_dir)
             predictor = make_predictor(spec, scene)
             built.append((predictor.name, predictor))
     labels = [label for label, _ in built]
