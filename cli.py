@@ -22,7 +22,7 @@ from typer.core import TyperGroup
 from avgcn import __version__
 from avgcn.config import (ALPHA, BETA, CACHE_ENV, DATA_ENV, EXTRA_OPTIONS, FIELD_ANGLE_DEG, FORCE_DATA_ENV, FRAME_RULES,
                           LOCATIONS, METRICS, NUM_SAMPLES, PROTOCOLS, SCENES, SGAN_DIR_ENV, SHAPLEY_MAX_PEDS,
-                          STGCNN_DIR_ENV, VARIANTS, describe_recipe)
+                          STGCNN_DIR_ENV, TPP_DERIVATIVES, TPP_DIR_ENV, VARIANTS, describe_recipe)
 from avgcn.errors import EXPECTED_ERRORS, DataError, ModelError
 from avgcn.userconfig import ConfigError, keep
 from viz import DEFAULT_VIEWER_URL
@@ -86,6 +86,16 @@ StgcnnDirOpt = Annotated[Optional[Path], typer.Option(
     "--stgcnn-dir", show_default=False,
     help="Folder with the released Social-STGCNN weights (<scene>/val_best.pth, or a clone of "
     f"abduallahmohamed/Social-STGCNN; default: ${STGCNN_DIR_ENV}, else social-stgcnn/ in the Social-GAN folder).")]
+TppDirOpt = Annotated[Optional[Path], typer.Option(
+    "--tpp-dir", show_default=False,
+    help="Folder with the released Trajectron++ pedestrian models (<scene>_vel/model_registrar-100.pt and config.json, "
+    f"or a clone of StanfordASL/Trajectron-plus-plus at commit 37040ca6; default: ${TPP_DIR_ENV}, else "
+    "trajectron-pp/ in the Social-GAN folder).")]
+TppDerivativesOpt = Annotated[Optional[str], typer.Option(
+    "--tpp-derivatives", show_default=False,
+    help=f"Trajectron++'s input velocities and accelerations: {TPP_DERIVATIVES[0]} (backward differences, leak-free; "
+    f"the default) or {TPP_DERIVATIVES[1]} (np.gradient, as its weights were trained: uses 2 future positions). "
+    "--model tpp:gradient names it per model.")]
 def _force_data(value: bool) -> bool:
     """--force-data: implausible data (pixels, another frame rate, non-integer ids) is used anyway, in this
     process and those it starts (avgcn.plausibility reads the environment variable)."""
@@ -754,7 +764,8 @@ PredictionsNameOpt = Annotated[Optional[str], typer.Option(
 def eval_cmd(
     model: Annotated[Optional[str], typer.Option(
         "--model", "-m", show_default=False, help="Model(s), comma-separated: cv (constant velocity), sgan (the released "
-        "Social-GAN generators), stgcnn (the released Social-STGCNN), avgcn, a plug-in package.module:factory "
+        "Social-GAN generators), stgcnn (the released Social-STGCNN), tpp (the released Trajectron++, leak-free "
+        "inputs; tpp:gradient: as trained, uses 2 future positions), avgcn, a plug-in package.module:factory "
         "(called factory(scene, **options)) or an installed plug-in's name (entry point group avgcn.predictors); "
         "docs/usage.md, 'Your own model'; default cv, none with --predictions).")] = None,
     scene: TestScenesOpt = "all",
@@ -772,6 +783,8 @@ def eval_cmd(
     allow_other_fold: OtherFoldOpt = False,
     sgan_dir: SganDirOpt = None,
     stgcnn_dir: StgcnnDirOpt = None,
+    tpp_dir: TppDirOpt = None,
+    tpp_derivatives: TppDerivativesOpt = None,
     opt: Annotated[Optional[list[str]], typer.Option(
         "--opt", "-o", show_default=False,
         help=f"Model option KEY=VALUE, passed on to the models that take KEY (repeatable; built-in keys beyond the "
@@ -821,8 +834,11 @@ def eval_cmd(
         raise ModelError("--kde-samples is for KDE-NLL: add --metrics kde (or all)")
     from avgcn.predictors import model_specs
 
+    if tpp_derivatives is not None and not any(m == "tpp" or m.startswith("tpp:") for m in models):
+        raise ModelError("--tpp-derivatives is for Trajectron++: add tpp to --model")
     options = {"variant": variant, "checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir,
-               "allow_other_fold": allow_other_fold or None, **report.parse_options(opt or [])}
+               "tpp_dir": tpp_dir, "tpp_derivatives": tpp_derivatives, "allow_other_fold": allow_other_fold or None,
+               **report.parse_options(opt or [])}
     specs = model_specs(models, options) if models else []  # each model gets the options it takes; one no model takes is refused
     scenes = report.parse_scenes(scene)
     if predictions is not None:
@@ -1084,7 +1100,8 @@ def viz_scene_cmd(
 def compare_cmd(
     models: Annotated[str, typer.Argument(
         metavar="MODELS", show_default=False,
-        help="Models to record beside AVGCN, comma-separated: sgan (or sgan-models, sgan-p-models), stgcnn, cv, "
+        help="Models to record beside AVGCN, comma-separated: sgan (or sgan-models, sgan-p-models), stgcnn, tpp "
+        "(tpp:gradient: as trained, uses 2 future positions), cv, "
         "a plug-in package.module:factory (options: -o KEY=VALUE); "
         "name avgcn too to choose its place (the first view is the one the others are compared with).")],
     scene: SceneArg, url: UrlArg = None,
@@ -1095,6 +1112,8 @@ def compare_cmd(
         show_default=False, help="Checkpoint set of sgan: sgan-models or sgan-p-models (default sgan-models where "
         "the folder holds it, else the set it holds).")] = None,
     stgcnn_dir: StgcnnDirOpt = None,
+    tpp_dir: TppDirOpt = None,
+    tpp_derivatives: TppDerivativesOpt = None,
     window: WindowOpt = None, frames: FramesOpt = None, all_: AllOpt = False, variant: VizVariantOpt = None,
     checkpoint: VizCheckpointOpt = None, samples: VizSamplesOpt = NUM_SAMPLES, seed: SeedOpt = 0,
     focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
@@ -1130,7 +1149,7 @@ def compare_cmd(
     result = commands.compare_models(scene, names, _selection(window, frames, all_, focal), variant,
                                      checkpoint, sgan_set, sgan_dir, sgan_checkpoint, stgcnn_dir, samples, seed, out,
                                      viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold,
-                                     options)
+                                     options, tpp_dir=tpp_dir, tpp_derivatives=tpp_derivatives)
     typer.echo(result.message())
 
 
