@@ -3,6 +3,10 @@
 Commands parse options and print; the work lives in ``avgcn.report``, ``avgcn.release``,
 ``avgcn.train`` and ``avgcn.data``. Expected failures (bad data, unknown model, unreadable path)
 end in one line ``error: <message>`` on stderr and exit code 1.
+
+Imports are lazy: at module level only typer and plain-Python modules (``avgcn.config``,
+``avgcn.errors``, ``avgcn.userconfig``, ``viz.options``), so that ``--help``, a usage error or
+``avgcn data check`` never load torch, rerun or ray; each command imports what it uses.
 """
 from __future__ import annotations
 
@@ -12,24 +16,17 @@ from enum import Enum
 from pathlib import Path
 from typing import Annotated, Optional
 
-import torch
 import typer
 from typer.core import TyperGroup
 
-from avgcn import __version__, release, report, sweep, train
-from avgcn.checkpoint import CheckpointError
-from avgcn.config import (ALPHA, BETA, CACHE_ENV, DATA_ENV, FIELD_ANGLE_DEG, FORCE_DATA_ENV, NUM_SAMPLES, SCENES,
-                          SGAN_DIR_ENV, STGCNN_DIR_ENV, VARIANTS)
-from avgcn.data import (LOCATIONS, DataError, bench_cache, check_data_folder, check_scene, clear_cache, locate_data_dir,
-                        resolve_data_dir, windows_cache_dir)
-from avgcn.models.attention import load_attention
-from avgcn.evaluate import METRICS, parse_metrics
-from avgcn.predictors import EXTRA_OPTIONS, ModelError
-from avgcn.models.sgan import find_sets, locate_sgan_dir
-from avgcn.models.stgcnn import weights_path
+from avgcn import __version__
+from avgcn.config import (ALPHA, BETA, CACHE_ENV, DATA_ENV, EXTRA_OPTIONS, FIELD_ANGLE_DEG, FORCE_DATA_ENV, FRAME_RULES,
+                          LOCATIONS, METRICS, NUM_SAMPLES, PROTOCOLS, SCENES, SGAN_DIR_ENV, SHAPLEY_MAX_PEDS,
+                          STGCNN_DIR_ENV, TPP_DERIVATIVES, TPP_DIR_ENV, VARIANTS, describe_recipe)
+from avgcn.errors import EXPECTED_ERRORS, DataError, ModelError
 from avgcn.userconfig import ConfigError, keep
-from avgcn.gaze import gaze_label, gaze_source, parse_sigma
-from avgcn.models.frame import FRAME_RULES
+from viz import DEFAULT_VIEWER_URL
+from viz.options import DEFAULT_RULE, VizError, parse_window_list
 
 # Typer's own usage errors are click exceptions; found through the MRO so that both the click
 # Typer vendors (typer >= 0.2x) and the click package it used before do
@@ -89,6 +86,16 @@ StgcnnDirOpt = Annotated[Optional[Path], typer.Option(
     "--stgcnn-dir", show_default=False,
     help="Folder with the released Social-STGCNN weights (<scene>/val_best.pth, or a clone of "
     f"abduallahmohamed/Social-STGCNN; default: ${STGCNN_DIR_ENV}, else social-stgcnn/ in the Social-GAN folder).")]
+TppDirOpt = Annotated[Optional[Path], typer.Option(
+    "--tpp-dir", show_default=False,
+    help="Folder with the released Trajectron++ pedestrian models (<scene>_vel/model_registrar-100.pt and config.json, "
+    f"or a clone of StanfordASL/Trajectron-plus-plus at commit 37040ca6; default: ${TPP_DIR_ENV}, else "
+    "trajectron-pp/ in the Social-GAN folder).")]
+TppDerivativesOpt = Annotated[Optional[str], typer.Option(
+    "--tpp-derivatives", show_default=False,
+    help=f"Trajectron++'s input velocities and accelerations: {TPP_DERIVATIVES[0]} (backward differences, leak-free; "
+    f"the default) or {TPP_DERIVATIVES[1]} (np.gradient, as its weights were trained: uses 2 future positions). "
+    "--model tpp:gradient names it per model.")]
 def _force_data(value: bool) -> bool:
     """--force-data: implausible data (pixels, another frame rate, non-integer ids) is used anyway, in this
     process and those it starts (avgcn.plausibility reads the environment variable)."""
@@ -104,6 +111,14 @@ ForceDataOpt = Annotated[bool, typer.Option(
     "90th percentile of walking crowds in metres at 2.5 Hz, regular integer frame ids, integer pedestrian ids; "
     f"docs/usage.md) anyway; every output then says so (also ${FORCE_DATA_ENV}=1).")]
 ThreadsOpt = Annotated[int, typer.Option(min=1, help="CPU threads for torch.")]
+ModelsOpt = Annotated[str, typer.Option(
+    "--model", "-m", help="Model(s), comma-separated: cv (constant velocity), sgan (the released Social-GAN "
+    "generators; sgan-models or sgan-p-models: one set), stgcnn (the released Social-STGCNN), avgcn (avgcn:VARIANT: "
+    "one variant), a plug-in package.module:factory (called factory(scene, **options)) or an installed plug-in's "
+    "name (entry point group avgcn.predictors); docs/usage.md, 'Your own model'.")]
+TestScenesOpt = Annotated[str, typer.Option(
+    "--scene", "-s", help="Test scene(s), comma-separated, or 'all' (eth,hotel,univ,zara1,zara2).")]
+SamplesOpt = Annotated[int, typer.Option("--samples", "-k", min=1, help="Samples per window K for best-of-K.")]
 OtherFoldOpt = Annotated[bool, typer.Option(
     "--allow-other-fold", help="Accept an AVGCN checkpoint trained for another fold (its training data hold "
     "the test scene: the numbers are not a test result).")]
@@ -114,7 +129,7 @@ class Format(str, Enum):
     json = "json"
 
 
-BestOfProtocol = Enum("BestOfProtocol", {p: p for p in report.PROTOCOLS}, type=str)
+BestOfProtocol = Enum("BestOfProtocol", {p: p for p in PROTOCOLS}, type=str)
 
 
 def user_errors(command):
@@ -124,7 +139,7 @@ def user_errors(command):
     def wrapper(*args, **kwargs):
         try:
             return command(*args, **kwargs)
-        except (DataError, ModelError, CheckpointError, ConfigError, sweep.SweepError, OSError) as e:
+        except (*EXPECTED_ERRORS, ConfigError, OSError) as e:
             typer.echo(f"error: {one_line(e) or type(e).__name__}", err=True)
             raise typer.Exit(1) from None
 
@@ -159,8 +174,11 @@ def data_check(
     each file whether it is byte-identical (sha256) to the release. Exits 1 if any file is invalid
     (unreadable, or ending without a newline: cut short), with --strict also on any difference.
     """
+    from avgcn.data import locate_data_dir, locate_sgan_dir
+    from avgcn.release import check_data
+
     where = locate_data_dir(data)
-    text, errors, identical = report.check_data(where.path)
+    text, errors, identical = check_data(where.path)
     sgan = locate_sgan_dir()
     typer.echo(f"data: {where.path} (from {where.source})\nSocial-GAN checkpoints: {sgan.path} (from {sgan.source})\n{text}")
     for e in errors:
@@ -176,6 +194,9 @@ def data_check(
 
 def _warn_if_not_release(data: Optional[Path], scenes: list[str]) -> None:
     """One warning line on stderr when the test files of ``scenes`` are not the Social-GAN release's."""
+    from avgcn import release
+    from avgcn.data import resolve_data_dir
+
     warning = release.data_warning(resolve_data_dir(data), scenes)
     if warning:
         typer.echo(f"warning: {warning}", err=True)
@@ -212,6 +233,9 @@ def data_download(
         return
     if scenes_dir is not None:
         raise DataError("--scenes-dir goes with --scenes")
+    from avgcn import release
+    from avgcn.data import resolve_data_dir
+
     data_dir = resolve_data_dir(data)
     if not force and all(s == release.IDENTICAL for s in release.compare_with_release(data_dir).values()):
         typer.echo(f"{data_dir} already holds the Social-GAN release (use --force to fetch again)")
@@ -245,19 +269,54 @@ def data_use(
         raise DataError("nothing to keep: give a data folder DIR, --sgan-dir DIR and/or --stgcnn-dir DIR")
     lines = []
     if folder is not None:
+        from avgcn.data import check_data_folder
+
         check_data_folder(folder)
         lines.append(f"data folder {folder.resolve()} (--data and ${DATA_ENV} override it)")
         path = keep("data", folder)
     if sgan_dir is not None:
+        from avgcn.models.sgan import find_sets
+
         find_sets(sgan_dir)
         lines.append(f"Social-GAN folder {sgan_dir.resolve()} (--sgan-dir and ${SGAN_DIR_ENV} override it)")
         path = keep("sgan_dir", sgan_dir)
     if stgcnn_dir is not None:
+        from avgcn.models.stgcnn import weights_path
+
         if not any(weights_path(stgcnn_dir, s) for s in SCENES):
             raise DataError(f"{stgcnn_dir}: no Social-STGCNN weights (SCENE/val_best.pth) in it")
         lines.append(f"Social-STGCNN folder {stgcnn_dir.resolve()} (--stgcnn-dir and ${STGCNN_DIR_ENV} override it)")
         path = keep("stgcnn_dir", stgcnn_dir)
     typer.echo("\n".join(f"kept {line} in {path}" for line in lines))
+
+
+@data_app.command("add")
+@user_errors
+def data_add(
+    name: Annotated[str, typer.Argument(help="The scene's name, for --scene NAME in every command.", show_default=False)],
+    folder: Annotated[Path, typer.Argument(
+        metavar="DIR", show_default=False, help="Folder with test/ (and, to train, train/ and val/) of .txt files "
+        "(Social-GAN format: frame pedestrian x y, metres) or .csv files (header frame,pedestrian,x,y).")],
+    homography: Annotated[Optional[Path], typer.Option(
+        show_default=False, help="3x3 pixel -> metre homography (text, row by row) for .csv files in pixels.")] = None,
+    fps: Annotated[Optional[float], typer.Option(
+        show_default=False, help="Frame ids per second (default: consecutive frames are 0.4 s apart); faster "
+        "tracks are subsampled to 2.5 Hz.")] = None,
+    replace: Annotated[bool, typer.Option("--replace", help="Overwrite your scene of that name.")] = False,
+    force_data: ForceDataOpt = False,
+) -> None:
+    """Check and register your own tracks as a scene (docs/usage.md, 'Your own data').
+
+    Every file is checked on the way in (numbers, no pedestrian twice in a frame, a regular frame step,
+    walking speeds in metres at 2.5 Hz: pixels or another frame rate are refused) and stored, converted
+    to the Social-GAN format, beside the user config. Then eval, export, viz scene and explain take
+    --scene NAME, with a fold's model chosen explicitly (-o fold=zara1, or --checkpoint FILE for AVGCN).
+    """
+    from avgcn.userscenes import add_scene, user_scenes_dir
+
+    for s in add_scene(name, folder, homography, fps, replace):
+        typer.echo(f"{name}/{s.split}: {s.files} file(s), {s.windows} windows, {s.pedestrians} pedestrians")
+    typer.echo(f"added scene {name} ({user_scenes_dir() / name}); e.g. avgcn eval --model cv,avgcn -o fold=zara1 --scene {name}")
 
 
 @data_app.command("clear-cache", help=f"""Delete the cached window arrays.
@@ -267,6 +326,8 @@ def data_use(
     """)
 @user_errors
 def data_clear_cache() -> None:
+    from avgcn.data import clear_cache, windows_cache_dir
+
     n = clear_cache()
     typer.echo(f"removed {n} cached file(s) from {windows_cache_dir()}")
 
@@ -283,11 +344,44 @@ def data_bench(
     prints the medians and their ratio. Cold runs use a temporary cache folder; yours is left
     alone.
     """
+    from avgcn.data import bench_cache, resolve_data_dir
+    from avgcn.tables import text_table
+
     result = bench_cache(resolve_data_dir(data), repeat)
     rows = [[name, f"{r['cold_s'] * 1e3:.1f}", f"{r['warm_s'] * 1e3:.1f}", f"{r['ratio']:.1f}x"]
             for name, r in result.items()]
     typer.echo(f"median of {repeat} runs\n"
-               + report.text_table(["load", "cold ms", "warm ms", "cold/warm"], rows))
+               + text_table(["load", "cold ms", "warm ms", "cold/warm"], rows))
+
+
+# ----------------------------------------------------------------------------- export
+
+export_app = typer.Typer(help="Write the test windows out for a model outside this package (its predictions come "
+                         "back with `avgcn eval --predictions FILE`).", no_args_is_help=True)
+app.add_typer(export_app, name="export")
+
+
+@export_app.command("windows")
+@user_errors
+def export_windows_cmd(
+    scene: Annotated[str, typer.Option("--scene", "-s", help="Test scene whose windows are written.", show_default=False)],
+    out: Annotated[Path, typer.Option(help="File to write: CSV, or Parquet for a .parquet name.", show_default=False)],
+    with_future: Annotated[bool, typer.Option(
+        "--with-future", help="Also write the ground truth (steps 1..12); without it only what a model may see.")] = False,
+    data: DataOpt = None, force_data: ForceDataOpt = False,
+) -> None:
+    """Write the observed steps of every test window of a scene as a long table.
+
+    Columns window, pedestrian, step, x, y: window is the window's number in the test split (as in
+    `avgcn eval` and `viz scene --window`), pedestrian the dataset's id, step -7..0 (0 the last
+    observed; 1..12 with --with-future), x and y in metres in the dataset's world frame. An external
+    model answers with window, pedestrian, sample, step, x, y for steps 1..12 (docs/usage.md).
+    """
+    from avgcn.data import check_scene, resolve_data_dir
+    from avgcn.external import export_windows
+
+    windows, rows = export_windows(resolve_data_dir(data), check_scene(scene), out, with_future)
+    typer.echo(f"wrote {out}: {windows} windows of {scene}, {rows} rows (steps -7..{12 if with_future else 0})")
 
 
 # ----------------------------------------------------------------------------- training
@@ -317,8 +411,8 @@ Frame = Enum("Frame", {f: f for f in FRAME_RULES}, type=str)
 
 TrainSceneOpt = Annotated[str, typer.Option("--scene", "-s", help="Fold, named by its test scene: eth, hotel, univ, zara1, zara2.")]
 TrainRecipeOpt = Annotated[Optional[Recipe], typer.Option(
-    show_default=False, help=f"fast (default): the project's shorter schedule ({train.describe_recipe('fast')}); "
-    f"as-written: the paper's ({train.describe_recipe('as-written')}). Options given below override it.")]
+    show_default=False, help=f"fast (default): the project's shorter schedule ({describe_recipe('fast')}); "
+    f"as-written: the paper's ({describe_recipe('as-written')}). Options given below override it.")]
 TrainAsWrittenOpt = Annotated[bool, typer.Option("--as-written", help="Same as --recipe as-written.")]
 TrainGazeOpt = Annotated[str, typer.Option(
     help="Gaze of the attention loss: proxy (computed from the observed tracks: PROXY gaze, NOT "
@@ -353,7 +447,16 @@ def _say(line: Optional[str]) -> None:
 
 
 def _recipe(recipe: Optional[Recipe], as_written: bool) -> str:
+    from avgcn import train
+
     return train.choose_recipe(recipe.value if recipe else None, as_written)
+
+
+def _threads(threads: int) -> None:
+    """CPU threads for torch (1: on 2 shared cores, 2 threads make AVGCN 2-3x slower)."""
+    import torch
+
+    torch.set_num_threads(threads)
 
 
 @train_app.command("attention")
@@ -381,7 +484,10 @@ def train_attention_cmd(
     Writes OUT (the epoch with the lowest validation loss) and OUT.last (the latest epoch, what
     --resume reads). The gaze source is printed and stored in the checkpoint.
     """
-    torch.set_num_threads(threads)
+    from avgcn import train
+    from avgcn.gaze import gaze_label, gaze_source, parse_sigma
+
+    _threads(threads)
     data_dir = train.fold_data_dir(data, scene)
     gaze_source(gaze)  # a bad gaze source fails before anything else
     if sigma is not None:
@@ -442,7 +548,11 @@ def train_predictor_cmd(
     Writes OUT (the epoch with the lowest validation ADE, best of 20) and OUT.last (the latest
     epoch, what --resume reads). Evaluate it with `avgcn eval -m avgcn --variant V --checkpoint OUT`.
     """
-    torch.set_num_threads(threads)
+    from avgcn import train
+    from avgcn.gaze import gaze_label
+    from avgcn.models.attention import load_attention
+
+    _threads(threads)
     data_dir = train.fold_data_dir(data, scene, holdout or "")
     train.check_variants([variant])
     out = train.default_out(out, f"{scene}-{variant}.pt")
@@ -495,7 +605,10 @@ def train_fold_cmd(
 
     Predictors agcn/avgcn use the fold's new attention network. One line per training is printed.
     """
-    torch.set_num_threads(threads)
+    from avgcn import report, train
+    from avgcn.gaze import gaze_label, gaze_source, parse_sigma
+
+    _threads(threads)
     scenes = report.parse_scenes(scene)
     data_dir = [train.fold_data_dir(data, s) for s in scenes][0]  # every fold's data is checked first
     names = train.check_variants(report.split_list(variants))
@@ -529,10 +642,13 @@ SweepDirArg = Annotated[Path, typer.Argument(help="The sweep folder (--out of `a
 
 
 def _int_list(value: str, what: str) -> list[int]:
+    from avgcn import report
+    from avgcn.errors import SweepError
+
     try:
         return [int(v) for v in report.split_list(value)]
     except ValueError:
-        raise sweep.SweepError(f"{what}: expected comma-separated integers, got {value!r}") from None
+        raise SweepError(f"{what}: expected comma-separated integers, got {value!r}") from None
 
 
 @sweep_app.command("train")
@@ -570,6 +686,9 @@ def sweep_train_cmd(
     changed setting in the same folder is refused. Failed trials are retried, then listed; the exit
     code is 1 if any failed. Evaluate with `avgcn sweep eval DIR`.
     """
+    from avgcn import report, sweep
+    from avgcn.data import resolve_data_dir
+
     scene_list = report.parse_scenes(scenes)
     seed_list = _int_list(seeds, "--seeds")
     recipe_name = (recipe or Recipe.fast).value
@@ -607,6 +726,9 @@ def sweep_eval_cmd(
     and the paired differences between variants that share seeds. The table is the per-window
     best-of-K (Social-GAN protocol); the JSON also holds the per-pedestrian one.
     """
+    from avgcn import report, sweep
+    from avgcn.data import resolve_data_dir
+
     result = sweep.sweep_eval(directory, resolve_data_dir(data), samples, progress=True)
     md, js = sweep.write_summary(directory, result)
     typer.echo(report.to_json(result) if fmt is Format.json else md.read_text())
@@ -617,8 +739,11 @@ def sweep_eval_cmd(
 @user_errors
 def sweep_status_cmd(directory: SweepDirArg) -> None:
     """List a sweep's trials: done, running, interrupted, failed (with its error) or pending."""
+    from avgcn import sweep
+    from avgcn.tables import text_table
+
     rows = sweep.sweep_status(directory)
-    typer.echo(report.text_table(["trial", "state", "detail"], [[r["id"], r["state"], r["detail"]] for r in rows], left=3))
+    typer.echo(text_table(["trial", "state", "detail"], [[r["id"], r["state"], r["detail"]] for r in rows], left=3))
     counts = {s: sum(r["state"] == s for r in rows) for s in dict.fromkeys(r["state"] for r in rows)}
     typer.echo(", ".join(f"{n} {s}" for s, n in counts.items()))
 
@@ -626,19 +751,27 @@ def sweep_status_cmd(directory: SweepDirArg) -> None:
 # ----------------------------------------------------------------------------- evaluation
 
 
+PredictionsOpt = Annotated[Optional[Path], typer.Option(
+    "--predictions", show_default=False, help="An external model's predictions for the test windows of one --scene "
+    "(CSV or .parquet, columns window, pedestrian, sample, step, x, y; step 1..12; see `avgcn export windows` and "
+    "docs/usage.md), scored as a built-in model.")]
+PredictionsNameOpt = Annotated[Optional[str], typer.Option(
+    "--name", show_default=False, help="The --predictions row's label (default: the file's name without suffix).")]
+
+
 @app.command("eval")
 @user_errors
 def eval_cmd(
-    model: Annotated[str, typer.Option(
-        "--model", "-m", help="Model(s), comma-separated: cv (constant velocity), sgan (the released "
-        "Social-GAN generators), stgcnn (the released Social-STGCNN), avgcn, a plug-in package.module:factory "
+    model: Annotated[Optional[str], typer.Option(
+        "--model", "-m", show_default=False, help="Model(s), comma-separated: cv (constant velocity), sgan (the released "
+        "Social-GAN generators), stgcnn (the released Social-STGCNN), tpp (the released Trajectron++, leak-free "
+        "inputs; tpp:gradient: as trained, uses 2 future positions), avgcn, a plug-in package.module:factory "
         "(called factory(scene, **options)) or an installed plug-in's name (entry point group avgcn.predictors); "
-        "docs/usage.md, 'Your own model'.")] = "cv",
-    scene: Annotated[str, typer.Option(
-        "--scene", "-s", help="Test scene(s), comma-separated, or 'all' (eth,hotel,univ,zara1,zara2).")] = "all",
+        "docs/usage.md, 'Your own model'; default cv, none with --predictions).")] = None,
+    scene: TestScenesOpt = "all",
+    predictions: PredictionsOpt = None, name: PredictionsNameOpt = None,
     data: DataOpt = None, force_data: ForceDataOpt = False,
-    samples: Annotated[int, typer.Option(
-        "--samples", "-k", min=1, help="Samples per window K for best-of-K.")] = NUM_SAMPLES,
+    samples: SamplesOpt = NUM_SAMPLES,
     seed: Annotated[int, typer.Option(help="First random seed.")] = 0,
     seeds: Annotated[int, typer.Option(
         min=1, help="Number of seeds (seed, seed+1, ...); the report gives their mean (std in JSON).")] = 1,
@@ -650,6 +783,8 @@ def eval_cmd(
     allow_other_fold: OtherFoldOpt = False,
     sgan_dir: SganDirOpt = None,
     stgcnn_dir: StgcnnDirOpt = None,
+    tpp_dir: TppDirOpt = None,
+    tpp_derivatives: TppDerivativesOpt = None,
     opt: Annotated[Optional[list[str]], typer.Option(
         "--opt", "-o", show_default=False,
         help=f"Model option KEY=VALUE, passed on to the models that take KEY (repeatable; built-in keys beyond the "
@@ -682,19 +817,34 @@ def eval_cmd(
     """
     if variant not in (None, *VARIANTS, "all"):
         raise ModelError(f"unknown variant {variant!r}; valid variants: {', '.join(VARIANTS)}, all")
-    torch.set_num_threads(threads)  # 1: on 2 shared cores, 2 threads make AVGCN 2-3x slower
-    models = report.split_list(model)
-    if not models:
+    from avgcn import report
+    from avgcn.data import resolve_data_dir
+    from avgcn.evaluate import parse_metrics
+
+    _threads(threads)
+    models = report.split_list(model if model is not None else "" if predictions else "cv")
+    if not models and predictions is None:
         raise ModelError("no model given; e.g. --model cv")
+    if name is not None and predictions is None:
+        raise ModelError("--name labels the --predictions file's row: give --predictions FILE")
+    if predictions is not None and (seeds > 1 or train_seeds is not None or kde_samples is not None):
+        raise ModelError("--predictions are fixed samples: --seeds, --train-seeds and --kde-samples do not apply")
     chosen = parse_metrics(metrics)
     if kde_samples is not None and "kde" not in chosen:
         raise ModelError("--kde-samples is for KDE-NLL: add --metrics kde (or all)")
     from avgcn.predictors import model_specs
 
+    if tpp_derivatives is not None and not any(m == "tpp" or m.startswith("tpp:") for m in models):
+        raise ModelError("--tpp-derivatives is for Trajectron++: add tpp to --model")
     options = {"variant": variant, "checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir,
-               "allow_other_fold": allow_other_fold or None, **report.parse_options(opt or [])}
-    specs = model_specs(models, options)  # each model gets the options it takes; one no model takes is refused
+               "tpp_dir": tpp_dir, "tpp_derivatives": tpp_derivatives, "allow_other_fold": allow_other_fold or None,
+               **report.parse_options(opt or [])}
+    specs = model_specs(models, options) if models else []  # each model gets the options it takes; one no model takes is refused
     scenes = report.parse_scenes(scene)
+    if predictions is not None:
+        from avgcn.external import predictions_spec
+
+        specs.append(predictions_spec(predictions, resolve_data_dir(data), scenes, samples, name))
     if train_seeds is not None:
         result = report.run_train_seeds_eval(specs, scenes, resolve_data_dir(data), samples,
                                              list(range(seed, seed + seeds)), report.parse_seeds(train_seeds),
@@ -709,6 +859,54 @@ def eval_cmd(
     _warn_if_not_release(data, scenes)
     result = report.labelled(result, protocol.value)  # the JSON's top-level figures are the table's protocol
     typer.echo(report.to_json(result) if fmt is Format.json else report.eval_table(result, protocol.value))
+
+
+@app.command("explain")
+@user_errors
+def explain_cmd(
+    model: ModelsOpt = "avgcn",
+    scene: TestScenesOpt = "all",
+    data: DataOpt = None, force_data: ForceDataOpt = False,
+    samples: SamplesOpt = NUM_SAMPLES,
+    seed: Annotated[int, typer.Option(help="Random seed (the evaluation's draws of that seed).")] = 0,
+    shapley: Annotated[int, typer.Option(
+        min=0, help=f"Also Shapley values over the neighbours by this many Monte-Carlo permutations per focal "
+        f"pedestrian, for windows of at most {SHAPLEY_MAX_PEDS} pedestrians (0: none).")] = 0,
+    checkpoint: Annotated[Optional[Path], typer.Option(
+        help="AVGCN checkpoint (file or folder) instead of the package's.", show_default=False)] = None,
+    sgan_dir: SganDirOpt = None,
+    stgcnn_dir: StgcnnDirOpt = None,
+    fmt: Annotated[Format, typer.Option(
+        "--format", help="table: text table; json: one JSON document on stdout (results/<model>/<scene>).")] = Format.table,
+    threads: ThreadsOpt = 1,
+    opt: Annotated[Optional[list[str]], typer.Option(
+        "--opt", "-o", show_default=False, help="Model option KEY=VALUE, to the models that take KEY (as in `avgcn "
+        "eval -o`: a plug-in's options, fold=FOLD for your own scene).")] = None,
+) -> None:
+    """Which neighbours the predictions depend on: each neighbour deleted in turn, and all of them.
+
+    Per model and scene: social reliance (how far each pedestrian's samples move when it is
+    predicted alone, paired by noise draw), best-of-K ADE/FDE with and without the neighbours,
+    influence by distance band and visual field, and for attention models the rank correlation
+    of attention and influence (docs/model.md). Reads data and checkpoints only.
+    """
+    from avgcn import report
+    from avgcn.data import resolve_data_dir
+    from avgcn.explain import explain_table, run_explain
+    from avgcn.predictors import model_specs
+
+    _threads(threads)
+    models = report.split_list(model)
+    if not models:
+        raise ModelError("no model given; e.g. --model avgcn")
+
+    specs = model_specs(models, {"checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir,
+                                 **report.parse_options(opt or [])})
+    scenes = report.parse_scenes(scene)
+    doc = run_explain(specs, scenes, resolve_data_dir(data), samples, seed, shapley,
+                      progress=lambda line: typer.echo(line, err=True))
+    _warn_if_not_release(data, scenes)
+    typer.echo(report.to_json(doc) if fmt is Format.json else explain_table(doc))
 
 
 @app.command("bench")
@@ -732,7 +930,8 @@ def bench_cmd(
     scene for the dashboard, peak memory of each (a fresh subprocess per item) and parameter
     counts. Folds without a trained AVGCN checkpoint are timed with untrained weights (said so).
     """
-    from avgcn import bench
+    from avgcn import bench, report
+    from avgcn.data import resolve_data_dir
     from viz.bench import bench_recording
 
     result = bench.run_bench(resolve_data_dir(data), sgan_dir, quick=quick, repeat=repeat, threads=threads,
@@ -743,9 +942,6 @@ def bench_cmd(
 
 # ----------------------------------------------------------------------------- dashboard (Rerun)
 # The work lives in viz.commands; rerun is imported only when a dashboard command runs.
-
-from viz import DEFAULT_VIEWER_URL  # noqa: E402
-from viz.runs import DEFAULT_RULE, VizError, parse_window_list  # noqa: E402
 
 results_app = typer.Typer(
     help="The figures of README.md and docs/*.md rendered from results/*.json (marked blocks; docs/results.md).",
@@ -875,15 +1071,29 @@ def viz_scene_cmd(
     force_data: ForceDataOpt = False,
     cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
     allow_other_fold: OtherFoldOpt = False, model: VizModelOpt = "avgcn", opt: VizOptionOpt = None,
+    predictions: PredictionsOpt = None, name: PredictionsNameOpt = None,
 ) -> None:
     """Record one scene's test windows with an AVGCN checkpoint into a .rrd (help: see the decorator)."""
+    from avgcn import report
+    from avgcn.data import check_scene
     from viz import commands
 
     scene, viewer = commands.connect_target(scene, connect, url)
     _warn_if_not_release(data, [check_scene(scene)])
+    options = report.parse_options(opt or [])
+    if predictions is not None:  # the file's samples instead of a model
+        from avgcn.data import resolve_data_dir
+        from avgcn.external import predictions_spec
+
+        if model != "avgcn" or options:
+            raise ModelError("--predictions replaces --model and its -o options: give one or the other")
+        spec = predictions_spec(predictions, resolve_data_dir(data), [scene], samples, name)
+        model, options = spec.name, dict(spec.options)
+    elif name is not None:
+        raise ModelError("--name labels the --predictions file's view: give --predictions FILE")
     result = commands.viz_scene(scene, _selection(window, frames, all_, focal), variant, checkpoint, samples, seed,
                                 out, viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold,
-                                model, report.parse_options(opt or []))
+                                model, options)
     typer.echo(result.message())
 
 
@@ -892,7 +1102,8 @@ def viz_scene_cmd(
 def compare_cmd(
     models: Annotated[str, typer.Argument(
         metavar="MODELS", show_default=False,
-        help="Models to record beside AVGCN, comma-separated: sgan (or sgan-models, sgan-p-models), stgcnn, cv, "
+        help="Models to record beside AVGCN, comma-separated: sgan (or sgan-models, sgan-p-models), stgcnn, tpp "
+        "(tpp:gradient: as trained, uses 2 future positions), cv, "
         "a plug-in package.module:factory (options: -o KEY=VALUE); "
         "name avgcn too to choose its place (the first view is the one the others are compared with).")],
     scene: SceneArg, url: UrlArg = None,
@@ -903,12 +1114,15 @@ def compare_cmd(
         show_default=False, help="Checkpoint set of sgan: sgan-models or sgan-p-models (default sgan-models where "
         "the folder holds it, else the set it holds).")] = None,
     stgcnn_dir: StgcnnDirOpt = None,
+    tpp_dir: TppDirOpt = None,
+    tpp_derivatives: TppDerivativesOpt = None,
     window: WindowOpt = None, frames: FramesOpt = None, all_: AllOpt = False, variant: VizVariantOpt = None,
     checkpoint: VizCheckpointOpt = None, samples: VizSamplesOpt = NUM_SAMPLES, seed: SeedOpt = 0,
     focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
     force_data: ForceDataOpt = False,
     cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
     allow_other_fold: OtherFoldOpt = False, opt: VizOptionOpt = None,
+    predictions: PredictionsOpt = None, name: PredictionsNameOpt = None,
 ) -> None:
     """Record AVGCN and other models side by side on the same windows into one .rrd.
 
@@ -919,14 +1133,25 @@ def compare_cmd(
     the notes rank the windows where the first model wins or loses most. Window choice as in
     `avgcn viz scene`.
     """
+    from avgcn import report
+    from avgcn.data import check_scene
     from viz import commands
 
     scene, viewer = commands.connect_target(scene, connect, url)
     _warn_if_not_release(data, [check_scene(scene)])
-    result = commands.compare_models(scene, report.split_list(models), _selection(window, frames, all_, focal), variant,
+    names, options = report.split_list(models), report.parse_options(opt or [])
+    if predictions is not None:  # one more view: the file's samples
+        from avgcn.data import resolve_data_dir
+        from avgcn.external import predictions_spec
+
+        spec = predictions_spec(predictions, resolve_data_dir(data), [scene], samples, name)
+        names, options = [*names, spec.name], {**options, **spec.options}
+    elif name is not None:
+        raise ModelError("--name labels the --predictions file's view: give --predictions FILE")
+    result = commands.compare_models(scene, names, _selection(window, frames, all_, focal), variant,
                                      checkpoint, sgan_set, sgan_dir, sgan_checkpoint, stgcnn_dir, samples, seed, out,
                                      viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold,
-                                     report.parse_options(opt or []))
+                                     options, tpp_dir=tpp_dir, tpp_derivatives=tpp_derivatives)
     typer.echo(result.message())
 
 

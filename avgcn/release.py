@@ -13,8 +13,9 @@ from contextlib import AbstractContextManager, nullcontext
 from pathlib import Path
 
 from avgcn.checksums import RELEASE_SHA256
-from avgcn.config import SCENES, SPLITS
-from avgcn.data import DATA_ENV, DataError
+from avgcn.config import DATA_ENV, DT, PLAUSIBLE_MEDIAN_SPEED, PLAUSIBLE_P90_SPEED, SCENES, SPLITS
+from avgcn.errors import DataError
+from avgcn.tables import text_table
 
 # agrimgupta92/sgan scripts/download_data.sh fetches this archive with wget (there `?dl=0`);
 # `?dl=1` asks Dropbox for the file itself rather than its preview page.
@@ -78,12 +79,18 @@ def release_differences(data_dir: str | Path, scenes: Iterable[str] = SCENES,
                         splits: Iterable[str] = SPLITS) -> dict[str, str]:
     """{scene/split/name.txt: status} of the files of those splits that are not the release's
     (changed, extra or missing)."""
+    scenes = list(scenes)
+    own = {f"{s}/": "your own scene (avgcn data add)" for s in scenes if s not in SCENES}  # never the release's
     prefixes = tuple(f"{s}/{sp}/" for s in scenes for sp in splits)
-    return {k: v for k, v in compare_with_release(data_dir).items() if k.startswith(prefixes) and v != IDENTICAL}
+    return {**own, **{k: v for k, v in compare_with_release(data_dir).items() if k.startswith(prefixes) and v != IDENTICAL}}
 
 
 def data_warning(data_dir: str | Path, scenes: Iterable[str], splits: Iterable[str] = ("test",)) -> str | None:
     """One line when the files of ``scenes``/``splits`` are not the Social-GAN release's, else None."""
+    own = [s for s in scenes if s not in SCENES]
+    if own:
+        return (f"{', '.join(own)}: your own scene{'s' if len(own) > 1 else ''} (`avgcn data add`), not the Social-GAN "
+                "benchmark: its numbers compare with nothing published")
     diff = release_differences(data_dir, scenes, splits)
     cut = [k for k in unterminated(data_dir) if k.startswith(tuple(f"{s}/{sp}/" for s in scenes for sp in splits))]
     if not diff and not cut:
@@ -175,3 +182,57 @@ def download(data_dir: str | Path, url: str | Path | None = None,
             shutil.rmtree(new[-1], ignore_errors=True)
         raise
     return status
+
+
+# ----------------------------------------------------------------------------- data check
+
+
+def check_data(data_dir: str | Path) -> tuple[str, list[str], bool]:
+    """Validate every fold/split and compare every file with the release.
+
+    Returns (text report, one-line errors, whether every file is identical to the release).
+    """
+    from avgcn import plausibility  # numpy and pandas only when the files are read
+    from avgcn.data import load_split, split_plausibility
+
+    if not Path(data_dir).is_dir():
+        raise DataError(f"data folder {data_dir} does not exist; point --data (or ${DATA_ENV}) at "
+                        "an ETH/UCY copy in the Social-GAN layout, or run `avgcn data download`")
+    rows, errors = [], []
+    for scene in SCENES:
+        for split in SPLITS:
+            try:
+                w = load_split(data_dir, scene, split)
+            except DataError as e:
+                errors.append(str(e))
+                rows.append([scene, split, "", "", "", "invalid"])
+                continue
+            rows.append([scene, split, len(w.files), w.num_windows, w.num_peds,
+                         int(w.sizes.max()) if w.num_windows else 0])
+    status = compare_with_release(data_dir)
+    for key in unterminated(data_dir):
+        errors.append(f"{Path(data_dir) / key}: ends without a newline: probably cut short (a last line cut "
+                      "in the middle of a number still parses)")
+        status[key] += ", ends without a newline"
+    figures: dict[str, str] = {}  # file name -> its plausibility figures (files repeat across folds)
+    for scene in SCENES:
+        for split in SPLITS:
+            try:
+                for name, p in split_plausibility(data_dir, scene, split).items():
+                    found = plausibility.problems(p)
+                    figures.setdefault(name, plausibility.describe(p) + (f"  IMPLAUSIBLE: {'; '.join(found)}"
+                                                                         if found else ""))
+            except DataError:
+                pass  # unreadable: already an error above
+    counts: dict[str, int] = {}
+    for s in status.values():
+        counts[s] = counts.get(s, 0) + 1
+    width = max(len(k) for k in status)
+    lines = ["", text_table(["fold", "split", "files", "windows", "pedestrians", "largest"], rows, left=2), "",
+             *(f"{k.ljust(width)}  {v}" for k, v in status.items()), "",
+             f"plausibility (speeds per step of {DT:g} s; expected for walking crowds in metres at 2.5 Hz: median "
+             f"{PLAUSIBLE_MEDIAN_SPEED[0]:g}-{PLAUSIBLE_MEDIAN_SPEED[1]:g} m/s, p90 {PLAUSIBLE_P90_SPEED[0]:g}-"
+             f"{PLAUSIBLE_P90_SPEED[1]:g} m/s):",
+             *(f"  {name.ljust(max(map(len, figures)))}  {line}" for name, line in sorted(figures.items())), "",
+             "files: " + ", ".join(f"{n} {s}" for s, n in counts.items())]
+    return "\n".join(lines), errors, all(s == IDENTICAL for s in status.values())

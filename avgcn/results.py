@@ -94,6 +94,11 @@ def main(argv: list[str] | None = None) -> None:
         write_result(stem, doc, f"{head}```\n{eval_table(doc, args.protocol)}\n```\n")
         return
     doc = json.loads(stem.with_suffix(".json").read_text())
+    if doc.get("kind") == "influence":  # an `avgcn explain` document
+        from avgcn.explain import explain_table
+
+        write_result(stem, None, markdown(args.command, explain_table(doc)))
+        return
     render = train_seeds_table if "train_seeds" in doc else eval_table
     write_result(stem, None, markdown(args.command, render(doc, args.protocol)))
 

@@ -50,6 +50,9 @@ if want fair_comparison; then
     --note "avgcn (canonical): the recipe selected on validation data (canonical frame on every fold, results/checkpoints-canonical), the headline"
   rm -f results/.fair_auto.json.tmp results/.fair_canonical.json.tmp
 fi
+# counterfactual influence: each neighbour deleted, and all of them, paired by noise draw (docs/model.md)
+run influence avgcn explain --model cv,sgan,stgcnn,avgcn:gcn,avgcn:agcn,avgcn:vgcn,avgcn --scene all \
+  --samples 20 --seed 0 --sgan-dir "$sgan" --stgcnn-dir "$stgcnn" --data "$data"
 if want stgcnn_reproduction; then python scripts/reproduce_stgcnn.py --stgcnn-dir "$stgcnn" --data "$data"; fi
 if want table1; then python scripts/table1.py --data "$data"; fi
 if want field_angle_sweep; then python scripts/sweep_field_angle.py --data "$data"; fi
