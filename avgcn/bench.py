@@ -48,7 +48,7 @@ import torch
 from avgcn.checkpoint import save_checkpoint
 from avgcn.config import ATTENTION_VARIANTS, EVAL_BATCH_WINDOWS, NUM_SAMPLES, SCENES, VARIANTS
 from avgcn.data import iter_batches, load_split
-from avgcn.evaluate import evaluate
+from avgcn.runner import Spec, evaluate_grid
 from avgcn.models.attention import AttentionNet
 from avgcn.models.predictor import AvgcnPredictor, GCNPredictor, PredictorConfig
 from avgcn.predictors import ModelError
@@ -208,16 +208,20 @@ def bench_inference(data_dir: Path, sgan_dir: str | Path | None, scenes: Sequenc
 
 def table2(data_dir: Path, samples: int = NUM_SAMPLES, every: int = 1) -> dict:
     """The Table 2 evaluation as ``avgcn eval --model avgcn --scene all`` does it (load, build,
-    evaluate); ``every`` > 1 keeps every n-th test window only."""
-    out = {}
-    for scene in SCENES:
+    evaluate: ``avgcn.runner.evaluate_grid``); ``every`` > 1 keeps every n-th test window only."""
+    sources: dict[str, str] = {}
+
+    def load(scene: str):
         windows = load_split(data_dir, scene, "test")
-        if every > 1:
-            windows = windows.subset(np.arange(0, windows.num_windows, every))
-        predictor, source = avgcn_predictor(scene)
-        res = evaluate(predictor, windows, scene, num_samples=samples)
-        out[scene] = {"ade": res.best.ade, "fde": res.best.fde, "source": source}
-    return out
+        return windows.subset(np.arange(0, windows.num_windows, every)) if every > 1 else windows
+
+    def build(spec: Spec, scene: str) -> AvgcnPredictor:
+        predictor, sources[scene] = avgcn_predictor(scene)
+        return predictor
+
+    grid = evaluate_grid([Spec("avgcn")], SCENES, samples=samples, build=build, load=load)
+    return {scene: {"ade": grid.value(0, scene, "ade"), "fde": grid.value(0, scene, "fde"), "source": sources[scene]}
+            for scene in SCENES}
 
 
 def bench_table2(data_dir: Path, repeat: int = 3, samples: int = NUM_SAMPLES, every: int = 1) -> dict:

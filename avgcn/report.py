@@ -7,19 +7,17 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterable, Sequence
-from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
 
-from avgcn.checkpoint import PACKAGE_CHECKPOINTS, seed_root
+from avgcn.checkpoint import seed_root
 from avgcn.config import COLLISION_DISTANCE, DATA_ENV, KDE_LOG_PDF_MIN, MISS_DISTANCE, PRED_LEN, SCENES, SPLITS
 from avgcn.data import DataError, check_scene, load_split, missing_splits
-from avgcn.evaluate import evaluate
 from avgcn.predictors import EXTRA_OPTIONS, ModelError, expand_models, make_predictor
-from avgcn.progress import Progress
 from avgcn.reference import PAPER, STGCNN_OFFICIAL
-from avgcn.seedstats import paired_difference, seed_stats
+from avgcn.runner import AVERAGE, GridReport, Spec, check_train_seeds, evaluate_grid, is_trained_model
+from avgcn.seedstats import seed_stats
 from avgcn.release import IDENTICAL, compare_with_release, release_differences, unterminated
 
 PROTOCOL = "best-of-K, min per window (Social-GAN)"
@@ -93,22 +91,6 @@ def text_table(headers: Sequence[str], rows: Iterable[Sequence[object]], left: i
 # ----------------------------------------------------------------------------- evaluation
 
 
-def _mean_std(runs: list[dict]) -> dict:
-    """Merge per-seed result dicts: floats -> mean plus ``<key>_std`` (over seeds, ddof=0);
-    other values (counts, labels, nested dicts recursively) are taken from the first run."""
-    out: dict = {}
-    for key, first in runs[0].items():
-        values = [r[key] for r in runs]
-        if isinstance(first, dict):
-            out[key] = _mean_std(values)
-        elif isinstance(first, float):
-            out[key] = float(np.mean(values))
-            out[f"{key}_std"] = float(np.std(values))
-        else:
-            out[key] = first
-    return out
-
-
 def check_inputs(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path, options: dict) -> list[str]:
     """The model list expanded (see ``expand_models``), once every input is there: the test splits
     of ``scenes`` and each model's checkpoints (of the first scene's fold). What is missing is
@@ -138,10 +120,25 @@ def check_inputs(models: Sequence[str], scenes: Sequence[str], data_dir: str | P
     return expanded
 
 
+def _build(spec: Spec, scene: str):
+    return make_predictor(spec.name, scene, **spec.options)
+
+
 def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
              samples: int, seeds: Sequence[int], options: dict | None = None,
              progress: bool = False, metrics: Sequence[str] = (), kde_samples: int | None = None) -> dict:
-    """Evaluate every model on the test split of every scene; returns the JSON document.
+    """Evaluate every model on the test split of every scene (``avgcn.runner.evaluate_grid``);
+    returns the JSON document of :func:`eval_document`."""
+    options = dict(options or {})
+    models = check_inputs(models, scenes, data_dir, options)  # 'sgan' -> each checkpoint set
+    grid = evaluate_grid([Spec(m, options) for m in models], scenes, data_dir, seeds, samples=samples,
+                         metrics=metrics, kde_samples=kde_samples, build=_build, progress="eval" if progress else None)
+    return eval_document(grid, data_dir)
+
+
+def eval_document(grid: GridReport, data_dir: str | Path, train_seed: int | None = None,
+                  specs: Sequence[int] | None = None) -> dict:
+    """The JSON document of an evaluation (of the ``specs`` of ``grid`` with one training seed).
 
     ``{"protocol", "per_pedestrian_protocol", "samples", "seeds", "data", "scenes", "metrics",
     "results": {label: {scene: {...}, "average": {...}}}}``; a scene entry holds ``ade``/``fde``
@@ -151,65 +148,39 @@ def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
     ``metrics`` asked for (``miss_rate``, ``collision``, ``kde_nll``: see avgcn.evaluate) and
     ``meta`` when the predictor exposes one; ``average`` is the unweighted mean over the scenes of
     every figure. The label is the predictor's ``label`` attribute if it has one, else its
-    ``name``. ``progress`` draws a bar on stderr.
+    ``name``.
     """
-    options = dict(options or {})
-    models = check_inputs(models, scenes, data_dir, options)  # 'sgan' -> each checkpoint set
-    total = len(models) * len(scenes) * len(seeds)
-    per_seed: dict[str, dict[str, list[dict]]] = {}  # label -> scene -> one dict per seed
-    labels: dict[str, str] = {}  # model name -> label
-    metas: dict[tuple[str, str], dict] = {}
-    healths: dict[tuple[str, str], dict] = {}  # test-split attention health (the first seed's: it has no noise)
-    with Progress(total, "eval") if progress else nullcontext() as bar:
-        for scene in scenes:
-            windows = load_split(data_dir, scene, "test")
-            for model in models:
-                predictor = make_predictor(model, scene, **options)
-                label = labels.setdefault(model, getattr(predictor, "label", None) or predictor.name)
-                if getattr(predictor, "meta", None) is not None:
-                    metas[(label, scene)] = dict(predictor.meta)
-                for seed in seeds:
-                    res = evaluate(predictor, windows, scene, num_samples=samples, seed=seed, metrics=metrics,
-                                   kde_samples=kde_samples)
-                    per_seed.setdefault(label, {}).setdefault(scene, []).append(res.as_dict())
-                    if res.health is not None:
-                        healths.setdefault((label, scene), res.health)
-                    if bar is not None:
-                        bar.update(1, model=label, scene=scene, seed=seed, ade=res.best.ade)
     results = {}
-    for label, by_scene in per_seed.items():
-        entry = {scene: _mean_std(runs) for scene, runs in by_scene.items()}
-        for scene in entry:
-            if (label, scene) in metas:
-                entry[scene]["meta"] = metas[(label, scene)]
-            if (label, scene) in healths:  # test split here; the val split's is in the checkpoint (meta)
-                val = metas.get((label, scene), {}).get("val_health")
-                entry[scene]["health"] = {"test": healths[(label, scene)], **({"val": val} if val else {})}
-        # the average over scenes of each seed, then mean/std over seeds
-        avg_runs = [_scene_mean([by_scene[s][i] for s in by_scene]) for i in range(len(seeds))]
-        entry["average"] = _mean_std(avg_runs)
+    scenes = grid.scenes
+    for i in grid.evaluated() if specs is None else specs:
+        label = grid.label(i)
+        entry = {scene: grid.figures(i, scene, train_seed) for scene in scenes}
+        for scene in scenes:
+            cell = grid.cell(i, scene, train_seed)
+            if cell.meta is not None:
+                entry[scene]["meta"] = cell.meta
+            if cell.health is not None:  # test split here; the val split's is in the checkpoint (meta)
+                val = (cell.meta or {}).get("val_health")
+                entry[scene]["health"] = {"test": cell.health, **({"val": val} if val else {})}
+        entry[AVERAGE] = grid.figures(i, AVERAGE, train_seed)
         paper = PAPER.get(label, {})
-        for scene in by_scene:
+        for scene in scenes:
             if scene in paper:
                 entry[scene]["paper"] = dict(zip(("ade", "fde"), paper[scene]))
-        if paper and all(scene in paper for scene in by_scene):  # the paper's mean over the same scenes
-            entry["average"]["paper"] = {k: float(np.mean([paper[s][i] for s in by_scene])) for i, k in enumerate(("ade", "fde"))}
+        if paper and all(scene in paper for scene in scenes):  # the paper's mean over the same scenes
+            entry[AVERAGE]["paper"] = {k: float(np.mean([paper[s][j] for s in scenes])) for j, k in enumerate(("ade", "fde"))}
         if label in PEDESTRIAN_REFERENCE:
             source, figures = PEDESTRIAN_REFERENCE[label]
-            for scene in [*by_scene, "average"]:
-                if scene in figures and (scene != "average" or len(by_scene) == len(SCENES)):
+            for scene in [*scenes, AVERAGE]:
+                if scene in figures and (scene != AVERAGE or len(scenes) == len(SCENES)):
                     entry[scene]["per_pedestrian"]["reference"] = {"source": source, **dict(zip(("ade", "fde"), figures[scene]))}
         results[label] = entry
+    metrics, samples = list(grid.metrics), grid.samples
     return {"protocol": PROTOCOL, "per_pedestrian_protocol": PEDESTRIAN_PROTOCOL, "samples": samples,
-            "seeds": list(seeds), "data": str(data_dir),
+            "seeds": list(grid.eval_seeds), "data": str(data_dir),
             "data_matches_release": not release_differences(data_dir, scenes, ("test",)),
-            "scenes": list(scenes), "metrics": list(metrics),
-            "kde_samples": kde_samples or samples if "kde" in metrics else None, "results": results}
-
-
-def is_trained_model(model: str) -> bool:
-    """Whether ``model`` names trained AVGCN checkpoints (those that have training seeds)."""
-    return model == "avgcn" or model.startswith("avgcn:")
+            "scenes": list(scenes), "metrics": metrics,
+            "kde_samples": grid.kde_samples or samples if "kde" in metrics else None, "results": results}
 
 
 PAIRS = (("agcn", "gcn"), ("avgcn", "vgcn"))  # the paper's claims: attention helps, with and without the field
@@ -224,46 +195,51 @@ def run_train_seeds_eval(models: Sequence[str], scenes: Sequence[str], data_dir:
     Returns ``{"protocol", "samples", "seeds", "train_seeds", "checkpoints", "scenes", "results":
     {label: {scene | "average": {"ade": stats, "fde": stats}}}, "paired": {"agcn-gcn" | "avgcn-vgcn":
     {scene | "average": {"ade": diff, "fde": diff}}}, "baselines": {label: run_eval entry},
-    "per_seed": {seed: run_eval document}}``: stats as :func:`avgcn.seedstats.seed_stats` over the
+    "per_seed": {seed: run_eval document}}``: stats as :class:`avgcn.seedstats.SeedStats` over the
     training seeds (each seed's value: the mean over the evaluation ``seeds``), the average over
-    scenes taken per training seed first; diffs as :func:`avgcn.seedstats.paired_difference` (a - b per
+    scenes taken per training seed first; diffs as :class:`avgcn.seedstats.PairedDifference` (a - b per
     seed). Other models (cv, sgan) have no training seed and are evaluated once into ``baselines``.
     """
     options = dict(options or {})
     trained = [m for m in models if is_trained_model(m)]
     if not trained:
         raise ModelError("--train-seeds needs a trained model (avgcn); cv and sgan have no training seeds")
-    root = Path(options.get("checkpoint") or PACKAGE_CHECKPOINTS)
-    if not root.is_dir():
-        raise ModelError(f"{root}: --train-seeds needs a checkpoint folder (ROOT/SCENE-VARIANT.pt, ROOT/seedN/...)")
-    for s in train_seeds:  # every folder is checked before any evaluation
-        if not seed_root(root, s).is_dir():
-            raise ModelError(f"{seed_root(root, s)}: no checkpoints of training seed {s}")
-    per_seed = {s: run_eval(trained, scenes, data_dir, samples, seeds, {**options, "checkpoint": seed_root(root, s)}, progress)
-                for s in train_seeds}
+    root = check_train_seeds(Spec("avgcn", options), train_seeds)  # every folder before any evaluation
+    for s in train_seeds:
+        trained_names = check_inputs(trained, scenes, data_dir, {**options, "checkpoint": seed_root(root, s)})
     others = [m for m in models if not is_trained_model(m)]
-    baselines = run_eval(others, scenes, data_dir, samples, seeds, options, progress)["results"] if others else {}
-    labels = list(per_seed[train_seeds[0]]["results"])
+    other_names = check_inputs(others, scenes, data_dir, options) if others else []
+    specs = [Spec(m, options) for m in [*trained_names, *other_names]]
+    grid = evaluate_grid(specs, scenes, data_dir, seeds, train_seeds, samples=samples, build=_build,
+                         progress="eval" if progress else None)
+    trained_ix, other_ix = list(range(len(trained_names))), list(range(len(trained_names), len(specs)))
+    per_seed = {s: eval_document(grid, data_dir, s, trained_ix) for s in train_seeds}
+    baselines = eval_document(grid, data_dir, None, other_ix)["results"] if others else {}
+    index = {grid.label(i): i for i in trained_ix}
+    places = [*scenes, AVERAGE]
     results: dict = {}
-    for label in labels:
+    for label, i in index.items():
         entry = {}
-        for scene in [*scenes, "average"]:
-            docs = {s: d["results"][label][scene] for s, d in per_seed.items()}
-            entry[scene] = {k: seed_stats({s: e[k] for s, e in docs.items()}) for k in ("ade", "fde")}
-            entry[scene]["per_pedestrian"] = {k: seed_stats({s: e["per_pedestrian"][k] for s, e in docs.items()})
+        for place in places:
+            entry[place] = {k: grid.over_train_seeds(i, place, k).as_dict() for k in ("ade", "fde")}
+            entry[place]["per_pedestrian"] = {k: grid.over_train_seeds(i, place, f"per_pedestrian.{k}").as_dict()
                                               for k in ("ade", "fde")}
         if health := _health_stats({s: d["results"][label] for s, d in per_seed.items()}, scenes):
             for scene, h in health.items():
                 entry[scene]["health"] = h
         results[label] = entry
+
+    def diff(a: int, b: int, place: str, figure: str) -> dict | None:
+        d = grid.paired(a, b, place, figure)
+        return None if d is None else d.as_dict()
+
     paired, paired_ped = {}, {}
     for a, b in PAIRS:
-        if a in results and b in results:
-            paired[f"{a}-{b}"] = {scene: {k: paired_difference(results[a][scene][k]["seeds"], results[b][scene][k]["seeds"])
-                                          for k in ("ade", "fde")} for scene in [*scenes, "average"]}
-            paired_ped[f"{a}-{b}"] = {scene: {k: paired_difference(results[a][scene]["per_pedestrian"][k]["seeds"],
-                                                                   results[b][scene]["per_pedestrian"][k]["seeds"])
-                                              for k in ("ade", "fde")} for scene in [*scenes, "average"]}
+        if a in index and b in index:
+            ia, ib = index[a], index[b]
+            paired[f"{a}-{b}"] = {place: {k: diff(ia, ib, place, k) for k in ("ade", "fde")} for place in places}
+            paired_ped[f"{a}-{b}"] = {place: {k: diff(ia, ib, place, f"per_pedestrian.{k}") for k in ("ade", "fde")}
+                                      for place in places}
     return {"protocol": PROTOCOL, "per_pedestrian_protocol": PEDESTRIAN_PROTOCOL, "samples": samples,
             "seeds": list(seeds), "train_seeds": list(train_seeds),
             "checkpoints": str(root), "data": str(data_dir), "scenes": list(scenes), "results": results,
@@ -363,20 +339,6 @@ def _diff(d: dict | None) -> str:
         return "n/a"
     spread = "" if d["std"] is None else f" ± {d['std']:.3f}"
     return f"{d['mean']:+.3f}{spread} ({d['wins']}/{d['n']})"
-
-
-def _scene_mean(entries: list[dict]) -> dict:
-    """The unweighted mean over scenes of every float figure present in all of them (nested dicts too)."""
-    out: dict = {}
-    for key, first in entries[0].items():
-        if key in ("meta", "paper") or not all(key in e for e in entries):
-            continue
-        if isinstance(first, dict):
-            if sub := _scene_mean([e[key] for e in entries]):
-                out[key] = sub
-        elif isinstance(first, float):
-            out[key] = float(np.mean([e[key] for e in entries]))
-    return out
 
 
 def eval_table(report: dict, protocol: str = "window") -> str:

@@ -10,28 +10,63 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class SeedStats:
+    """Mean ± std (ddof 1; None for one seed) of per-seed values, and each seed's value."""
+
+    mean: float
+    std: float | None
+    n: int
+    seeds: dict[int, float]
+
+    @classmethod
+    def of(cls, values: Mapping[int, float]) -> SeedStats:
+        if not values:
+            raise ValueError("no seed values to summarise")
+        seeds = sorted(values)
+        xs = [float(values[s]) for s in seeds]
+        n = len(xs)
+        mean = math.fsum(xs) / n
+        std = math.sqrt(math.fsum((x - mean) ** 2 for x in xs) / (n - 1)) if n > 1 else None
+        return cls(mean, std, n, dict(zip(seeds, xs)))
+
+    def as_dict(self) -> dict:
+        return {"mean": self.mean, "std": self.std, "n": self.n, "seeds": dict(self.seeds)}
+
+
+@dataclass(frozen=True)
+class PairedDifference(SeedStats):
+    """:class:`SeedStats` of the seed-by-seed differences ``a - b``, and the seeds where a < b."""
+
+    wins: int = 0
+
+    @classmethod
+    def between(cls, a: Mapping[int, float], b: Mapping[int, float]) -> PairedDifference | None:
+        """Over the seeds both have; None when they share no seed."""
+        shared = sorted(set(a) & set(b))
+        if not shared:
+            return None
+        diffs = {s: float(a[s]) - float(b[s]) for s in shared}
+        st = SeedStats.of(diffs)
+        return cls(st.mean, st.std, st.n, st.seeds, sum(d < 0 for d in diffs.values()))
+
+    def as_dict(self) -> dict:
+        return {**super().as_dict(), "wins": self.wins}
 
 
 def seed_stats(values: Mapping[int, float]) -> dict:
     """``{"mean", "std", "n", "seeds": {seed: value}}`` of per-seed values (std: ddof 1, None for n < 2)."""
-    if not values:
-        raise ValueError("no seed values to summarise")
-    seeds = sorted(values)
-    xs = [float(values[s]) for s in seeds]
-    n = len(xs)
-    mean = math.fsum(xs) / n
-    std = math.sqrt(math.fsum((x - mean) ** 2 for x in xs) / (n - 1)) if n > 1 else None
-    return {"mean": mean, "std": std, "n": n, "seeds": {s: x for s, x in zip(seeds, xs)}}
+    return SeedStats.of(values).as_dict()
 
 
 def paired_difference(a: Mapping[int, float], b: Mapping[int, float]) -> dict | None:
     """Seed-by-seed ``a - b`` over the seeds both have, summarised as :func:`seed_stats` plus
     ``"wins"`` (seeds where a < b: a lower error is better); None when they share no seed."""
-    shared = sorted(set(a) & set(b))
-    if not shared:
-        return None
-    diffs = {s: float(a[s]) - float(b[s]) for s in shared}
-    return {**seed_stats(diffs), "wins": sum(d < 0 for d in diffs.values())}
+    d = PairedDifference.between(a, b)
+    return None if d is None else d.as_dict()
 
 
 def format_stats(stats: Mapping, digits: int = 3) -> str:

@@ -35,16 +35,14 @@ import tempfile
 import time
 import typing
 from collections.abc import Sequence
-from contextlib import nullcontext
 from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
 
 from avgcn.checkpoint import CheckpointError, atomic_write_bytes, atomic_write_text, first_line, load_checkpoint
 from avgcn.config import ATTENTION_VARIANTS, NUM_SAMPLES, SPLITS, VARIANTS
-from avgcn.data import check_holdout, load_split, split_dir
+from avgcn.data import check_holdout, split_dir
 from avgcn.gaze import gaze_source
 from avgcn.models.frame import FRAME_RULES
-from avgcn.seedstats import paired_difference, seed_stats
 from avgcn.sweep_reporter import Reporter
 from avgcn.train import (ATTENTION_RECIPES, RECIPES, AttentionTrainConfig, PredictorTrainConfig, last_path,
                          recipe_settings, stops_early, train_attention, train_predictor)
@@ -748,51 +746,43 @@ def sweep_eval(out_dir: str | Path, data_dir: str | Path, samples: int = NUM_SAM
                progress: bool = False) -> dict:
     """Evaluate every finished predictor of the folder on its fold's test split (best-of-``samples``,
     both protocols) and summarise per combination x scene x variant over training seeds."""
-    from avgcn.evaluate import evaluate
-    from avgcn.models.predictor import AvgcnPredictor
     from avgcn.predictors import ModelError
-    from avgcn.progress import Progress
+    from avgcn.runner import Spec, evaluate_grid
 
     out_dir = Path(out_dir)
     trials = [t for t in (_trial_from(d) for d in read_manifest(out_dir)["trials"]) if t.kind == "predictor"]
     finished = [t for t in trials if trial_progress(out_dir, t)[1]]
     if not finished:
         raise SweepError(f"{out_dir}: no finished predictor to evaluate (see `avgcn sweep status {out_dir}`)")
-    # values[combo][scene][variant][protocol][metric] = {seed: value}
-    values: dict = {}
-    test: dict = {}
-    with Progress(len(finished), "sweep eval") if progress else nullcontext() as bar:
-        for t in finished:
-            if t.scene not in test:
-                test[t.scene] = load_split(data_dir, t.scene, "test")
-            try:
-                pred = AvgcnPredictor.from_checkpoint(t.scene, t.variant, str(out_dir / t.path))
-            except ModelError as e:
-                raise SweepError(str(e)) from None
-            res = evaluate(pred, test[t.scene], t.scene, num_samples=samples, seed=seed)
-            entry = values.setdefault(t.combo, {}).setdefault(t.scene, {}).setdefault(t.variant, {})
-            for protocol, tot in (("per_window", res.best), ("per_pedestrian", res.best_ped)):
-                for metric in ("ade", "fde"):
-                    entry.setdefault(protocol, {}).setdefault(metric, {})[t.seed] = getattr(tot, metric)
-            if bar is not None:
-                bar.update(1, trial=t.id)
+    # one spec per combination and variant, its training seeds in the combination's folder
+    keys = list(dict.fromkeys((t.combo, t.variant) for t in finished))
+    specs = [Spec(f"avgcn:{variant}", {"checkpoint": str(out_dir / combo)}) for combo, variant in keys]
+    only = {(keys.index((t.combo, t.variant)), t.scene, t.seed) for t in finished}
+    scenes = list(dict.fromkeys(t.scene for t in finished))
+    seeds = sorted({t.seed for t in finished})
+    try:
+        grid = evaluate_grid(specs, scenes, data_dir, (seed,), seeds, samples=samples, only=only,
+                             progress="sweep eval" if progress else None)
+    except ModelError as e:
+        raise SweepError(str(e)) from None
     combos = {}
-    for combo, by_scene in values.items():
+    for combo in dict.fromkeys(c for c, _ in keys):
         options = next(t.options for t in finished if t.combo == combo)
-        scenes = {}
-        for scene, by_variant in by_scene.items():
-            stats = {v: {p: {m: seed_stats(x) for m, x in ms.items()} for p, ms in ps.items()}
-                     for v, ps in by_variant.items()}
-            names = [v for v in VARIANTS if v in by_variant]
+        scenes_out = {}
+        for scene in dict.fromkeys(t.scene for t in finished if t.combo == combo):
+            ix = {t.variant: keys.index((combo, t.variant)) for t in finished if t.combo == combo and t.scene == scene}
+            stats = {v: {p: {m: grid.over_train_seeds(i, scene, f"{p}.{m}").as_dict() for m in ("ade", "fde")}
+                         for p in ("per_window", "per_pedestrian")} for v, i in ix.items()}
+            names = [v for v in VARIANTS if v in ix]
             paired = {}
             for i, a in enumerate(names):
                 for b in names[:i]:
-                    d = {p: {m: paired_difference(by_variant[a][p][m], by_variant[b][p][m]) for m in ("ade", "fde")}
+                    d = {p: {m: grid.paired(ix[a], ix[b], scene, f"{p}.{m}") for m in ("ade", "fde")}
                          for p in ("per_window", "per_pedestrian")}
                     if d["per_window"]["ade"] is not None:
-                        paired[f"{a} - {b}"] = d
-            scenes[scene] = {"variants": stats, "paired": paired}
-        combos[combo] = {"options": options, "scenes": scenes}
+                        paired[f"{a} - {b}"] = {p: {m: x.as_dict() for m, x in ms.items()} for p, ms in d.items()}
+            scenes_out[scene] = {"variants": stats, "paired": paired}
+        combos[combo] = {"options": options, "scenes": scenes_out}
     missing = sorted(t.id for t in trials if t not in finished)
     return {"protocols": {"per_window": "best-of-K, min per window (Social-GAN; the headline)",
                           "per_pedestrian": "best-of-K, min per pedestrian (Social-STGCNN, Trajectron++)"},

@@ -119,6 +119,23 @@ def training_finished(out: str | Path) -> bool:
     return done >= tc["epochs"] or stops_early(tc.get("patience", 0), done, ck["best"].get("epoch", 0))
 
 
+def beta0_config(scene: str, recipe: str) -> AttentionTrainConfig:
+    """Table 1's beta = 0 network of ``scene``: no gaze, no attention loss, the recipe's schedule."""
+    settings = {k: v for k, v in ATTENTION_RECIPES[recipe].items() if k != "sigma"}  # sigma: unused without the loss
+    return AttentionTrainConfig(scene, gaze="none", beta=0.0, **settings)
+
+
+def needs_training(path: str | Path, cfg: AttentionTrainConfig) -> bool:
+    """Missing, trained on another schedule than ``cfg``'s (epochs, learning rate, early stopping), or a
+    training interrupted before its end (its .last file says so; the best checkpoint is written on the way)."""
+    if not Path(path).exists():
+        return True
+    tc = torch.load(path, map_location="cpu", weights_only=True)["meta"]["train_config"]
+    if any(tc.get(k) != getattr(cfg, k) for k in ("epochs", "lr", "patience")):
+        return True
+    return last_path(path).exists() and not training_finished(path)
+
+
 def _resume_state(out: Path, kind: str, resume: bool, cfg):
     """The ``.last`` state of ``out`` to continue from, checked to be a training of ``cfg``."""
     last = last_path(out)

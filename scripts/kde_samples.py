@@ -9,35 +9,35 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 import torch
 
 from avgcn.config import EVAL_BATCH_WINDOWS, NUM_SAMPLES
-from avgcn.data import load_split, resolve_data_dir
-from avgcn.evaluate import evaluate
-from avgcn.predictors import expand_models, make_predictor
+from avgcn.data import resolve_data_dir
+from avgcn.predictors import expand_models
 from avgcn.results import write_result
+from avgcn.runner import Spec, evaluate_grid
 
 SAMPLES = (20, 100, 500, 2000)
 
 
 def measure(models: list[str], scenes: list[str], data_dir: Path, samples: list[int], options: dict) -> dict:
     """{label: {scene: {M: KDE-NLL}}} and the seconds each took."""
+    specs = [Spec(m, options) for m in expand_models(models, **options)]
+    grids = {m: evaluate_grid(specs, scenes, data_dir, metrics=("kde",), kde_samples=m,
+                              batch_size=max(1, EVAL_BATCH_WINDOWS * NUM_SAMPLES // m))  # the 20-sample run's memory
+             for m in samples}
     results: dict = {}
     for scene in scenes:
-        windows = load_split(data_dir, scene, "test")
-        for model in expand_models(models, **options):
-            predictor = make_predictor(model, scene, **options)
-            for m in samples:
-                t0 = time.perf_counter()
-                batch = max(1, EVAL_BATCH_WINDOWS * NUM_SAMPLES // m)  # same memory as the 20-sample evaluation
-                res = evaluate(predictor, windows, scene, metrics=("kde",), kde_samples=m, batch_size=batch).as_dict()
-                results.setdefault(predictor.name, {}).setdefault(scene, {})[str(m)] = {
+        for i in range(len(specs)):
+            for m, grid in grids.items():
+                cell = grid.cell(i, scene)
+                res = cell.runs[0].result.as_dict()
+                results.setdefault(cell.name, {}).setdefault(scene, {})[str(m)] = {
                     "kde_nll": res["kde_nll"], "singular_pedestrians": res["kde"]["singular_pedestrians"],
-                    "seconds": time.perf_counter() - t0}
-                print(f"{predictor.name:13s} {scene:5s} M={m:5d} KDE-NLL {res['kde_nll']:.3f}", file=sys.stderr)
+                    "seconds": cell.seconds}
+                print(f"{cell.name:13s} {scene:5s} M={m:5d} KDE-NLL {res['kde_nll']:.3f}", file=sys.stderr)
     return results
 
 

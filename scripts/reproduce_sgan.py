@@ -11,47 +11,44 @@ from __future__ import annotations
 import argparse
 import platform
 import sys
-import time
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from avgcn.config import NUM_SAMPLES, SCENES
-from avgcn.data import load_split, resolve_data_dir
-from avgcn.evaluate import evaluate
-from avgcn.models.sgan import MODEL_ZOO, REPRODUCTION_TOLERANCE, SGAN_SETS, sgan_predictor
+from avgcn.data import resolve_data_dir
+from avgcn.models.sgan import MODEL_ZOO, REPRODUCTION_TOLERANCE, SGAN_SETS
 from avgcn.results import write_result
+from avgcn.runner import Spec, evaluate_grid
 
 
 def reproduce(sgan_dir: str | None, data_dir: Path, seeds: list[int], scenes: list[str],
               samples: int = NUM_SAMPLES) -> dict:
     """The reproduction document: per set, per scene, the runs, their mean/std and the verdict."""
     tol_ade, tol_fde = REPRODUCTION_TOLERANCE
+    grid = evaluate_grid([Spec(name, {"sgan_dir": sgan_dir}) for name in SGAN_SETS], scenes, data_dir, seeds,
+                         samples=samples)
     results: dict = {name: {} for name in SGAN_SETS}
     for scene in scenes:
-        windows = load_split(data_dir, scene, "test")
-        for name in SGAN_SETS:
-            predictor = sgan_predictor(name, scene, sgan_dir=sgan_dir)
-            t0 = time.perf_counter()
-            runs = [evaluate(predictor, windows, scene, num_samples=samples, seed=s).best for s in seeds]
-            ade, fde = np.array([r.ade for r in runs]), np.array([r.fde for r in runs])
+        for i, name in enumerate(SGAN_SETS):
+            cell = grid.cell(i, scene)
+            fig, runs = cell.figures(), [r.result.best for r in cell.runs]
             pub_ade, pub_fde = MODEL_ZOO[name][scene]
-            d_ade, d_fde = float(ade.mean() - pub_ade), float(fde.mean() - pub_fde)
+            d_ade, d_fde = fig["ade"] - pub_ade, fig["fde"] - pub_fde
             results[name][scene] = {
-                "ade": float(ade.mean()), "ade_std": float(ade.std()),
-                "fde": float(fde.mean()), "fde_std": float(fde.std()),
-                "ade_runs": ade.tolist(), "fde_runs": fde.tolist(),
+                "ade": fig["ade"], "ade_std": fig["ade_std"],
+                "fde": fig["fde"], "fde_std": fig["fde_std"],
+                "ade_runs": [r.ade for r in runs], "fde_runs": [r.fde for r in runs],
                 "published": {"ade": pub_ade, "fde": pub_fde},
                 "diff": {"ade": d_ade, "fde": d_fde},
                 "pass": abs(d_ade) <= tol_ade and abs(d_fde) <= tol_fde,
                 "windows": runs[0].windows, "pedestrians": runs[0].peds,
-                "seconds_per_run": (time.perf_counter() - t0) / len(seeds),
-                "checkpoint": predictor.meta["checkpoint"], "sha256": predictor.meta["sha256"],
-                "parameters": predictor.meta["parameters"],
+                "seconds_per_run": cell.seconds / len(seeds),
+                "checkpoint": cell.meta["checkpoint"], "sha256": cell.meta["sha256"],
+                "parameters": cell.meta["parameters"],
             }
-            print(f"{name:13s} {scene:5s} ADE {ade.mean():.3f}±{ade.std():.3f} FDE {fde.mean():.3f}"
-                  f"±{fde.std():.3f}  published {pub_ade:.2f}/{pub_fde:.2f}", file=sys.stderr)
+            print(f"{name:13s} {scene:5s} ADE {fig['ade']:.3f}±{fig['ade_std']:.3f} FDE {fig['fde']:.3f}"
+                  f"±{fig['fde_std']:.3f}  published {pub_ade:.2f}/{pub_fde:.2f}", file=sys.stderr)
     return {
         "protocol": f"best-of-{samples}, minimum per window (Social-GAN), test split, mean over seeds",
         "samples": samples, "seeds": seeds, "data": str(data_dir),

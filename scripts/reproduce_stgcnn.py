@@ -13,50 +13,44 @@ from __future__ import annotations
 import argparse
 import platform
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from avgcn.config import NUM_SAMPLES, REPRODUCTION_TOLERANCE, SCENES
-from avgcn.data import load_split, resolve_data_dir
-from avgcn.evaluate import evaluate
-from avgcn.models.stgcnn import stgcnn_predictor
+from avgcn.data import resolve_data_dir
 from avgcn.reference import STGCNN_OFFICIAL, STGCNN_PAPER
 from avgcn.results import write_result
+from avgcn.runner import Spec, evaluate_grid
 
 
 def reproduce(stgcnn_dir: str | None, data_dir: Path, seeds: list[int], scenes: list[str],
               samples: int = NUM_SAMPLES) -> dict:
     """The reproduction document: per scene, the runs, their mean/std and the verdict."""
     tol_ade, tol_fde = REPRODUCTION_TOLERANCE
+    grid = evaluate_grid([Spec("stgcnn", {"stgcnn_dir": stgcnn_dir})], scenes, data_dir, seeds, samples=samples)
     results: dict = {}
     for scene in scenes:
-        windows = load_split(data_dir, scene, "test")
-        predictor = stgcnn_predictor(scene, stgcnn_dir=stgcnn_dir)
-        t0 = time.perf_counter()
-        runs = [evaluate(predictor, windows, scene, num_samples=samples, seed=s) for s in seeds]
-        seconds = (time.perf_counter() - t0) / len(seeds)
-        ade, fde = np.array([r.best_ped.ade for r in runs]), np.array([r.best_ped.fde for r in runs])
-        win_ade, win_fde = np.array([r.best.ade for r in runs]), np.array([r.best.fde for r in runs])
+        cell = grid.cell(0, scene)
+        fig, runs = cell.figures(), [r.result for r in cell.runs]
+        ped = fig["per_pedestrian"]  # the official script's protocol
         off_ade, off_fde = STGCNN_OFFICIAL[scene]
-        d_ade, d_fde = float(ade.mean() - off_ade), float(fde.mean() - off_fde)
+        d_ade, d_fde = ped["ade"] - off_ade, ped["fde"] - off_fde
         results[scene] = {
-            "ade": float(ade.mean()), "ade_std": float(ade.std()), "fde": float(fde.mean()), "fde_std": float(fde.std()),
-            "ade_runs": ade.tolist(), "fde_runs": fde.tolist(),
+            "ade": ped["ade"], "ade_std": ped["ade_std"], "fde": ped["fde"], "fde_std": ped["fde_std"],
+            "ade_runs": [r.best_ped.ade for r in runs], "fde_runs": [r.best_ped.fde for r in runs],
             "official": {"ade": off_ade, "fde": off_fde}, "diff": {"ade": d_ade, "fde": d_fde},
             "pass": abs(d_ade) <= tol_ade and abs(d_fde) <= tol_fde,
-            "per_window": {"ade": float(win_ade.mean()), "ade_std": float(win_ade.std()),
-                           "fde": float(win_fde.mean()), "fde_std": float(win_fde.std())},
+            "per_window": {"ade": fig["ade"], "ade_std": fig["ade_std"], "fde": fig["fde"], "fde_std": fig["fde_std"]},
             "mean_prediction": {"ade": runs[0].mean.ade, "fde": runs[0].mean.fde},
             "paper": dict(zip(("ade", "fde"), STGCNN_PAPER[scene])),
-            "windows": runs[0].best.windows, "pedestrians": runs[0].best.peds, "seconds_per_run": seconds,
-            "checkpoint": predictor.meta["checkpoint"], "sha256": predictor.meta["sha256"],
-            "release_fold": predictor.meta["release_fold"], "parameters": predictor.meta["parameters"],
+            "windows": runs[0].best.windows, "pedestrians": runs[0].best.peds, "seconds_per_run": cell.seconds / len(seeds),
+            "checkpoint": cell.meta["checkpoint"], "sha256": cell.meta["sha256"],
+            "release_fold": cell.meta["release_fold"], "parameters": cell.meta["parameters"],
         }
-        print(f"stgcnn {scene:5s} per pedestrian ADE {ade.mean():.3f}±{ade.std():.3f} FDE {fde.mean():.3f}"
-              f"±{fde.std():.3f}  official script {off_ade:.3f}/{off_fde:.3f}", file=sys.stderr)
+        print(f"stgcnn {scene:5s} per pedestrian ADE {ped['ade']:.3f}±{ped['ade_std']:.3f} FDE {ped['fde']:.3f}"
+              f"±{ped['fde_std']:.3f}  official script {off_ade:.3f}/{off_fde:.3f}", file=sys.stderr)
     done = [results[s] for s in scenes]
     average = {k: float(np.mean([r[k] for r in done])) for k in ("ade", "fde")}
     return {

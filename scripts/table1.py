@@ -26,31 +26,13 @@ from avgcn.models.attention import load_attention
 from avgcn.reference import PAPER_TABLE1
 from avgcn.report import text_table
 from avgcn.results import markdown, write_result
-from avgcn.train import (ATTENTION_RECIPES, AttentionTrainConfig, last_path, motion_mae, train_attention,
-                         training_finished)
+from avgcn.train import beta0_config, last_path, motion_mae, needs_training, train_attention
 
 NETWORKS = {  # column -> file in the checkpoint folder
     "chosen_sigma": "{scene}-attention.pt",
     "learned_sigma": "as-written/{scene}-attention.pt",
     "beta0": "{scene}-attention-beta0.pt",
 }
-
-
-def beta0_config(scene: str, recipe: str) -> AttentionTrainConfig:
-    """The beta = 0 network of ``scene``: no gaze, no attention loss, the recipe's schedule."""
-    settings = {k: v for k, v in ATTENTION_RECIPES[recipe].items() if k != "sigma"}  # sigma: unused without the loss
-    return AttentionTrainConfig(scene, gaze="none", beta=0.0, **settings)
-
-
-def needs_training(path: Path, cfg: AttentionTrainConfig) -> bool:
-    """Missing, trained on another schedule than ``cfg``'s (epochs, learning rate, early stopping), or a
-    training interrupted before its end (its .last file says so; the best checkpoint is written on the way)."""
-    if not path.exists():
-        return True
-    tc = torch.load(path, map_location="cpu", weights_only=True)["meta"]["train_config"]
-    if any(tc.get(k) != getattr(cfg, k) for k in ("epochs", "lr", "patience")):
-        return True
-    return last_path(path).exists() and not training_finished(path)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -61,13 +61,12 @@ def test_results_writer_formats(tmp_path):
 
 
 def test_same_numbers_sees_a_changed_bit(tmp_path):
-    import importlib.util
+    import avgcn.same_numbers as same
 
-    spec = importlib.util.spec_from_file_location("same_numbers", ROOT / "scripts" / "same_numbers.py")
-    same = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(same)
     a = {"results": {"cv": {"ade": 0.1, "windows": 602, "checkpoint": "x"}}, "old": 1.0}
     b = {"results": {"cv": {"ade": 0.1, "windows": 602, "checkpoint": "y"}}, "new": 2.0}
     assert same.differences(a, b) == (2, [])
     b["results"]["cv"]["ade"] = 0.10000000000000002  # the next float after 0.1
     assert same.differences(a, b)[1] == [("/results/cv/ade", 0.1, 0.10000000000000002)]
+    a["seconds"], b["seconds"] = 1.0, 2.0  # a timing: differs, unless ignored
+    assert same.differences(a, b)[0] == 3 and same.differences(a, b, ignore=("seconds",))[0] == 2

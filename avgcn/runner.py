@@ -1,0 +1,260 @@
+"""The one experiment runner: models x scenes x training seeds x evaluation seeds.
+
+Every evaluation over many runs goes through :func:`evaluate_grid`: ``avgcn eval`` (also with
+``--train-seeds``; ``avgcn.report`` formats what it returns), ``avgcn sweep eval``, the bench's
+Table 2 and the reproduction and KDE scripts. It builds each predictor once (a model spec on a
+scene's fold with one training seed), evaluates it with every evaluation seed
+(``avgcn.evaluate.evaluate``) and returns a :class:`GridReport`: the :class:`SeedResult` of every
+evaluation, grouped in :class:`Cell` s, with the statistics every caller needs — the mean over
+evaluation seeds (and its std, ddof 0), the unweighted mean over scenes, :class:`SeedStats` over
+training seeds (ddof 1) and :class:`PairedDifference` s between two models trained with the same
+seeds (``avgcn.seedstats``).
+
+Training seeds follow the checkpoint layout: ROOT/SCENE-VARIANT.pt is seed 0, ROOT/seedN/... seed
+N, ROOT the spec's ``checkpoint`` option (else the package's). Models without training seeds (cv,
+Social-GAN, Social-STGCNN) are evaluated once, with training seed None.
+"""
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Collection, Mapping, Sequence
+from contextlib import nullcontext
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from avgcn.checkpoint import PACKAGE_CHECKPOINTS, seed_root
+from avgcn.config import EVAL_BATCH_WINDOWS, NUM_SAMPLES
+from avgcn.data import Windows, load_split
+from avgcn.evaluate import SceneResult, evaluate
+from avgcn.predictors import ModelError, Predictor, make_predictor
+from avgcn.progress import Progress
+from avgcn.seedstats import PairedDifference, SeedStats
+
+AVERAGE = "average"  # the place that stands for the unweighted mean over the grid's scenes
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A model and its options, as ``make_predictor(name, scene, **options)`` takes them."""
+
+    name: str
+    options: Mapping[str, object] = field(default_factory=dict)
+
+    def with_options(self, **changes: object) -> Spec:
+        return Spec(self.name, {**self.options, **changes})
+
+
+def is_trained_model(name: str) -> bool:
+    """Whether model ``name`` is trained AVGCN checkpoints (those that have training seeds)."""
+    return name == "avgcn" or name.startswith("avgcn:")
+
+
+def checkpoint_root(spec: Spec) -> Path:
+    """The folder of a trained spec's training seeds."""
+    return Path(spec.options.get("checkpoint") or PACKAGE_CHECKPOINTS)
+
+
+def check_train_seeds(spec: Spec, train_seeds: Sequence[int]) -> Path:
+    """The checkpoint root of ``spec``, once it and the folder of every training seed exist."""
+    root = checkpoint_root(spec)
+    if not root.is_dir():
+        raise ModelError(f"{root}: --train-seeds needs a checkpoint folder (ROOT/SCENE-VARIANT.pt, ROOT/seedN/...)")
+    for s in train_seeds:
+        if not seed_root(root, s).is_dir():
+            raise ModelError(f"{seed_root(root, s)}: no checkpoints of training seed {s}")
+    return root
+
+
+def build_predictor(spec: Spec, scene: str) -> Predictor:
+    """The default builder: the registry's predictor of ``spec`` for the fold of ``scene``."""
+    return make_predictor(spec.name, scene, **spec.options)
+
+
+# ----------------------------------------------------------------------------- statistics of dicts
+
+
+def mean_std(runs: list[dict]) -> dict:
+    """Merge per-seed result dicts: floats -> mean plus ``<key>_std`` (over seeds, ddof=0);
+    other values (counts, labels, nested dicts recursively) are taken from the first run."""
+    out: dict = {}
+    for key, first in runs[0].items():
+        values = [r[key] for r in runs]
+        if isinstance(first, dict):
+            out[key] = mean_std(values)
+        elif isinstance(first, float):
+            out[key] = float(np.mean(values))
+            out[f"{key}_std"] = float(np.std(values))
+        else:
+            out[key] = first
+    return out
+
+
+def scene_mean(entries: list[dict]) -> dict:
+    """The unweighted mean over scenes of every float figure present in all of them (nested dicts too)."""
+    out: dict = {}
+    for key, first in entries[0].items():
+        if key in ("meta", "paper") or not all(key in e for e in entries):
+            continue
+        if isinstance(first, dict):
+            if sub := scene_mean([e[key] for e in entries]):
+                out[key] = sub
+        elif isinstance(first, float):
+            out[key] = float(np.mean([e[key] for e in entries]))
+    return out
+
+
+def lookup(figures: dict, figure: str) -> float:
+    """``figures["per_pedestrian"]["ade"]`` for ``figure`` "per_pedestrian.ade"."""
+    for part in figure.split("."):
+        figures = figures[part]
+    return figures
+
+
+# ----------------------------------------------------------------------------- results
+
+
+@dataclass(frozen=True)
+class SeedResult:
+    """One evaluation: spec ``spec`` (its index in the grid) on ``scene`` with one training and one
+    evaluation seed."""
+
+    spec: int
+    scene: str
+    train_seed: int | None
+    eval_seed: int
+    result: SceneResult
+    seconds: float  # the evaluation's wall time (building the predictor not included)
+
+
+@dataclass
+class Cell:
+    """One predictor (a spec on a scene's fold with one training seed) and its evaluations."""
+
+    spec: int
+    scene: str
+    train_seed: int | None
+    name: str  # the predictor's ``name``
+    label: str  # its ``label`` attribute, else its ``name``
+    meta: dict | None  # the predictor's ``meta`` (checkpoint, training config, ...), if it has one
+    runs: list[SeedResult] = field(default_factory=list)  # one per evaluation seed, in the grid's order
+
+    def figures(self) -> dict:
+        """Every figure of ``SceneResult.as_dict``, the mean over evaluation seeds, with ``<key>_std`` (ddof 0)."""
+        return mean_std([r.result.as_dict() for r in self.runs])
+
+    @property
+    def health(self) -> dict | None:
+        """Attention health of the test split: the first evaluation's that has one."""
+        return next((r.result.health for r in self.runs if r.result.health is not None), None)
+
+    @property
+    def seconds(self) -> float:
+        return sum(r.seconds for r in self.runs)
+
+
+@dataclass
+class GridReport:
+    """What :func:`evaluate_grid` measured, with the statistics over seeds and scenes."""
+
+    specs: list[Spec]
+    scenes: list[str]
+    eval_seeds: list[int]
+    train_seeds: list[int] | None
+    samples: int
+    metrics: tuple[str, ...]
+    kde_samples: int | None
+    cells: list[Cell]
+
+    def cell(self, spec: int, scene: str, train_seed: int | None = None) -> Cell | None:
+        return next((c for c in self.cells if (c.spec, c.scene, c.train_seed) == (spec, scene, train_seed)), None)
+
+    def label(self, spec: int) -> str:
+        return next(c.label for c in self.cells if c.spec == spec)
+
+    def evaluated(self) -> list[int]:
+        """The indices of the specs that have an evaluation, in order."""
+        return sorted({c.spec for c in self.cells})
+
+    def seeds_of(self, spec: int, scene: str | None = None) -> list[int | None]:
+        """The training seeds evaluated for ``spec`` (on ``scene``; on every scene of the grid if None)."""
+        scenes = [scene] if scene is not None else self.scenes
+        have = [{c.train_seed for c in self.cells if c.spec == spec and c.scene == s} for s in scenes]
+        common = set.intersection(*have) if have else set()
+        return sorted(common, key=lambda s: -1 if s is None else s)
+
+    def figures(self, spec: int, place: str, train_seed: int | None = None) -> dict:
+        """The mean over evaluation seeds of every figure at ``place``: a scene, or ``AVERAGE`` (each
+        evaluation seed's unweighted mean over the grid's scenes, then the mean over evaluation seeds)."""
+        if place != AVERAGE:
+            return self.cell(spec, place, train_seed).figures()
+        cells = [self.cell(spec, s, train_seed) for s in self.scenes]
+        return mean_std([scene_mean([c.runs[i].result.as_dict() for c in cells]) for i in range(len(self.eval_seeds))])
+
+    def value(self, spec: int, place: str, figure: str, train_seed: int | None = None) -> float:
+        """One figure (``ade``, ``per_pedestrian.fde``, ``miss_rate.per_window``...), mean over evaluation seeds."""
+        return lookup(self.figures(spec, place, train_seed), figure)
+
+    def per_train_seed(self, spec: int, place: str, figure: str) -> dict[int, float]:
+        """``{training seed: value}`` of one figure over the training seeds evaluated at ``place``."""
+        seeds = self.seeds_of(spec, None if place == AVERAGE else place)
+        return {s: self.value(spec, place, figure, s) for s in seeds}
+
+    def over_train_seeds(self, spec: int, place: str, figure: str) -> SeedStats:
+        """Mean ± std (ddof 1) over training seeds of one figure."""
+        return SeedStats.of(self.per_train_seed(spec, place, figure))
+
+    def paired(self, a: int, b: int, place: str, figure: str) -> PairedDifference | None:
+        """Seed-by-seed ``a - b`` of one figure over the training seeds both specs have (None: none)."""
+        return PairedDifference.between(self.per_train_seed(a, place, figure), self.per_train_seed(b, place, figure))
+
+
+def evaluate_grid(specs: Sequence[Spec], scenes: Sequence[str], data_dir: str | Path | None = None,
+                  eval_seeds: Sequence[int] = (0,), train_seeds: Sequence[int] | None = None, *,
+                  samples: int = NUM_SAMPLES, metrics: Sequence[str] = (), kde_samples: int | None = None,
+                  batch_size: int = EVAL_BATCH_WINDOWS, only: Collection[tuple[int, str, int | None]] | None = None,
+                  build: Callable[[Spec, str], Predictor] = build_predictor,
+                  load: Callable[[str], Windows] | None = None, progress: str | None = None) -> GridReport:
+    """Evaluate every spec on the test split of every scene, with each evaluation seed.
+
+    ``train_seeds``: the training seeds of the trained specs (``is_trained_model``), each the
+    spec with ``checkpoint`` = ROOT/seedN (see the module doc); the other specs are evaluated
+    once (training seed None). ``only``: the (spec index, scene, training seed) to evaluate, when
+    not all of them (e.g. a sweep's finished trials). ``build`` makes a spec's predictor (default
+    :func:`build_predictor`), ``load`` a scene's windows (default its test split in ``data_dir``).
+    ``progress``: the label of a progress bar on stderr (None: no bar).
+    """
+    load = load or (lambda scene: load_split(data_dir, scene, "test"))
+    plan: list[tuple[int, Spec, str, int | None]] = []  # (index, spec of this training seed, scene, seed)
+    roots: dict[int, Path] = {}
+    for scene in scenes:
+        for i, spec in enumerate(specs):
+            if train_seeds is None or not is_trained_model(spec.name):
+                todo = [(spec, None)]
+            else:
+                wanted = [s for s in train_seeds if only is None or (i, scene, s) in only]
+                if i not in roots and wanted:
+                    roots[i] = check_train_seeds(spec, wanted if only is not None else train_seeds)
+                todo = [(spec.with_options(checkpoint=seed_root(roots[i], s)), s) for s in wanted]
+            plan += [(i, s_spec, scene, s) for s_spec, s in todo if only is None or (i, scene, s) in only]
+    cells: list[Cell] = []
+    windows: dict[str, Windows] = {}
+    with Progress(len(plan) * len(eval_seeds), progress) if progress else nullcontext() as bar:
+        for i, spec, scene, train_seed in plan:
+            if scene not in windows:
+                windows = {scene: load(scene)}  # the plan is scene by scene: one split in memory
+            predictor = build(spec, scene)
+            meta = getattr(predictor, "meta", None)
+            cell = Cell(i, scene, train_seed, predictor.name, getattr(predictor, "label", None) or predictor.name,
+                        None if meta is None else dict(meta))
+            for seed in eval_seeds:
+                t0 = time.perf_counter()
+                res = evaluate(predictor, windows[scene], scene, num_samples=samples, seed=seed, batch_size=batch_size,
+                               metrics=metrics, kde_samples=kde_samples)
+                cell.runs.append(SeedResult(i, scene, train_seed, seed, res, time.perf_counter() - t0))
+                if bar is not None:
+                    bar.update(1, model=cell.label, scene=scene, seed=seed, ade=res.best.ade)
+            cells.append(cell)
+    return GridReport(list(specs), list(scenes), list(eval_seeds), None if train_seeds is None else list(train_seeds),
+                      samples, tuple(metrics), kde_samples, cells)
