@@ -48,10 +48,10 @@ import torch
 from avgcn.checkpoint import save_checkpoint
 from avgcn.config import ATTENTION_VARIANTS, EVAL_BATCH_WINDOWS, NUM_SAMPLES, SCENES, VARIANTS
 from avgcn.data import iter_batches, load_split
-from avgcn.runner import Spec, evaluate_grid
+from avgcn.runner import evaluate_grid
 from avgcn.models.attention import AttentionNet
 from avgcn.models.predictor import AvgcnPredictor, GCNPredictor, PredictorConfig
-from avgcn.predictors import ModelError
+from avgcn.predictors import ModelError, ModelSpec
 from avgcn.models.sgan import SGAN_SETS, sgan_predictor
 
 PARTS = ("parameters", "inference", "table2", "training", "recording", "memory")
@@ -215,11 +215,11 @@ def table2(data_dir: Path, samples: int = NUM_SAMPLES, every: int = 1) -> dict:
         windows = load_split(data_dir, scene, "test")
         return windows.subset(np.arange(0, windows.num_windows, every)) if every > 1 else windows
 
-    def build(spec: Spec, scene: str) -> AvgcnPredictor:
+    def build(spec: ModelSpec, scene: str) -> AvgcnPredictor:
         predictor, sources[scene] = avgcn_predictor(scene)
         return predictor
 
-    grid = evaluate_grid([Spec("avgcn")], SCENES, samples=samples, build=build, load=load)
+    grid = evaluate_grid([ModelSpec("avgcn")], SCENES, samples=samples, build=build, load=load)
     return {scene: {"ade": grid.value(0, scene, "ade"), "fde": grid.value(0, scene, "fde"), "source": sources[scene]}
             for scene in SCENES}
 

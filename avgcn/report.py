@@ -12,11 +12,13 @@ from pathlib import Path
 import numpy as np
 
 from avgcn.checkpoint import seed_root
-from avgcn.config import COLLISION_DISTANCE, DATA_ENV, KDE_LOG_PDF_MIN, MISS_DISTANCE, PRED_LEN, SCENES, SPLITS
-from avgcn.data import DataError, check_scene, load_split, missing_splits
-from avgcn.predictors import EXTRA_OPTIONS, ModelError, expand_models, make_predictor
+from avgcn import plausibility
+from avgcn.config import (COLLISION_DISTANCE, DATA_ENV, DT, KDE_LOG_PDF_MIN, MISS_DISTANCE, PLAUSIBLE_MEDIAN_SPEED,
+                          PLAUSIBLE_P90_SPEED, PRED_LEN, SCENES, SPLITS)
+from avgcn.data import DataError, check_scene, load_split, missing_splits, split_plausibility
+from avgcn.predictors import ModelError, ModelSpec, expand_specs, make_predictor
 from avgcn.reference import PAPER, STGCNN_OFFICIAL
-from avgcn.runner import AVERAGE, GridReport, Spec, check_train_seeds, evaluate_grid, is_trained_model
+from avgcn.runner import AVERAGE, GridReport, check_train_seeds, checkpoint_root, evaluate_grid, is_trained_model
 from avgcn.seedstats import seed_stats
 from avgcn.release import IDENTICAL, compare_with_release, release_differences, unterminated
 
@@ -53,11 +55,12 @@ def parse_seeds(value: str) -> list[int]:
     return [int(n) for n in names]
 
 
-def parse_options(items: Iterable[str], valid: Sequence[str] = EXTRA_OPTIONS) -> dict[str, object]:
+def parse_options(items: Iterable[str], valid: Sequence[str] | None = None) -> dict[str, object]:
     """``["sgan_set=sgan-p-models", "x=0.5"]`` -> ``{"sgan_set": "sgan-p-models", "x": 0.5}``.
 
     Values are read as JSON literals where they parse (numbers, true/false, null), else kept as
-    strings; dashes in keys become underscores. A key not in ``valid`` is an error listing them.
+    strings; dashes in keys become underscores. A key not in ``valid`` (when given) is an error
+    listing them; which model takes which key is checked by ``avgcn.predictors.model_specs``.
     """
     options: dict[str, object] = {}
     for item in items:
@@ -69,7 +72,7 @@ def parse_options(items: Iterable[str], valid: Sequence[str] = EXTRA_OPTIONS) ->
         except ValueError:
             value = raw
         key = key.strip().replace("-", "_")
-        if key not in valid:
+        if valid is not None and key not in valid:
             raise ModelError(f"unknown model option {key!r} in -o {item}; valid keys: {', '.join(valid)}")
         options[key] = value
     return options
@@ -91,8 +94,8 @@ def text_table(headers: Sequence[str], rows: Iterable[Sequence[object]], left: i
 # ----------------------------------------------------------------------------- evaluation
 
 
-def check_inputs(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path, options: dict) -> list[str]:
-    """The model list expanded (see ``expand_models``), once every input is there: the test splits
+def check_inputs(specs: Sequence[ModelSpec], scenes: Sequence[str], data_dir: str | Path) -> list[ModelSpec]:
+    """The model list expanded (see ``expand_specs``), once every input is there: the test splits
     of ``scenes`` and each model's checkpoints (of the first scene's fold). What is missing is
     reported all at once, in one line, each with how to get it."""
     problems: list[ValueError] = []
@@ -103,13 +106,13 @@ def check_inputs(models: Sequence[str], scenes: Sequence[str], data_dir: str | P
             f"`avgcn data download`, or point --data (or ${DATA_ENV}, or `avgcn data use DIR`) at a copy in the "
             "Social-GAN layout"))
     try:
-        expanded = expand_models(list(models), **options)
+        expanded = expand_specs(specs)
     except ModelError as e:
         problems.append(e)
-        expanded = [m for m in models if m != "sgan"]
-    for model in expanded:
+        expanded = [s for s in specs if s.name != "sgan"]
+    for spec in expanded:
         try:
-            make_predictor(model, scenes[0], **options)
+            make_predictor(spec, scenes[0])
         except (ModelError, DataError) as e:
             problems.append(e)
     if len(problems) == 1:
@@ -120,19 +123,18 @@ def check_inputs(models: Sequence[str], scenes: Sequence[str], data_dir: str | P
     return expanded
 
 
-def _build(spec: Spec, scene: str):
-    return make_predictor(spec.name, scene, **spec.options)
+def _build(spec: ModelSpec, scene: str):
+    return make_predictor(spec, scene)  # looked up at call time: tests put another registry in its place
 
 
-def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
-             samples: int, seeds: Sequence[int], options: dict | None = None,
-             progress: bool = False, metrics: Sequence[str] = (), kde_samples: int | None = None) -> dict:
+def run_eval(models: Sequence[ModelSpec | str], scenes: Sequence[str], data_dir: str | Path,
+             samples: int, seeds: Sequence[int], progress: bool = False, metrics: Sequence[str] = (),
+             kde_samples: int | None = None) -> dict:
     """Evaluate every model on the test split of every scene (``avgcn.runner.evaluate_grid``);
     returns the JSON document of :func:`eval_document`."""
-    options = dict(options or {})
-    models = check_inputs(models, scenes, data_dir, options)  # 'sgan' -> each checkpoint set
-    grid = evaluate_grid([Spec(m, options) for m in models], scenes, data_dir, seeds, samples=samples,
-                         metrics=metrics, kde_samples=kde_samples, build=_build, progress="eval" if progress else None)
+    specs = check_inputs([ModelSpec(m) if isinstance(m, str) else m for m in models], scenes, data_dir)  # sgan: each set
+    grid = evaluate_grid(specs, scenes, data_dir, seeds, samples=samples, metrics=metrics, kde_samples=kde_samples,
+                         build=_build, progress="eval" if progress else None)
     return eval_document(grid, data_dir)
 
 
@@ -179,6 +181,7 @@ def eval_document(grid: GridReport, data_dir: str | Path, train_seed: int | None
     return {"protocol": PROTOCOL, "per_pedestrian_protocol": PEDESTRIAN_PROTOCOL, "samples": samples,
             "seeds": list(grid.eval_seeds), "data": str(data_dir),
             "data_matches_release": not release_differences(data_dir, scenes, ("test",)),
+            "implausible_data": [line for scene in scenes for line in grid.implausible.get(scene, ())],
             "scenes": list(scenes), "metrics": metrics,
             "kde_samples": grid.kde_samples or samples if "kde" in metrics else None, "results": results}
 
@@ -186,11 +189,10 @@ def eval_document(grid: GridReport, data_dir: str | Path, train_seed: int | None
 PAIRS = (("agcn", "gcn"), ("avgcn", "vgcn"))  # the paper's claims: attention helps, with and without the field
 
 
-def run_train_seeds_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path, samples: int,
-                         seeds: Sequence[int], train_seeds: Sequence[int], options: dict | None = None,
-                         progress: bool = False) -> dict:
+def run_train_seeds_eval(models: Sequence[ModelSpec], scenes: Sequence[str], data_dir: str | Path, samples: int,
+                         seeds: Sequence[int], train_seeds: Sequence[int], progress: bool = False) -> dict:
     """Evaluate the AVGCN checkpoints of each training seed (layout: ROOT/SCENE-VARIANT.pt is seed 0,
-    ROOT/seedN/SCENE-VARIANT.pt seed N; ROOT is the ``checkpoint`` option, else the package's).
+    ROOT/seedN/SCENE-VARIANT.pt seed N; ROOT is the avgcn specs' ``checkpoint`` option, else the package's).
 
     Returns ``{"protocol", "samples", "seeds", "train_seeds", "checkpoints", "scenes", "results":
     {label: {scene | "average": {"ade": stats, "fde": stats}}}, "paired": {"agcn-gcn" | "avgcn-vgcn":
@@ -200,19 +202,23 @@ def run_train_seeds_eval(models: Sequence[str], scenes: Sequence[str], data_dir:
     scenes taken per training seed first; diffs as :class:`avgcn.seedstats.PairedDifference` (a - b per
     seed). Other models (cv, sgan) have no training seed and are evaluated once into ``baselines``.
     """
-    options = dict(options or {})
     trained = [m for m in models if is_trained_model(m)]
     if not trained:
         raise ModelError("--train-seeds needs a trained model (avgcn); cv and sgan have no training seeds")
-    root = check_train_seeds(Spec("avgcn", options), train_seeds)  # every folder before any evaluation
+    roots = {str(checkpoint_root(m)) for m in trained}
+    if len(roots) > 1:
+        raise ModelError(f"--train-seeds: one checkpoint folder for every avgcn model, not {', '.join(sorted(roots))}")
+    root = check_train_seeds(trained[0], train_seeds)  # every folder before any evaluation
     for s in train_seeds:
-        trained_names = check_inputs(trained, scenes, data_dir, {**options, "checkpoint": seed_root(root, s)})
+        trained = check_inputs([m.with_options(checkpoint=seed_root(root, s)) for m in models if is_trained_model(m)],
+                               scenes, data_dir)
+    trained = [m.with_options(checkpoint=root) for m in trained]  # the runner puts each seed's folder in its place
     others = [m for m in models if not is_trained_model(m)]
-    other_names = check_inputs(others, scenes, data_dir, options) if others else []
-    specs = [Spec(m, options) for m in [*trained_names, *other_names]]
+    others = check_inputs(others, scenes, data_dir) if others else []
+    specs = [*trained, *others]
     grid = evaluate_grid(specs, scenes, data_dir, seeds, train_seeds, samples=samples, build=_build,
                          progress="eval" if progress else None)
-    trained_ix, other_ix = list(range(len(trained_names))), list(range(len(trained_names), len(specs)))
+    trained_ix, other_ix = list(range(len(trained))), list(range(len(trained), len(specs)))
     per_seed = {s: eval_document(grid, data_dir, s, trained_ix) for s in train_seeds}
     baselines = eval_document(grid, data_dir, None, other_ix)["results"] if others else {}
     index = {grid.label(i): i for i in trained_ix}
@@ -383,6 +389,7 @@ def eval_table(report: dict, protocol: str = "window") -> str:
                            f"(Social-STGCNN / Trajectron++ protocol), {seed_txt}", columns))
     parts += _metric_tables(report, labels, table, pair)
     notes = [note for m in labels if (note := model_note(m, results[m]))]
+    notes += [f"IMPLAUSIBLE DATA used (--force-data): {line}" for line in report.get("implausible_data", ())]
     return "\n\n".join(parts) + ("\n" + "\n".join(notes) if notes else "")
 
 
@@ -474,11 +481,25 @@ def check_data(data_dir: str | Path) -> tuple[str, list[str], bool]:
         errors.append(f"{Path(data_dir) / key}: ends without a newline: probably cut short (a last line cut "
                       "in the middle of a number still parses)")
         status[key] += ", ends without a newline"
+    figures: dict[str, str] = {}  # file name -> its plausibility figures (files repeat across folds)
+    for scene in SCENES:
+        for split in SPLITS:
+            try:
+                for name, p in split_plausibility(data_dir, scene, split).items():
+                    found = plausibility.problems(p)
+                    figures.setdefault(name, plausibility.describe(p) + (f"  IMPLAUSIBLE: {'; '.join(found)}"
+                                                                         if found else ""))
+            except DataError:
+                pass  # unreadable: already an error above
     counts: dict[str, int] = {}
     for s in status.values():
         counts[s] = counts.get(s, 0) + 1
     width = max(len(k) for k in status)
     lines = ["", text_table(["fold", "split", "files", "windows", "pedestrians", "largest"], rows, left=2), "",
              *(f"{k.ljust(width)}  {v}" for k, v in status.items()), "",
+             f"plausibility (speeds per step of {DT:g} s; expected for walking crowds in metres at 2.5 Hz: median "
+             f"{PLAUSIBLE_MEDIAN_SPEED[0]:g}-{PLAUSIBLE_MEDIAN_SPEED[1]:g} m/s, p90 {PLAUSIBLE_P90_SPEED[0]:g}-"
+             f"{PLAUSIBLE_P90_SPEED[1]:g} m/s):",
+             *(f"  {name.ljust(max(map(len, figures)))}  {line}" for name, line in sorted(figures.items())), "",
              "files: " + ", ".join(f"{n} {s}" for s, n in counts.items())]
     return "\n".join(lines), errors, all(s == IDENTICAL for s in status.values())

@@ -17,7 +17,7 @@ Social-GAN, Social-STGCNN) are evaluated once, with training seed None.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Collection, Mapping, Sequence
+from collections.abc import Callable, Collection, Sequence
 from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,22 +28,11 @@ from avgcn.checkpoint import PACKAGE_CHECKPOINTS, seed_root
 from avgcn.config import EVAL_BATCH_WINDOWS, NUM_SAMPLES
 from avgcn.data import Windows, load_split
 from avgcn.evaluate import SceneResult, evaluate
-from avgcn.predictors import ModelError, Predictor, make_predictor
+from avgcn.predictors import ModelError, ModelSpec, Predictor, make_predictor
 from avgcn.progress import Progress
 from avgcn.seedstats import PairedDifference, SeedStats
 
 AVERAGE = "average"  # the place that stands for the unweighted mean over the grid's scenes
-
-
-@dataclass(frozen=True)
-class Spec:
-    """A model and its options, as ``make_predictor(name, scene, **options)`` takes them."""
-
-    name: str
-    options: Mapping[str, object] = field(default_factory=dict)
-
-    def with_options(self, **changes: object) -> Spec:
-        return Spec(self.name, {**self.options, **changes})
 
 
 def is_trained_model(name: str) -> bool:
@@ -51,12 +40,12 @@ def is_trained_model(name: str) -> bool:
     return name == "avgcn" or name.startswith("avgcn:")
 
 
-def checkpoint_root(spec: Spec) -> Path:
+def checkpoint_root(spec: ModelSpec) -> Path:
     """The folder of a trained spec's training seeds."""
     return Path(spec.options.get("checkpoint") or PACKAGE_CHECKPOINTS)
 
 
-def check_train_seeds(spec: Spec, train_seeds: Sequence[int]) -> Path:
+def check_train_seeds(spec: ModelSpec, train_seeds: Sequence[int]) -> Path:
     """The checkpoint root of ``spec``, once it and the folder of every training seed exist."""
     root = checkpoint_root(spec)
     if not root.is_dir():
@@ -65,11 +54,6 @@ def check_train_seeds(spec: Spec, train_seeds: Sequence[int]) -> Path:
         if not seed_root(root, s).is_dir():
             raise ModelError(f"{seed_root(root, s)}: no checkpoints of training seed {s}")
     return root
-
-
-def build_predictor(spec: Spec, scene: str) -> Predictor:
-    """The default builder: the registry's predictor of ``spec`` for the fold of ``scene``."""
-    return make_predictor(spec.name, scene, **spec.options)
 
 
 # ----------------------------------------------------------------------------- statistics of dicts
@@ -158,7 +142,7 @@ class Cell:
 class GridReport:
     """What :func:`evaluate_grid` measured, with the statistics over seeds and scenes."""
 
-    specs: list[Spec]
+    specs: list[ModelSpec]
     scenes: list[str]
     eval_seeds: list[int]
     train_seeds: list[int] | None
@@ -166,6 +150,7 @@ class GridReport:
     metrics: tuple[str, ...]
     kde_samples: int | None
     cells: list[Cell]
+    implausible: dict[str, list[str]] = field(default_factory=dict)  # scene -> its test files used although implausible
 
     def cell(self, spec: int, scene: str, train_seed: int | None = None) -> Cell | None:
         return next((c for c in self.cells if (c.spec, c.scene, c.train_seed) == (spec, scene, train_seed)), None)
@@ -210,11 +195,11 @@ class GridReport:
         return PairedDifference.between(self.per_train_seed(a, place, figure), self.per_train_seed(b, place, figure))
 
 
-def evaluate_grid(specs: Sequence[Spec], scenes: Sequence[str], data_dir: str | Path | None = None,
+def evaluate_grid(specs: Sequence[ModelSpec], scenes: Sequence[str], data_dir: str | Path | None = None,
                   eval_seeds: Sequence[int] = (0,), train_seeds: Sequence[int] | None = None, *,
                   samples: int = NUM_SAMPLES, metrics: Sequence[str] = (), kde_samples: int | None = None,
                   batch_size: int = EVAL_BATCH_WINDOWS, only: Collection[tuple[int, str, int | None]] | None = None,
-                  build: Callable[[Spec, str], Predictor] = build_predictor,
+                  build: Callable[[ModelSpec, str], Predictor] = make_predictor,
                   load: Callable[[str], Windows] | None = None, progress: str | None = None) -> GridReport:
     """Evaluate every spec on the test split of every scene, with each evaluation seed.
 
@@ -222,11 +207,11 @@ def evaluate_grid(specs: Sequence[Spec], scenes: Sequence[str], data_dir: str | 
     spec with ``checkpoint`` = ROOT/seedN (see the module doc); the other specs are evaluated
     once (training seed None). ``only``: the (spec index, scene, training seed) to evaluate, when
     not all of them (e.g. a sweep's finished trials). ``build`` makes a spec's predictor (default
-    :func:`build_predictor`), ``load`` a scene's windows (default its test split in ``data_dir``).
+    ``avgcn.predictors.make_predictor``), ``load`` a scene's windows (default its test split in ``data_dir``).
     ``progress``: the label of a progress bar on stderr (None: no bar).
     """
     load = load or (lambda scene: load_split(data_dir, scene, "test"))
-    plan: list[tuple[int, Spec, str, int | None]] = []  # (index, spec of this training seed, scene, seed)
+    plan: list[tuple[int, ModelSpec, str, int | None]] = []  # (index, spec of this training seed, scene, seed)
     roots: dict[int, Path] = {}
     for scene in scenes:
         for i, spec in enumerate(specs):
@@ -240,10 +225,12 @@ def evaluate_grid(specs: Sequence[Spec], scenes: Sequence[str], data_dir: str | 
             plan += [(i, s_spec, scene, s) for s_spec, s in todo if only is None or (i, scene, s) in only]
     cells: list[Cell] = []
     windows: dict[str, Windows] = {}
+    implausible: dict[str, list[str]] = {}
     with Progress(len(plan) * len(eval_seeds), progress) if progress else nullcontext() as bar:
         for i, spec, scene, train_seed in plan:
             if scene not in windows:
                 windows = {scene: load(scene)}  # the plan is scene by scene: one split in memory
+                implausible[scene] = list(windows[scene].implausible)
             predictor = build(spec, scene)
             meta = getattr(predictor, "meta", None)
             cell = Cell(i, scene, train_seed, predictor.name, getattr(predictor, "label", None) or predictor.name,
@@ -257,4 +244,4 @@ def evaluate_grid(specs: Sequence[Spec], scenes: Sequence[str], data_dir: str | 
                     bar.update(1, model=cell.label, scene=scene, seed=seed, ade=res.best.ade)
             cells.append(cell)
     return GridReport(list(specs), list(scenes), list(eval_seeds), None if train_seeds is None else list(train_seeds),
-                      samples, tuple(metrics), kde_samples, cells)
+                      samples, tuple(metrics), kde_samples, cells, implausible)

@@ -746,8 +746,8 @@ def sweep_eval(out_dir: str | Path, data_dir: str | Path, samples: int = NUM_SAM
                progress: bool = False) -> dict:
     """Evaluate every finished predictor of the folder on its fold's test split (best-of-``samples``,
     both protocols) and summarise per combination x scene x variant over training seeds."""
-    from avgcn.predictors import ModelError
-    from avgcn.runner import Spec, evaluate_grid
+    from avgcn.predictors import ModelError, ModelSpec
+    from avgcn.runner import evaluate_grid
 
     out_dir = Path(out_dir)
     trials = [t for t in (_trial_from(d) for d in read_manifest(out_dir)["trials"]) if t.kind == "predictor"]
@@ -756,7 +756,7 @@ def sweep_eval(out_dir: str | Path, data_dir: str | Path, samples: int = NUM_SAM
         raise SweepError(f"{out_dir}: no finished predictor to evaluate (see `avgcn sweep status {out_dir}`)")
     # one spec per combination and variant, its training seeds in the combination's folder
     keys = list(dict.fromkeys((t.combo, t.variant) for t in finished))
-    specs = [Spec(f"avgcn:{variant}", {"checkpoint": str(out_dir / combo)}) for combo, variant in keys]
+    specs = [ModelSpec(f"avgcn:{variant}", {"checkpoint": str(out_dir / combo)}) for combo, variant in keys]
     only = {(keys.index((t.combo, t.variant)), t.scene, t.seed) for t in finished}
     scenes = list(dict.fromkeys(t.scene for t in finished))
     seeds = sorted({t.seed for t in finished})

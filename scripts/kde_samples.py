@@ -15,16 +15,16 @@ import torch
 
 from avgcn.config import EVAL_BATCH_WINDOWS, NUM_SAMPLES
 from avgcn.data import resolve_data_dir
-from avgcn.predictors import expand_models
+from avgcn.predictors import expand_specs, model_specs
 from avgcn.results import write_result
-from avgcn.runner import Spec, evaluate_grid
+from avgcn.runner import evaluate_grid
 
 SAMPLES = (20, 100, 500, 2000)
 
 
 def measure(models: list[str], scenes: list[str], data_dir: Path, samples: list[int], options: dict) -> dict:
     """{label: {scene: {M: KDE-NLL}}} and the seconds each took."""
-    specs = [Spec(m, options) for m in expand_models(models, **options)]
+    specs = expand_specs(model_specs(models, options))
     grids = {m: evaluate_grid(specs, scenes, data_dir, metrics=("kde",), kde_samples=m,
                               batch_size=max(1, EVAL_BATCH_WINDOWS * NUM_SAMPLES // m))  # the 20-sample run's memory
              for m in samples}

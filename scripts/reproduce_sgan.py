@@ -18,15 +18,16 @@ import torch
 from avgcn.config import NUM_SAMPLES, SCENES
 from avgcn.data import resolve_data_dir
 from avgcn.models.sgan import MODEL_ZOO, REPRODUCTION_TOLERANCE, SGAN_SETS
+from avgcn.predictors import ModelSpec
 from avgcn.results import write_result
-from avgcn.runner import Spec, evaluate_grid
+from avgcn.runner import evaluate_grid
 
 
 def reproduce(sgan_dir: str | None, data_dir: Path, seeds: list[int], scenes: list[str],
               samples: int = NUM_SAMPLES) -> dict:
     """The reproduction document: per set, per scene, the runs, their mean/std and the verdict."""
     tol_ade, tol_fde = REPRODUCTION_TOLERANCE
-    grid = evaluate_grid([Spec(name, {"sgan_dir": sgan_dir}) for name in SGAN_SETS], scenes, data_dir, seeds,
+    grid = evaluate_grid([ModelSpec(name, {"sgan_dir": sgan_dir}) for name in SGAN_SETS], scenes, data_dir, seeds,
                          samples=samples)
     results: dict = {name: {} for name in SGAN_SETS}
     for scene in scenes:

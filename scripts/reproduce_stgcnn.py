@@ -20,16 +20,17 @@ import torch
 
 from avgcn.config import NUM_SAMPLES, REPRODUCTION_TOLERANCE, SCENES
 from avgcn.data import resolve_data_dir
+from avgcn.predictors import ModelSpec
 from avgcn.reference import STGCNN_OFFICIAL, STGCNN_PAPER
 from avgcn.results import write_result
-from avgcn.runner import Spec, evaluate_grid
+from avgcn.runner import evaluate_grid
 
 
 def reproduce(stgcnn_dir: str | None, data_dir: Path, seeds: list[int], scenes: list[str],
               samples: int = NUM_SAMPLES) -> dict:
     """The reproduction document: per scene, the runs, their mean/std and the verdict."""
     tol_ade, tol_fde = REPRODUCTION_TOLERANCE
-    grid = evaluate_grid([Spec("stgcnn", {"stgcnn_dir": stgcnn_dir})], scenes, data_dir, seeds, samples=samples)
+    grid = evaluate_grid([ModelSpec("stgcnn", {"stgcnn_dir": stgcnn_dir})], scenes, data_dir, seeds, samples=samples)
     results: dict = {}
     for scene in scenes:
         cell = grid.cell(0, scene)

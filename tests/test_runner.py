@@ -10,8 +10,8 @@ import torch
 
 from avgcn.evaluate import evaluate
 from avgcn.models.baseline import ConstantVelocity
-from avgcn.predictors import ModelError, Prediction
-from avgcn.runner import AVERAGE, Spec, evaluate_grid
+from avgcn.predictors import ModelError, ModelSpec, Prediction
+from avgcn.runner import AVERAGE, evaluate_grid
 from tests.synthetic import random_windows
 
 WINDOWS = {"eth": random_windows([3, 1, 4, 2], seed=1), "hotel": random_windows([2, 5, 1], seed=2)}
@@ -29,7 +29,7 @@ class Noisy(ConstantVelocity):
         return Prediction(samples=mean[None] + noise, mean=mean)
 
 
-def build(spec: Spec, scene: str) -> Noisy:
+def build(spec: ModelSpec, scene: str) -> Noisy:
     return Noisy(float(spec.options["scale"]))
 
 
@@ -39,7 +39,7 @@ def grid(specs, **kw):
 
 
 def test_each_cell_is_evaluate_and_the_average_is_per_seed_first():
-    g = grid([Spec("a", {"scale": 0.1}), Spec("b", {"scale": 0.5})])
+    g = grid([ModelSpec("a", {"scale": 0.1}), ModelSpec("b", {"scale": 0.5})])
     assert [(c.spec, c.scene, c.train_seed) for c in g.cells] == [(0, "eth", None), (1, "eth", None),
                                                                   (0, "hotel", None), (1, "hotel", None)]
     for scene, windows in WINDOWS.items():
@@ -63,8 +63,8 @@ def test_train_seeds_stats_paired_and_holes(tmp_path, monkeypatch):
     def build_seeded(spec, scene):  # the training seed's folder picks the weights (here: a noise scale)
         return Noisy(scale[str(spec.options["checkpoint"])] * (2 if spec.name == "avgcn:gcn" else 1))
 
-    specs = [Spec("avgcn:agcn", {"checkpoint": tmp_path}), Spec("avgcn:gcn", {"checkpoint": tmp_path}),
-             Spec("cv", {"scale": 0.0})]
+    specs = [ModelSpec("avgcn:agcn", {"checkpoint": tmp_path}), ModelSpec("avgcn:gcn", {"checkpoint": tmp_path}),
+             ModelSpec("cv", {"scale": 0.0})]
 
     def built(spec, scene):
         return build(spec, scene) if spec.name == "cv" else build_seeded(spec, scene)
@@ -88,4 +88,4 @@ def test_train_seeds_stats_paired_and_holes(tmp_path, monkeypatch):
         grid(specs, train_seeds=[0, 3], build=built)
     monkeypatch.setattr(runner, "PACKAGE_CHECKPOINTS", tmp_path / "none")
     with pytest.raises(ModelError, match="needs a checkpoint folder"):
-        grid([Spec("avgcn")], train_seeds=[0], build=built)
+        grid([ModelSpec("avgcn")], train_seeds=[0], build=built)
