@@ -35,8 +35,9 @@ from avgcn.seedstats import PairedDifference, SeedStats
 AVERAGE = "average"  # the place that stands for the unweighted mean over the grid's scenes
 
 
-def is_trained_model(name: str) -> bool:
-    """Whether model ``name`` is trained AVGCN checkpoints (those that have training seeds)."""
+def is_trained_model(model: ModelSpec | str) -> bool:
+    """Whether ``model`` names trained AVGCN checkpoints (those that have training seeds)."""
+    name = model if isinstance(model, str) else model.name
     return name == "avgcn" or name.startswith("avgcn:")
 
 

@@ -1,15 +1,10 @@
-"""scripts/attention_grid.py: the job list of the seed grid (order, --keep, --committed), its report."""
+"""avgcn.seedgrid (scripts/attention_grid.py --report): the job list of the seed grid (order, --keep, --committed), its report."""
 from __future__ import annotations
-
-import sys
-from pathlib import Path
 
 import torch
 
+from avgcn import seedgrid as grid
 from avgcn.checkpoint import PACKAGE_CHECKPOINTS
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
-import attention_grid as grid  # noqa: E402
 
 
 def test_jobs_order_keep_and_committed(tmp_path):
