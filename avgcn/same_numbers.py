@@ -37,7 +37,11 @@ def compare_files(before: Path, after: Path, ignore: tuple[str, ...] = ()) -> tu
     if not after.is_file():
         return f"{after.name}: missing", False
     if before.suffix == ".json":
-        n, diffs = differences(json.loads(before.read_text()), json.loads(after.read_text()), ignore=ignore)
+        try:
+            a, b = json.loads(before.read_text()), json.loads(after.read_text())
+        except ValueError as e:
+            return f"{after.name}: not JSON on both sides ({e})", False
+        n, diffs = differences(a, b, ignore=ignore)
         shown = "".join(f"\n  {p}: {a!r} -> {b!r}" for p, a, b in diffs[:20])
         return f"{after.name}: {n} numbers compared, {len(diffs)} differ{shown}", n > 0 and not diffs
     same = before.read_bytes() == after.read_bytes()
