@@ -24,15 +24,70 @@ EVAL_BATCH_WINDOWS = 128  # windows per batch when a model runs over windows (so
 DATA_ENV = "AVGCN_DATA"  # the ETH/UCY folder (beats the user config, loses to --data)
 SGAN_DIR_ENV = "AVGCN_SGAN_DIR"  # the Social-GAN checkpoints folder (beats the user config, loses to --sgan-dir)
 STGCNN_DIR_ENV = "AVGCN_STGCNN_DIR"  # the Social-STGCNN weights folder (loses to --stgcnn-dir)
+TPP_DIR_ENV = "AVGCN_TPP_DIR"  # the Trajectron++ models folder (<scene>_vel/...; loses to --tpp-dir)
+# Trajectron++'s input derivatives: backward differences (leak-free, the default) or np.gradient (as its
+# released weights were trained: the last observed velocity and acceleration use 2 future positions)
+TPP_DERIVATIVES = ("backward", "gradient")
 CACHE_ENV = "AVGCN_CACHE"  # the window cache folder
 CONFIG_ENV = "AVGCN_CONFIG"  # the user config file that `avgcn data use` writes (tests point it at a temp file)
 FORCE_DATA_ENV = "AVGCN_FORCE_DATA"  # "1": implausible data is used anyway (set by --force-data), and said so
 REPRODUCTION_TOLERANCE = (0.03, 0.05)  # ADE, FDE (m): allowed |mean over seeds - published| for released models
+TPP_REPRODUCTION_TOLERANCE = (0.02, 0.04)  # ADE, FDE (m): the same for Trajectron++ (per scene, both derivative modes)
 
 # Metrics beyond ADE/FDE (docs/fair_comparison.md)
 COLLISION_DISTANCE = 0.2  # m: two pedestrians closer than this collide (TrajNet++: two 0.1 m discs)
 MISS_DISTANCE = 2.0  # m: a pedestrian is missed when no sample ends within this of its last true position
 KDE_LOG_PDF_MIN = -20.0  # Trajectron++ clips each step's KDE log-density here
+
+# What the command line offers (plain Python here, so that --help needs no torch)
+PROTOCOLS = ("window", "pedestrian", "both")  # best-of-K tables of `avgcn eval`; the JSON always holds both
+METRICS = ("mean", "miss", "collision", "kde")  # figures `avgcn eval --metrics` adds to ADE/FDE (avgcn.evaluate)
+EXTRA_OPTIONS = ("sgan_set", "sgan_checkpoint", "stgcnn_checkpoint", "tpp_model")  # `avgcn eval --opt KEY=VALUE` keys
+FRAMES = ("world", "canonical")  # coordinate frames a predictor uses (avgcn.models.frame)
+FRAME_RULES = (*FRAMES, "auto")  # what a training may ask for; auto: see avgcn.train.resolve_frame
+
+# recording locations of the files (zara1/zara2/zara03 are one place, univ's files another)
+LOCATIONS: dict[str, tuple[str, ...]] = {
+    "eth": ("biwi_eth",), "hotel": ("biwi_hotel",),
+    "univ": ("students001", "students003", "uni_examples"),
+    "zara": ("crowds_zara01", "crowds_zara02", "crowds_zara03"),
+}
+
+# ----------------------------------------------------------------------------- training recipes (avgcn.train)
+
+RECIPES: dict[str, dict] = {
+    # the paper's recipe as written: Adam 1e-4, 200 epochs, plain L2 + alpha KL
+    "as-written": {"lr": 1e-4, "epochs": 200, "variety_k": 1, "rotate": False, "residual_decoder": False,
+                   "shared_noise": False, "frame": "world"},
+    # the project's default: shorter schedule, best-of-20 variety loss per window (Social-GAN; 20 as
+    # the evaluation's samples), one noise vector per window (so that a window's sample is one joint
+    # future, which the per-window best-of-20 rewards), residual decoder (learns constant velocity in
+    # tens of steps instead of thousands); no rotation (worse on validation, results/recipe_ablation.md);
+    # frame auto: canonical where the test scene is a new place (better on held-out locations,
+    # results/cross_location_selection.md), world where the fold trains on its place (better on the val splits)
+    "fast": {"lr": 1e-3, "epochs": 60, "variety_k": NUM_SAMPLES, "rotate": False, "residual_decoder": True,
+             "shared_noise": True, "frame": "auto"},
+}
+ATTENTION_RECIPES: dict[str, dict] = {
+    # the paper's: learned sigma (log sigma^2 = mean_j q_ij, trained through the KL)
+    "as-written": {"lr": 1e-3, "epochs": 100, "sigma": "learned", "patience": 0},
+    # the project's: sigma chosen on the val splits (docs/attention.md, results/sigma_selection.md), up to
+    # 100 epochs with early stopping on the val loss (the 20 epochs before stopped while still improving)
+    "fast": {"lr": 1e-3, "epochs": 100, "sigma": "bounded:0.5,2", "patience": 10},
+}
+
+
+def describe_recipe(recipe: str) -> str:
+    """One line on a recipe's predictor and attention settings, for --help."""
+    r, a = RECIPES[recipe], ATTENTION_RECIPES[recipe]
+    loss = f"best-of-{r['variety_k']} variety loss" if r["variety_k"] > 1 else "plain L2 + alpha KL"
+    opts = [f"Adam {r['lr']:g}", f"{r['epochs']} epochs", loss,
+            "one noise vector per window" if r["shared_noise"] else "noise per pedestrian",
+            "residual decoder" if r["residual_decoder"] else "plain decoder",
+            "rotation" if r["rotate"] else "no rotation",
+            "canonical frame for a new test place, else world" if r["frame"] == "auto" else f"{r['frame']} frame"]
+    stop = f", early stopping after {a['patience']} epochs without progress" if a["patience"] else ""
+    return f"predictors: {', '.join(opts)}; attention: Adam {a['lr']:g}, {a['epochs']} epochs{stop}, sigma {a['sigma']}"
 
 # Plausibility of trajectory data (avgcn/plausibility.py): walking crowds at 2.5 Hz, in metres. Speeds are
 # per step of DT between consecutive unique frames; the release's files measure median 0.50-2.53 m/s and
@@ -41,3 +96,10 @@ PLAUSIBLE_MEDIAN_SPEED = (0.25, 3.5)  # m/s: median over all steps (standing peo
 PLAUSIBLE_P90_SPEED = (0.8, 4.0)  # m/s: 90th percentile (the walkers)
 PLAUSIBILITY_MIN_STEPS = 50  # fewer measured steps: the speeds are not judged (said so)
 REGULAR_FRAME_SHARE = 0.95  # at least this share of frame-id steps are multiples of the most common one
+
+# Counterfactual influence (avgcn/influence.py, `avgcn explain`; docs/model.md)
+INFLUENCE_BANDS = (1.0, 2.0, 4.0)  # m: distance bands at t_obs (0-1, 1-2, 2-4, > 4 m)
+RELIANCE_THRESHOLD = 0.1  # m: a pedestrian "relies" on its neighbours when removing them all moves it more
+SPEARMAN_MIN_NEIGHBOURS = 3  # focal pedestrians with fewer neighbours get no attention-influence correlation
+SPEARMAN_PERMUTATIONS = 100  # rounds of permuted weights for the chance level
+SHAPLEY_MAX_PEDS = 8  # Shapley values only for windows of at most this many pedestrians (2^n coalitions)
