@@ -841,6 +841,9 @@ def explain_cmd(
     shapley: Annotated[int, typer.Option(
         min=0, help=f"Also Shapley values over the neighbours by this many Monte-Carlo permutations per focal "
         f"pedestrian, for windows of at most {SHAPLEY_MAX_PEDS} pedestrians (0: none).")] = 0,
+    max_rows: Annotated[Optional[int], typer.Option(
+        min=1, show_default=False, help="Explain every s-th window of a scene, s the smallest stride that keeps its "
+        "copies (n^2 pedestrian rows a window of n) within this many (default: every window; univ has 723,596).")] = None,
     checkpoint: Annotated[Optional[Path], typer.Option(
         help="AVGCN checkpoint (file or folder) instead of the package's.", show_default=False)] = None,
     sgan_dir: SganDirOpt = None,
@@ -868,7 +871,7 @@ def explain_cmd(
 
     specs = model_specs(models, {"checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir})
     scenes = report.parse_scenes(scene)
-    doc = run_explain(specs, scenes, resolve_data_dir(data), samples, seed, shapley,
+    doc = run_explain(specs, scenes, resolve_data_dir(data), samples, seed, shapley, max_rows,
                       progress=lambda line: typer.echo(line, err=True))
     _warn_if_not_release(data, scenes)
     typer.echo(report.to_json(doc) if fmt is Format.json else explain_table(doc))

@@ -161,10 +161,11 @@ class SceneAggregate:
         return out
 
 
-def shapley_summary(predictor: Predictor, windows, permutations: int, num_samples: int, seed: int) -> dict:
-    """Shapley values of the windows of at most SHAPLEY_MAX_PEDS pedestrians: mean |phi| by distance
-    band, the largest efficiency gap |sum_j phi_ij - reliance_i| and the Monte-Carlo error."""
-    small = np.flatnonzero(windows.sizes <= SHAPLEY_MAX_PEDS)
+def shapley_summary(predictor: Predictor, windows, chosen: Sequence[int], permutations: int, num_samples: int,
+                    seed: int) -> dict:
+    """Shapley values of the windows ``chosen`` of at most SHAPLEY_MAX_PEDS pedestrians: mean |phi|
+    by distance band, the largest efficiency gap |sum_j phi_ij - reliance_i| and the Monte-Carlo error."""
+    small = [w for w in chosen if windows.sizes[w] <= SHAPLEY_MAX_PEDS]
     values, dist, errs, gaps, err_sum = [], [], [], [], []
     for r in window_shapley(predictor, windows, small, permutations, num_samples, seed):
         n = len(r.reliance)
@@ -190,43 +191,54 @@ def shapley_summary(predictor: Predictor, windows, permutations: int, num_sample
             "efficiency_mc_error_max_m": float(np.concatenate(err_sum).max())}
 
 
+def window_stride(windows, max_rows: int | None) -> int:
+    """1, or the smallest stride s such that every s-th window's copies (n^2 pedestrian rows for a
+    window of n) stay within ``max_rows`` (None: no limit)."""
+    rows = int((windows.sizes.astype(np.int64) ** 2).sum())
+    return 1 if max_rows is None or rows <= max_rows else math.ceil(rows / max_rows)
+
+
 def explain_scene(predictor: Predictor, windows, num_samples: int = NUM_SAMPLES, seed: int = 0,
-                  shapley: int = 0) -> dict:
-    """The aggregates of the module's docstring for ``predictor`` on ``windows``."""
+                  shapley: int = 0, stride: int = 1) -> dict:
+    """The aggregates of the module's docstring for ``predictor`` on every ``stride``-th window of
+    ``windows`` (their noise is still the evaluation's of the whole split)."""
     start, cpu = time.perf_counter(), time.process_time()
     agg = SceneAggregate(seed)
-    for r in iter_window_influence(predictor, windows, range(windows.num_windows), num_samples, seed):
+    chosen = range(0, windows.num_windows, stride)
+    for r in iter_window_influence(predictor, windows, chosen, num_samples, seed):
         agg.add(r, windows.fut[windows.window_slice(r.window)])
-    out = agg.result()
+    out = {"window_stride": stride, **agg.result()}
     # wall and CPU time of this process (one torch thread: CPU time is the wall time of an idle core)
     out["seconds"], out["cpu_seconds"] = time.perf_counter() - start, time.process_time() - cpu
     if shapley:
         start, cpu = time.perf_counter(), time.process_time()
-        out["shapley"] = shapley_summary(predictor, windows, shapley, num_samples, seed)
+        out["shapley"] = shapley_summary(predictor, windows, chosen, shapley, num_samples, seed)
         out["shapley"]["seconds"], out["shapley"]["cpu_seconds"] = time.perf_counter() - start, time.process_time() - cpu
     return out
 
 
 def run_explain(models: Sequence[ModelSpec | str], scenes: Sequence[str], data_dir: str | Path,
-                num_samples: int = NUM_SAMPLES, seed: int = 0, shapley: int = 0,
+                num_samples: int = NUM_SAMPLES, seed: int = 0, shapley: int = 0, max_rows: int | None = None,
                 progress: Callable[[str], None] | None = None) -> dict:
-    """``{"kind": "influence", "samples", "seed", "shapley", "scenes", "results": {model: {scene: {...}}}}``
-    (``sgan`` stands for each Social-GAN set, as in ``avgcn eval``)."""
+    """``{"kind": "influence", "samples", "seed", "shapley", "max_rows", "scenes", "results": {model: {scene:
+    {...}, "average": {...}}}}`` (``sgan`` stands for each Social-GAN set, as in ``avgcn eval``). With
+    ``max_rows``, a scene whose copies exceed it is explained on every s-th window (``window_stride``)."""
     from avgcn.report import check_inputs
 
     specs = check_inputs([ModelSpec(m) if isinstance(m, str) else m for m in models], scenes, data_dir)
     results: dict[str, dict] = {}
     for scene in scenes:
         windows = load_split(data_dir, scene, "test")
+        stride = window_stride(windows, max_rows)
         for spec in specs:
             predictor = make_predictor(spec, scene)
             label = getattr(predictor, "label", None) or predictor.name
             if progress:
                 progress(f"explain {label} {scene}")
-            results.setdefault(label, {})[scene] = explain_scene(predictor, windows, num_samples, seed, shapley)
+            results.setdefault(label, {})[scene] = explain_scene(predictor, windows, num_samples, seed, shapley, stride)
     for by_scene in results.values():
         by_scene["average"] = scene_average(list(by_scene.values()))
-    return {"kind": "influence", "samples": num_samples, "seed": seed, "shapley": shapley,
+    return {"kind": "influence", "samples": num_samples, "seed": seed, "shapley": shapley, "max_rows": max_rows,
             "bands_m": list(INFLUENCE_BANDS), "scenes": list(scenes), "results": results}
 
 
@@ -258,24 +270,25 @@ def _rho(r: dict) -> str:
 def explain_table(doc: dict) -> str:
     """The document as a text table: one row per model and scene."""
     bands = band_names(doc.get("bands_m", INFLUENCE_BANDS))
-    head = (f"{'model':<14} {'scene':<6} {'reliance':>8} {'>0.1m':>6} {'ADE/FDE':>11} {'alone':>11} "
+    head = (f"{'model':<14} {'scene':<8} {'reliance':>8} {'>0.1m':>6} {'ADE/FDE':>11} {'alone':>11} "
             + " ".join(f"{'I ' + b:>7}" for b in bands) + f" {'in/out field':>13} {'rho att (chance)':>17}")
     lines = [head, "-" * len(head)]
     for model, by_scene in doc["results"].items():
         for scene, r in by_scene.items():
             if scene == "average":
                 rho = _rho(r)
-                lines.append(f"{model:<14} {'avg':<6} {r['social_reliance_m']:>8.3f} {r['reliant_share']:>6.2f} "
+                lines.append(f"{model:<14} {'avg':<8} {r['social_reliance_m']:>8.3f} {r['reliant_share']:>6.2f} "
                              f"{r['ade']:.3f}/{r['fde']:.3f} {r['ade_alone']:.3f}/{r['fde_alone']:.3f} "
                              + " ".join(f"{'':>7}" for _ in bands) + f" {'':>13} {rho:>17}")
                 continue
             field = r.get("visual_field")
             fld = f"{field['inside'].get('mean_m', math.nan):.3f}/{field['outside'].get('mean_m', math.nan):.3f}" if field else "-"
             rho = _rho(r)
+            scene = scene if r.get("window_stride", 1) == 1 else f"{scene}/{r['window_stride']}"
             band = " ".join(f"{r['by_distance'][b].get('mean_m', math.nan):>7.3f}" for b in bands)
-            lines.append(f"{model:<14} {scene:<6} {r['social_reliance_m']:>8.3f} {r['reliant_share']:>6.2f} "
+            lines.append(f"{model:<14} {scene:<8} {r['social_reliance_m']:>8.3f} {r['reliant_share']:>6.2f} "
                          f"{r['ade']:.3f}/{r['fde']:.3f} {r['ade_alone']:.3f}/{r['fde_alone']:.3f} {band} {fld:>13} {rho:>17}")
     lines.append(f"reliance, I (mean influence by distance band at t_obs), field: metres; best-of-{doc['samples']} "
                  "ADE/FDE per window (Social-GAN protocol), with neighbours and every pedestrian alone; "
-                 "rho att: Spearman of attention vs influence (permuted weights).")
+                 "rho att: Spearman of attention vs influence (permuted weights); scene/s: every s-th window.")
     return "\n".join(lines)

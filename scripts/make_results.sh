@@ -36,9 +36,10 @@ run comparison avgcn eval --model cv,sgan,avgcn --sgan-dir "$sgan" --scene all -
 # deterministic prediction, miss rate, collisions, KDE-NLL (docs/fair_comparison.md)
 TABLE_PROTOCOL=both run fair_comparison avgcn eval --model cv,sgan,stgcnn,avgcn --scene all --protocol both \
   --metrics all --sgan-dir "$sgan" --stgcnn-dir "$stgcnn" --data "$data"
-# counterfactual influence: each neighbour deleted, and all of them, paired by noise draw (docs/model.md)
+# counterfactual influence: each neighbour deleted, and all of them, paired by noise draw (docs/model.md);
+# --max-rows 20000: every window of eth, hotel, zara1, every 3rd of zara2, every 37th of univ
 run influence avgcn explain --model cv,sgan,stgcnn,avgcn:gcn,avgcn:agcn,avgcn:vgcn,avgcn --scene all \
-  --samples 20 --seed 0 --sgan-dir "$sgan" --stgcnn-dir "$stgcnn" --data "$data"
+  --samples 20 --seed 0 --max-rows 20000 --sgan-dir "$sgan" --stgcnn-dir "$stgcnn" --data "$data"
 if want stgcnn_reproduction; then python scripts/reproduce_stgcnn.py --stgcnn-dir "$stgcnn" --data "$data"; fi
 if want table1; then python scripts/table1.py --data "$data"; fi
 if want field_angle_sweep; then python scripts/sweep_field_angle.py --data "$data"; fi

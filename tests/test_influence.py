@@ -293,3 +293,17 @@ def test_the_command_refuses_bad_input_in_one_line(data_dir):
         assert result.exit_code != 0 and "Traceback" not in result.output
         lines = result.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: ") and word in lines[0], result.stderr
+
+
+def test_max_rows_takes_every_s_th_window_and_says_so(data_dir):
+    from avgcn.explain import window_stride
+
+    windows = load_split(data_dir, "zara2", "test")
+    rows = int((windows.sizes ** 2).sum())
+    assert window_stride(windows, None) == 1 and window_stride(windows, rows) == 1
+    s = window_stride(windows, rows // 3)
+    assert s >= 3 and int((windows.sizes[::s] ** 2).sum()) <= rows // 3 + windows.sizes.max() ** 2
+    doc = run_explain(["cv"], ["eth"], data_dir, 20, 0, max_rows=100)
+    eth = doc["results"]["cv"]["eth"]
+    assert doc["max_rows"] == 100 and eth["window_stride"] > 1
+    assert eth["windows"] == len(range(0, load_split(data_dir, "eth", "test").num_windows, eth["window_stride"]))
