@@ -18,7 +18,6 @@ from avgcn.data import DataError, check_scene, missing_splits
 from avgcn.predictors import ModelError, ModelSpec, expand_specs, make_predictor
 from avgcn.reference import PAPER, STGCNN_OFFICIAL
 from avgcn.runner import AVERAGE, GridReport, check_train_seeds, checkpoint_root, evaluate_grid, is_trained_model
-from avgcn.seedstats import seed_stats
 from avgcn.tables import text_table  # noqa: F401 (re-exported)
 from avgcn.release import release_differences
 
@@ -147,9 +146,8 @@ def eval_document(grid: GridReport, data_dir: str | Path, train_seed: int | None
             cell = grid.cell(i, scene, train_seed)
             if cell.meta is not None:
                 entry[scene]["meta"] = cell.meta
-            if cell.health is not None:  # test split here; the val split's is in the checkpoint (meta)
-                val = (cell.meta or {}).get("val_health")
-                entry[scene]["health"] = {"test": cell.health, **({"val": val} if val else {})}
+            if (health := grid.health(i, scene, train_seed)) is not None:
+                entry[scene]["health"] = health
         entry[AVERAGE] = grid.figures(i, AVERAGE, train_seed)
         paper = PAPER.get(label, {})
         for scene in scenes:
@@ -216,9 +214,8 @@ def run_train_seeds_eval(models: Sequence[ModelSpec], scenes: Sequence[str], dat
             entry[place] = {k: grid.over_train_seeds(i, place, k).as_dict() for k in ("ade", "fde")}
             entry[place]["per_pedestrian"] = {k: grid.over_train_seeds(i, place, f"per_pedestrian.{k}").as_dict()
                                               for k in ("ade", "fde")}
-        if health := _health_stats({s: d["results"][label] for s, d in per_seed.items()}, scenes):
-            for scene, h in health.items():
-                entry[scene]["health"] = h
+        for place, figures in grid.health_over_train_seeds(i).items():
+            entry[place]["health"] = {name: st.as_dict() for name, st in figures.items()}
         results[label] = entry
 
     def diff(a: int, b: int, place: str, figure: str) -> dict | None:
@@ -236,34 +233,6 @@ def run_train_seeds_eval(models: Sequence[ModelSpec], scenes: Sequence[str], dat
             "seeds": list(seeds), "train_seeds": list(train_seeds),
             "checkpoints": str(root), "data": str(data_dir), "scenes": list(scenes), "results": results,
             "paired": paired, "paired_per_pedestrian": paired_ped, "baselines": baselines, "per_seed": per_seed}
-
-
-HEALTH_FIGURES = {  # name in the train-seeds report -> (split, part of the network, figure) in an eval entry's health
-    "test_attention_tv": ("test", "attention", "tv_uniform"),
-    "test_attention_max_other": ("test", "attention", "max_other"),
-    "test_adjacency_tv": ("test", "adjacency", "tv_uniform"),
-    "val_attention_tv": ("val", "attention", "tv_uniform"),
-}
-
-
-def _health_stats(by_seed: dict[int, dict], scenes: Sequence[str]) -> dict:
-    """Attention health over training seeds, per scene and on average (the mean over scenes per seed):
-    ``{scene | "average": {figure: seed_stats}}`` for the figures of HEALTH_FIGURES that every seed has
-    (GCN and VGCN: only their adjacency's; empty for a model with no health figures)."""
-    out: dict = {}
-    for scene in scenes:
-        figures = {}
-        for name, (split, part, key) in HEALTH_FIGURES.items():
-            values = {s: e[scene]["health"][split][part][key] for s, e in by_seed.items()
-                      if part in e[scene].get("health", {}).get(split, {})}
-            if len(values) == len(by_seed):
-                figures[name] = seed_stats(values)
-        if not figures:
-            return {}
-        out[scene] = figures
-    out["average"] = {name: seed_stats({s: sum(out[sc][name]["seeds"][s] for sc in scenes) / len(scenes) for s in by_seed})
-                      for name in out[scenes[0]] if all(name in out[sc] for sc in scenes)}
-    return out
 
 
 def train_seeds_table(report: dict, protocol: str = "window") -> str:

@@ -33,6 +33,12 @@ from avgcn.progress import Progress
 from avgcn.seedstats import PairedDifference, SeedStats
 
 AVERAGE = "average"  # the place that stands for the unweighted mean over the grid's scenes
+HEALTH_FIGURES = {  # name over training seeds -> (split, part of the network, figure) in a cell's health
+    "test_attention_tv": ("test", "attention", "tv_uniform"),
+    "test_attention_max_other": ("test", "attention", "max_other"),
+    "test_adjacency_tv": ("test", "adjacency", "tv_uniform"),
+    "val_attention_tv": ("val", "attention", "tv_uniform"),
+}
 
 
 def is_trained_model(model: ModelSpec | str) -> bool:
@@ -190,6 +196,36 @@ class GridReport:
     def over_train_seeds(self, spec: int, place: str, figure: str) -> SeedStats:
         """Mean ± std (ddof 1) over training seeds of one figure."""
         return SeedStats.of(self.per_train_seed(spec, place, figure))
+
+    def health(self, spec: int, scene: str, train_seed: int | None = None) -> dict | None:
+        """Attention health of a cell: ``{"test": ...}`` (measured here, avgcn/health.py) and ``"val"`` (from
+        the checkpoint's meta, when it has one); None for a model without attention rows."""
+        cell = self.cell(spec, scene, train_seed)
+        if cell.health is None:
+            return None
+        val = (cell.meta or {}).get("val_health")
+        return {"test": cell.health, **({"val": val} if val else {})}
+
+    def health_over_train_seeds(self, spec: int) -> dict[str, dict[str, SeedStats]]:
+        """``{scene | AVERAGE: {figure: SeedStats}}`` of the HEALTH_FIGURES every training seed has, on
+        average the mean over scenes per seed (GCN and VGCN: only their adjacency's; empty: no health)."""
+        seeds = self.seeds_of(spec)
+        out: dict[str, dict[str, SeedStats]] = {}
+        for scene in self.scenes:
+            healths = {s: self.health(spec, scene, s) or {} for s in seeds}
+            figures = {}
+            for name, (split, part, key) in HEALTH_FIGURES.items():
+                values = {s: h[split][part][key] for s, h in healths.items() if part in h.get(split, {})}
+                if len(values) == len(seeds):
+                    figures[name] = SeedStats.of(values)
+            if not figures:
+                return {}
+            out[scene] = figures
+        first = out[self.scenes[0]]
+        out[AVERAGE] = {name: SeedStats.of({s: sum(out[sc][name].seeds[s] for sc in self.scenes) / len(self.scenes)
+                                            for s in seeds})
+                        for name in first if all(name in out[sc] for sc in self.scenes)}
+        return out
 
     def paired(self, a: int, b: int, place: str, figure: str) -> PairedDifference | None:
         """Seed-by-seed ``a - b`` of one figure over the training seeds both specs have (None: none)."""
