@@ -1,7 +1,10 @@
-"""What the CLI prints: evaluation reports (table and JSON document) and data-check tables.
+"""What the CLI prints: evaluation reports (table and JSON document).
 
 The CLI only parses options and prints; everything here takes plain values, so a new model
-plugs in through :func:`avgcn.predictors.make_predictor` without CLI changes.
+plugs in through :func:`avgcn.predictors.make_predictor` without CLI changes. The evaluations
+themselves and their statistics over seeds and scenes are :func:`avgcn.runner.evaluate_grid`'s;
+this module checks the inputs, turns a :class:`avgcn.runner.GridReport` into the JSON document
+and formats the tables.
 """
 from __future__ import annotations
 
