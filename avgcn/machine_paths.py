@@ -3,7 +3,7 @@
 A document (results JSON, checkpoint metadata) must not hold an absolute path at all: it names
 files relative to the data folder or the package (:func:`avgcn.checkpoint.portable_name`). Prose
 and code may show an absolute path of a folder every machine has (``/tmp/before`` in an example
-command) but none of a person's or a machine's own folders (home folders, ``/work/...``, mounts).
+command) but none of a person's or a machine's own folders (home folders, a work folder at the root, mounts).
 """
 from __future__ import annotations
 
