@@ -6,6 +6,7 @@ end in one line ``error: <message>`` on stderr and exit code 1.
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import sys
 from enum import Enum
@@ -18,8 +19,8 @@ from typer.core import TyperGroup
 
 from avgcn import __version__, release, report, sweep, train
 from avgcn.checkpoint import CheckpointError
-from avgcn.config import (ALPHA, BETA, CACHE_ENV, DATA_ENV, FIELD_ANGLE_DEG, FORCE_DATA_ENV, NUM_SAMPLES, SCENES,
-                          SGAN_DIR_ENV, STGCNN_DIR_ENV, VARIANTS)
+from avgcn.config import (ALPHA, BETA, CACHE_ENV, DATA_ENV, FIELD_ANGLE_DEG, FORCE_DATA_ENV, MAX_SAMPLES, NUM_SAMPLES,
+                          SCENES, SETTING_RANGES, SGAN_DIR_ENV, STGCNN_DIR_ENV, VARIANTS)
 from avgcn.data import (LOCATIONS, DataError, bench_cache, check_data_folder, check_scene, clear_cache, locate_data_dir,
                         resolve_data_dir, windows_cache_dir)
 from avgcn.models.attention import load_attention
@@ -89,6 +90,24 @@ StgcnnDirOpt = Annotated[Optional[Path], typer.Option(
     "--stgcnn-dir", show_default=False,
     help="Folder with the released Social-STGCNN weights (<scene>/val_best.pth, or a clone of "
     f"abduallahmohamed/Social-STGCNN; default: ${STGCNN_DIR_ENV}, else social-stgcnn/ in the Social-GAN folder).")]
+def _range(key: str) -> dict:
+    """``min``/``max`` of a training flag: the ranges `sweep --set` checks too (avgcn.config.SETTING_RANGES)."""
+    lo, hi = SETTING_RANGES[key]
+    return {"min": lo, "max": hi}
+
+
+def _samples_limit(ctx: typer.Context, param, value: Optional[int]) -> Optional[int]:
+    """--samples / --kde-samples above avgcn.config.MAX_SAMPLES: refused with the memory they would need."""
+    if value is not None and value > MAX_SAMPLES:
+        from avgcn.predictors import check_samples
+
+        try:
+            check_samples(value, param.opts[0])
+        except ModelError as e:
+            raise typer.BadParameter(str(e)) from None
+    return value
+
+
 def _force_data(value: bool) -> bool:
     """--force-data: implausible data (pixels, another frame rate, non-integer ids) is used anyway, in this
     process and those it starts (avgcn.plausibility reads the environment variable)."""
@@ -107,6 +126,9 @@ ThreadsOpt = Annotated[int, typer.Option(min=1, help="CPU threads for torch.")]
 OtherFoldOpt = Annotated[bool, typer.Option(
     "--allow-other-fold", help="Accept an AVGCN checkpoint trained for another fold (its training data hold "
     "the test scene: the numbers are not a test result).")]
+UnfinishedOpt = Annotated[bool, typer.Option(
+    "--allow-unfinished", help="Accept an AVGCN checkpoint whose training did not finish (the best-so-far file of "
+    "a training still running or interrupted: its epochs are said as they are).")]
 
 
 class Format(str, Enum):
@@ -331,16 +353,16 @@ TrainSigmaOpt = Annotated[Optional[str], typer.Option(
     "network, no gradient through the KL), fixed:S (S metres) or bounded:LO,HI (learned within LO..HI m); "
     "default: the recipe's.")]
 TrainPatienceOpt = Annotated[Optional[int], typer.Option(
-    min=0, show_default=False, help="Early stopping of the attention network: stop after this many epochs "
+    **_range("patience"), show_default=False, help="Early stopping of the attention network: stop after this many epochs "
     "without a better val loss (0: never; default: the recipe's).")]
 TrainSeedOpt = Annotated[int, typer.Option(help="Random seed (initial weights, batch order, samples).")]
 TrainResumeOpt = Annotated[bool, typer.Option(
     "--resume", help="Continue from OUT.last (the latest finished epoch, with optimiser and RNG "
     "state: the result equals an uninterrupted run); same settings, a larger --epochs allowed.")]
 TrainForceOpt = Annotated[bool, typer.Option("--force", help="Overwrite an existing OUT (and OUT.last) instead of refusing.")]
-TrainEpochsOpt = Annotated[Optional[int], typer.Option(min=1, show_default=False, help="Epochs (default: the recipe's).")]
-TrainLrOpt = Annotated[Optional[float], typer.Option(min=0.0, show_default=False, help="Adam learning rate (default: the recipe's).")]
-TrainMaxBatchesOpt = Annotated[Optional[int], typer.Option(min=1, hidden=True, help="At most this many batches per epoch (tests).")]
+TrainEpochsOpt = Annotated[Optional[int], typer.Option(**_range("epochs"), show_default=False, help="Epochs (default: the recipe's).")]
+TrainLrOpt = Annotated[Optional[float], typer.Option(**_range("lr"), show_default=False, help="Adam learning rate (default: the recipe's).")]
+TrainMaxBatchesOpt = Annotated[Optional[int], typer.Option(**_range("max_batches"), hidden=True, help="At most this many batches per epoch (tests).")]
 TrainOutOpt = Annotated[Optional[Path], typer.Option(
     show_default=False, help="Best checkpoint (default ./checkpoints/SCENE-attention.pt or "
     "SCENE-VARIANT.pt in the current folder; to replace the package's committed checkpoints pass "
@@ -352,6 +374,26 @@ def _say(line: Optional[str]) -> None:
         typer.echo(line)
 
 
+@contextlib.contextmanager
+def _interrupt_says(outs: list[Path]):
+    """Ctrl-C in a training: one line saying what was saved and the command that resumes it; exit 130."""
+    try:
+        yield
+    except KeyboardInterrupt:
+        typer.echo(train.interrupted_message(outs, ["avgcn", *sys.argv[1:]]), err=True)
+        raise typer.Exit(130) from None
+
+
+def _locked(outs: list[Path]) -> contextlib.ExitStack:
+    """The write locks of ``outs``, taken now (a second training into one of them is refused at its start)
+    and held until the returned stack closes (or the process ends)."""
+    from avgcn.outlock import output_locks
+
+    stack = contextlib.ExitStack()
+    stack.enter_context(output_locks(outs, "checkpoint"))
+    return stack
+
+
 def _recipe(recipe: Optional[Recipe], as_written: bool) -> str:
     return train.choose_recipe(recipe.value if recipe else None, as_written)
 
@@ -361,7 +403,7 @@ def _recipe(recipe: Optional[Recipe], as_written: bool) -> str:
 def train_attention_cmd(
     scene: TrainSceneOpt,
     gaze: TrainGazeOpt = "proxy",
-    beta: Annotated[float, typer.Option(min=0.0, help=f"Weight of the KL to the gaze attention (paper: {BETA:g}).")] = BETA,
+    beta: Annotated[float, typer.Option(**_range("beta"), help=f"Weight of the KL to the gaze attention (paper: {BETA:g}).")] = BETA,
     sigma: TrainSigmaOpt = None,
     patience: TrainPatienceOpt = None,
     recipe: TrainRecipeOpt = None,
@@ -387,6 +429,7 @@ def train_attention_cmd(
     if sigma is not None:
         parse_sigma(sigma)
     out = train.default_out(out, f"{scene}-attention.pt")
+    lock = _locked([out])
     _say(train.check_output(out, resume, force))
     settings = train.recipe_settings(_recipe(recipe, as_written), train.ATTENTION_RECIPES, epochs=epochs, lr=lr,
                                      sigma=sigma, patience=patience)
@@ -394,7 +437,8 @@ def train_attention_cmd(
     stop = f" (early stopping, patience {cfg.patience})" if cfg.patience else ""
     typer.echo(f"attention network, fold {scene}; gaze: {gaze_label(gaze)}; "
                f"beta {beta if gaze != 'none' else 0.0}, sigma {cfg.sigma}, lr {cfg.lr:g}, epochs {cfg.epochs}{stop}")
-    best = train.train_attention(cfg, data_dir, out, resume=resume)
+    with lock, _interrupt_says([out]):
+        best = train.train_attention(cfg, data_dir, out, resume=resume)
     typer.echo(train.trained_summary("attention", out, best))
 
 
@@ -412,7 +456,7 @@ def train_predictor_cmd(
     epochs: TrainEpochsOpt = None,
     lr: TrainLrOpt = None,
     variety_k: Annotated[Optional[int], typer.Option(
-        min=1, show_default=False, help="Best-of-k L2 per window (1: plain L2; default: the recipe's).")] = None,
+        **_range("variety_k"), show_default=False, help="Best-of-k L2 per window (1: plain L2; default: the recipe's).")] = None,
     rotate: Annotated[Optional[bool], typer.Option(
         "--rotate/--no-rotate", show_default=False, help="Random rotation of whole windows (default: the recipe's).")] = None,
     noise: Annotated[Optional[Noise], typer.Option(
@@ -427,8 +471,8 @@ def train_predictor_cmd(
         "them (model selection without the test scene; default: the fold's val split). Comma-separated "
         f"locations ({', '.join(LOCATIONS)}: a new place) or recordings (e.g. students001,students003: a known "
         "place seen anew).")] = None,
-    field_angle: Annotated[float, typer.Option(min=0.0, max=360.0, help="Visual field in degrees (vgcn, avgcn).")] = FIELD_ANGLE_DEG,
-    alpha: Annotated[float, typer.Option(min=0.0, help=f"Weight of KL(z || N(0, I)) (paper: {ALPHA:g}).")] = ALPHA,
+    field_angle: Annotated[float, typer.Option(**_range("field_angle"), help="Visual field in degrees (vgcn, avgcn).")] = FIELD_ANGLE_DEG,
+    alpha: Annotated[float, typer.Option(**_range("alpha"), help=f"Weight of KL(z || N(0, I)) (paper: {ALPHA:g}).")] = ALPHA,
     seed: TrainSeedOpt = 0,
     out: TrainOutOpt = None,
     resume: TrainResumeOpt = False,
@@ -446,6 +490,7 @@ def train_predictor_cmd(
     data_dir = train.fold_data_dir(data, scene, holdout or "")
     train.check_variants([variant])
     out = train.default_out(out, f"{scene}-{variant}.pt")
+    lock = _locked([out])
     _say(train.check_output(out, resume, force))
     recipe_name = _recipe(recipe, as_written)
     settings = train.recipe_settings(recipe_name, train.RECIPES, epochs=epochs, lr=lr, variety_k=variety_k, rotate=rotate,
@@ -464,7 +509,8 @@ def train_predictor_cmd(
                f"residual decoder {cfg.residual_decoder}, shared noise {cfg.shared_noise}, "
                f"frame {train.resolve_frame(cfg.frame, data_dir, scene)}{' (auto)' if cfg.frame == 'auto' else ''}, "
                f"alpha {cfg.alpha:g}" + (f"; validation: held out {cfg.holdout}" if cfg.holdout else ""))
-    best = train.train_predictor(cfg, data_dir, out, resume=resume)
+    with lock, _interrupt_says([out]):
+        best = train.train_predictor(cfg, data_dir, out, resume=resume)
     typer.echo(train.trained_summary(variant, out, best))
 
 
@@ -478,7 +524,7 @@ def train_fold_cmd(
     gaze: TrainGazeOpt = "proxy",
     sigma: TrainSigmaOpt = None,
     epochs: Annotated[Optional[int], typer.Option(
-        min=1, show_default=False, help="Epochs of every training (default: the recipe's).")] = None,
+        **_range("epochs"), show_default=False, help="Epochs of every training (default: the recipe's).")] = None,
     seed: TrainSeedOpt = 0,
     out: Annotated[Optional[Path], typer.Option(
         show_default=False, help="Folder for SCENE-attention.pt and SCENE-VARIANT.pt (default "
@@ -503,16 +549,20 @@ def train_fold_cmd(
     if sigma is not None:
         parse_sigma(sigma)
     out_dir = out if out is not None else train.default_out(None, "x.pt").parent
+    lock = _locked([o for s in scenes for o in train.fold_outputs(s, out_dir, tuple(names))])
     for s in scenes:
-        train.check_fold_outputs(s, out_dir, tuple(names), resume, force)
+        for line in train.check_fold_outputs(s, out_dir, tuple(names), resume, force):
+            typer.echo(line)
     recipe_name = _recipe(recipe, as_written)
     typer.echo(f"recipe {recipe_name}; gaze: {gaze_label(gaze)}; into {out_dir}")
-    for s in scenes:
-        res = train.train_fold(s, data_dir, out_dir, recipe_name, tuple(names), gaze=gaze, sigma=sigma,
-                               seed=seed, resume=resume, epochs=epochs, max_batches=max_batches)
-        for kind, best in res.items():
-            for line in train.trained_summary(kind, out_dir / f"{s}-{kind}.pt", best).splitlines():
-                typer.echo(f"{s} {line}")
+    with lock:
+        for s in scenes:
+            with _interrupt_says(train.fold_outputs(s, out_dir, tuple(names))):
+                res = train.train_fold(s, data_dir, out_dir, recipe_name, tuple(names), gaze=gaze, sigma=sigma,
+                                       seed=seed, resume=resume, epochs=epochs, max_batches=max_batches)
+            for kind, best in res.items():
+                for line in train.trained_summary(kind, out_dir / f"{s}-{kind}.pt", best).splitlines():
+                    typer.echo(f"{s} {line}")
 
 
 # ----------------------------------------------------------------------------- sweeps (Ray)
@@ -545,7 +595,7 @@ def sweep_train_cmd(
     seeds: Annotated[str, typer.Option(help="Training seeds, comma-separated.")] = "0",
     recipe: TrainRecipeOpt = None,
     epochs: Annotated[Optional[int], typer.Option(
-        min=1, show_default=False, help="Epochs of every training (default: the recipe's).")] = None,
+        **_range("epochs"), show_default=False, help="Epochs of every training (default: the recipe's).")] = None,
     set_: Annotated[Optional[list[str]], typer.Option(
         "--set", show_default=False, help="KEY=V1,V2,...: a training option and its values (repeatable); the "
         "grid is the product of all of them, e.g. --set field_angle=90,120,150. Any field of the training "
@@ -596,7 +646,8 @@ def sweep_train_cmd(
 @user_errors
 def sweep_eval_cmd(
     directory: SweepDirArg,
-    samples: Annotated[int, typer.Option("--samples", "-k", min=1, help="Samples per window K for best-of-K.")] = NUM_SAMPLES,
+    samples: Annotated[int, typer.Option("--samples", "-k", min=1, callback=_samples_limit,
+                                         help="Samples per window K for best-of-K.")] = NUM_SAMPLES,
     fmt: Annotated[Format, typer.Option(
         "--format", help="table: the Markdown summary; json: the JSON document (both are written to DIR).")] = Format.table,
     data: DataOpt = None, force_data: ForceDataOpt = False,
@@ -636,7 +687,8 @@ def eval_cmd(
         "--scene", "-s", help="Test scene(s), comma-separated, or 'all' (eth,hotel,univ,zara1,zara2).")] = "all",
     data: DataOpt = None, force_data: ForceDataOpt = False,
     samples: Annotated[int, typer.Option(
-        "--samples", "-k", min=1, help="Samples per window K for best-of-K.")] = NUM_SAMPLES,
+        "--samples", "-k", min=1, callback=_samples_limit,
+        help=f"Samples per window K for best-of-K (at most {MAX_SAMPLES}).")] = NUM_SAMPLES,
     seed: Annotated[int, typer.Option(help="First random seed.")] = 0,
     seeds: Annotated[int, typer.Option(
         min=1, help="Number of seeds (seed, seed+1, ...); the report gives their mean (std in JSON).")] = 1,
@@ -645,7 +697,7 @@ def eval_cmd(
         "paper's Table 3); default avgcn, or the variant of the --checkpoint file.")] = None,
     checkpoint: Annotated[Optional[Path], typer.Option(
         help="Model checkpoint (file or folder) instead of the model's default.", show_default=False)] = None,
-    allow_other_fold: OtherFoldOpt = False,
+    allow_other_fold: OtherFoldOpt = False, allow_unfinished: UnfinishedOpt = False,
     sgan_dir: SganDirOpt = None,
     stgcnn_dir: StgcnnDirOpt = None,
     opt: Annotated[Optional[list[str]], typer.Option(
@@ -660,7 +712,7 @@ def eval_cmd(
         "ADE/FDE, miss rate at 2 m, collision rates Col-I/Col-II and the ground truth's, KDE-NLL), or all, or ade "
         "(none). docs/fair_comparison.md says what each one is.")] = "ade",
     kde_samples: Annotated[Optional[int], typer.Option(
-        min=3, show_default=False, help="Samples per window for KDE-NLL, drawn in a second pass (default: the K "
+        min=3, callback=_samples_limit, show_default=False, help="Samples per window for KDE-NLL, drawn in a second pass (default: the K "
         "samples of best-of-K; 20 is a weak estimate, Trajectron++ uses 2000).")] = None,
     fmt: Annotated[Format, typer.Option(
         "--format", help="table: text table; json: one JSON document on stdout.")] = Format.table,
@@ -687,7 +739,8 @@ def eval_cmd(
     if kde_samples is not None and "kde" not in chosen:
         raise ModelError("--kde-samples is for KDE-NLL: add --metrics kde (or all)")
     options = {"variant": variant, "checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir,
-               "allow_other_fold": allow_other_fold, **report.parse_options(opt or [])}
+               "allow_other_fold": allow_other_fold, "allow_unfinished": allow_unfinished,
+               **report.parse_options(opt or [])}
     scenes = report.parse_scenes(scene)
     if train_seeds is not None:
         result = report.run_train_seeds_eval(models, scenes, resolve_data_dir(data), samples,
@@ -813,7 +866,8 @@ VizVariantOpt = Annotated[Optional[str], typer.Option(
 VizCheckpointOpt = Annotated[Optional[Path], typer.Option(
     show_default=False, help="AVGCN checkpoint (default: the committed one of the fold, "
     "avgcn/checkpoints/SCENE-VARIANT.pt).")]
-VizSamplesOpt = Annotated[int, typer.Option("--samples", "-k", min=1, help="Samples per pedestrian.")]
+VizSamplesOpt = Annotated[int, typer.Option("--samples", "-k", min=1, callback=_samples_limit,
+                                           help="Samples per pedestrian.")]
 SeedOpt = Annotated[int, typer.Option(help="Random seed (same seed, same recording).")]
 FocalOpt = Annotated[Optional[float], typer.Option(
     show_default=False, help="Pedestrian id whose attention is drawn (default: each pedestrian in turn); "
@@ -861,7 +915,7 @@ def viz_scene_cmd(
     seed: SeedOpt = 0, focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
     force_data: ForceDataOpt = False,
     cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
-    allow_other_fold: OtherFoldOpt = False,
+    allow_other_fold: OtherFoldOpt = False, allow_unfinished: UnfinishedOpt = False,
 ) -> None:
     """Record one scene's test windows with an AVGCN checkpoint into a .rrd (help: see the decorator)."""
     from viz import commands
@@ -869,7 +923,8 @@ def viz_scene_cmd(
     scene, viewer = commands.connect_target(scene, connect, url)
     _warn_if_not_release(data, [check_scene(scene)])
     result = commands.viz_scene(scene, _selection(window, frames, all_, focal), variant, checkpoint, samples, seed,
-                                out, viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold)
+                                out, viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold,
+                                allow_unfinished)
     typer.echo(result.message())
 
 
@@ -893,7 +948,7 @@ def compare_cmd(
     focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
     force_data: ForceDataOpt = False,
     cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
-    allow_other_fold: OtherFoldOpt = False,
+    allow_other_fold: OtherFoldOpt = False, allow_unfinished: UnfinishedOpt = False,
 ) -> None:
     """Record AVGCN and other models side by side on the same windows into one .rrd.
 
@@ -910,7 +965,8 @@ def compare_cmd(
     _warn_if_not_release(data, [check_scene(scene)])
     result = commands.compare_models(scene, report.split_list(models), _selection(window, frames, all_, focal), variant,
                                      checkpoint, sgan_set, sgan_dir, sgan_checkpoint, stgcnn_dir, samples, seed, out,
-                                     viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold)
+                                     viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold,
+                                allow_unfinished)
     typer.echo(result.message())
 
 

@@ -11,6 +11,7 @@ import re
 import subprocess
 import warnings
 import zipfile
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import torch
@@ -163,3 +164,115 @@ def default_checkpoint(scene: str, variant: str) -> Path:
     """The committed checkpoint of the fold whose test scene is ``scene``."""
     name = "attention" if variant == "attention" else variant
     return PACKAGE_CHECKPOINTS / f"{scene}-{name}.pt"
+
+
+# ----------------------------------------------------------------------------- did the training finish?
+
+TRAINING_KEY = "training"  # meta[TRAINING_KEY]: the training's status when the file was written (TrainingStatus)
+
+
+def last_path(out: str | Path) -> Path:
+    """``OUT.last``: the latest epoch of the training writing ``OUT``, what ``--resume`` reads."""
+    return Path(out).with_name(Path(out).name + ".last")
+
+
+def stops_early(patience: int, epochs_done: int, best_epoch: int) -> bool:
+    """Early stopping: ``patience`` epochs (0: never) without a better validation score than ``best_epoch``'s."""
+    return bool(patience) and epochs_done - best_epoch >= patience
+
+
+@dataclass(frozen=True)
+class TrainingStatus:
+    """Whether the training that wrote a checkpoint finished, and how far it went."""
+
+    state: str  # finished | stopped early | unfinished | unknown
+    epochs_run: int | None  # epochs the training ran (None: not recorded)
+    epochs_planned: int  # its schedule's epochs
+    best_epoch: int  # the epoch the file holds
+    source: str  # where the status comes from
+
+    @property
+    def finished(self) -> bool:
+        return self.state in ("finished", "stopped early")
+
+    def label(self) -> str:
+        """``epochs 54/60, finished`` / ``epoch 13 of 60, unfinished``: what the file holds, truly."""
+        run = "" if self.epochs_run is None else f", ran {self.epochs_run}"
+        return f"best epoch {self.best_epoch} of {self.epochs_planned} planned{run}, {self.state}"
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def status_meta(epochs_run: int, epochs_planned: int, stopped_early: bool, finished: bool) -> dict:
+    """The ``meta[TRAINING_KEY]`` a training writes into its files (new trainings only)."""
+    return {"finished": finished, "stopped_early": stopped_early, "epochs_run": epochs_run,
+            "epochs_planned": epochs_planned}
+
+
+def training_status(path: str | Path, meta: dict) -> TrainingStatus:
+    """The status of the training that wrote checkpoint ``path`` (whose metadata is ``meta``).
+
+    From, in order: its ``meta["training"]`` (written by trainings since this field exists: finished or
+    not, epochs run); else the ``.last`` file beside it (the training's latest epoch, which the best
+    file is not); else, for the package's committed checkpoints (avgcn/checkpoints/, committed only
+    once their training ended, without their .last files), finished; else a best epoch equal to the
+    planned epochs (the last epoch ran); else unknown.
+    """
+    path = Path(path)
+    tc = meta.get("train_config") or {}
+    planned, best = int(tc.get("epochs", 0) or 0), int(meta.get("epoch", 0) or 0)
+    recorded = meta.get(TRAINING_KEY)
+    if isinstance(recorded, dict) and "finished" in recorded:
+        state = ("stopped early" if recorded.get("stopped_early") else "finished") if recorded["finished"] else "unfinished"
+        return TrainingStatus(state, recorded.get("epochs_run"), int(recorded.get("epochs_planned", planned)), best,
+                              "its metadata")
+    last = last_path(path)
+    if last.is_file():
+        try:
+            ck = torch.load(last, map_location="cpu", weights_only=True)
+            done = int(ck["meta"]["epoch"])
+            last_tc = ck["meta"].get("train_config") or {}
+            planned_last = int(last_tc.get("epochs", planned))
+            last_best = int((ck.get("best") or {}).get("epoch", best))
+        except Exception:  # noqa: BLE001 -- an unreadable .last says nothing
+            done = None
+        if done is not None:
+            if done >= planned_last:
+                state = "finished"
+            elif stops_early(int(last_tc.get("patience", 0) or 0), done, last_best):
+                state = "stopped early"
+            else:
+                state = "unfinished"
+            return TrainingStatus(state, done, planned_last, best, f"{last.name} beside it")
+    try:
+        committed = path.resolve().is_relative_to(PACKAGE_CHECKPOINTS.resolve())
+    except OSError:
+        committed = False
+    if committed:
+        return TrainingStatus("finished", None, planned, best, "committed with the package")
+    if planned and best >= planned:
+        return TrainingStatus("finished", best, planned, best, "its best epoch is the last planned one")
+    return TrainingStatus("unknown", None, planned, best, f"no training status in it and no {last.name} beside it")
+
+
+def check_finished(path: str | Path, meta: dict, allow_unfinished: bool = False) -> TrainingStatus:
+    """:func:`training_status`, refused in one line (naming ``--allow-unfinished``) unless finished."""
+    status = training_status(path, meta)
+    if not status.finished and not allow_unfinished:
+        ran = "" if status.epochs_run is None else f" after {status.epochs_run} epochs"
+        raise CheckpointError(
+            f"{path}: its training is {status.state} ({status.source}): the file holds epoch {status.best_epoch} of "
+            f"{status.epochs_planned}{ran}, the best so far of a training that is still running or was interrupted; "
+            "finish it with `avgcn train ... --resume`, or pass --allow-unfinished to use it anyway")
+    return status
+
+
+def describe_checkpoint(meta: dict) -> str:
+    """``checkpoint FILE (folder DIR): training seed S, best epoch E of M planned, ran N, finished (source)``:
+    what an output says about the trained model it used (``meta`` of a loaded predictor)."""
+    tc = meta.get("train_config") or {}
+    path = Path(str(meta.get("checkpoint", "?")))
+    status = meta.get("training_status")
+    text = TrainingStatus(**status).label() + f" ({status['source']})" if status else f"best epoch {meta.get('epoch', '?')}"
+    return f"checkpoint {path.name} in {path.parent}: training seed {tc.get('seed', '?')}, {text}"

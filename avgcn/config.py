@@ -41,3 +41,13 @@ PLAUSIBLE_MEDIAN_SPEED = (0.25, 3.5)  # m/s: median over all steps (standing peo
 PLAUSIBLE_P90_SPEED = (0.8, 4.0)  # m/s: 90th percentile (the walkers)
 PLAUSIBILITY_MIN_STEPS = 50  # fewer measured steps: the speeds are not judged (said so)
 REGULAR_FRAME_SHARE = 0.95  # at least this share of frame-id steps are multiples of the most common one
+
+# Valid ranges (inclusive; None: unbounded) of the training settings: the CLI flags (--epochs, --field-angle,
+# ...) and `avgcn sweep train --set KEY=...` both check these, before any training starts.
+SETTING_RANGES: dict[str, tuple[float | None, float | None]] = {
+    "epochs": (1, None), "lr": (0.0, None), "batch_size": (1, None), "alpha": (0.0, None), "beta": (0.0, None),
+    "field_angle": (0.0, 360.0), "variety_k": (1, None), "patience": (0, None), "val_samples": (1, None),
+    "max_batches": (1, None),
+}
+MAX_SAMPLES = 2000  # --samples (and --kde-samples) above this are refused with the memory they would need
+LARGEST_WINDOW = 57  # pedestrians in the release's largest window (univ); sizes the memory figure of --samples

@@ -306,6 +306,15 @@ def load_split(data_dir: str | Path, scene: str, split: str, cache: bool = True)
     )
 
 
+def require_windows(w: Windows, scene: str, split: str) -> Windows:
+    """``w`` if it holds a window, else one line saying why none was found (nothing to score or show)."""
+    if w.num_windows == 0:
+        raise DataError(f"{scene}/{split} ({', '.join(Path(f).name for f in w.files)}) yields no window: a window needs "
+                        f"{SEQ_LEN} consecutive frames ({OBS_LEN} observed, {PRED_LEN} predicted) in which at least "
+                        f"{MIN_PEDS} pedestrians are all present")
+    return w
+
+
 def split_plausibility(data_dir: str | Path, scene: str, split: str) -> dict[str, plausibility.Plausibility]:
     """The plausibility figures of every file of ``scene/split`` (by file name), refusing nothing."""
     return {path.name: file_plausibility(_file_windows(path, True)[0])

@@ -12,7 +12,7 @@ from collections.abc import Iterator
 
 import torch
 
-from avgcn.config import EVAL_BATCH_WINDOWS, VARIANTS
+from avgcn.config import EVAL_BATCH_WINDOWS, LARGEST_WINDOW, MAX_SAMPLES, PRED_LEN, VARIANTS
 from avgcn.data import Batch, Windows, iter_batches
 from avgcn.models.base import ModelError, Prediction, Predictor
 from avgcn.models.baseline import ConstantVelocity
@@ -26,7 +26,7 @@ __all__ = ["ModelError", "Prediction", "Predictor", "make_predictor", "expand_mo
 MODELS = ("cv", "sgan", "stgcnn", "avgcn")  # the names make_predictor takes (sgan: its checkpoint sets too; avgcn:VARIANT)
 # the options make_predictor's models take beyond those `avgcn eval` has flags for (-o KEY=VALUE)
 EXTRA_OPTIONS = ("sgan_set", "sgan_checkpoint", "stgcnn_checkpoint")
-OPTIONS = ("variant", "checkpoint", "allow_other_fold", "sgan_dir", "stgcnn_dir", *EXTRA_OPTIONS)
+OPTIONS = ("variant", "checkpoint", "allow_other_fold", "allow_unfinished", "sgan_dir", "stgcnn_dir", *EXTRA_OPTIONS)
 
 
 def make_predictor(model: str, scene: str, **options) -> Predictor:
@@ -48,8 +48,25 @@ def make_predictor(model: str, scene: str, **options) -> Predictor:
     if model == "avgcn" or model.startswith("avgcn:"):
         variant = model.partition(":")[2] or options.get("variant") or None  # None: the checkpoint file's
         return AvgcnPredictor.from_checkpoint(scene, variant, options.get("checkpoint"),
-                                              other_fold=bool(options.get("allow_other_fold")))
+                                              other_fold=bool(options.get("allow_other_fold")),
+                                              allow_unfinished=bool(options.get("allow_unfinished")))
     raise ModelError(f"unknown model {model!r}; valid models: {', '.join(MODELS)}")
+
+
+def samples_bytes(num_samples: int, pedestrians: int = EVAL_BATCH_WINDOWS * LARGEST_WINDOW) -> int:
+    """Bytes of the predicted positions alone (float32) of ``num_samples`` samples for ``pedestrians``: by
+    default one batch of the run over windows (``EVAL_BATCH_WINDOWS`` windows of the largest size)."""
+    return num_samples * pedestrians * PRED_LEN * 2 * 4
+
+
+def check_samples(num_samples: int, option: str = "--samples") -> int:
+    """``num_samples`` if at most ``MAX_SAMPLES``, else one line with the memory it would need."""
+    if num_samples > MAX_SAMPLES:
+        raise ModelError(f"{option} {num_samples} is above the limit of {MAX_SAMPLES}: its samples alone would take "
+                         f"{samples_bytes(num_samples) / 2**30:.1f} GiB per batch ({EVAL_BATCH_WINDOWS} windows of up to "
+                         f"{LARGEST_WINDOW} pedestrians x {PRED_LEN} steps x 2 coordinates x 4 bytes x {num_samples}) before the "
+                         f"model's own; {MAX_SAMPLES} is the most the Trajectron++ KDE-NLL protocol draws")
+    return num_samples
 
 
 def expand_models(models: list[str], **options) -> list[str]:

@@ -16,7 +16,7 @@ from avgcn.checkpoint import PACKAGE_CHECKPOINTS, seed_root
 from avgcn import plausibility
 from avgcn.config import (COLLISION_DISTANCE, DATA_ENV, DT, KDE_LOG_PDF_MIN, MISS_DISTANCE, PLAUSIBLE_MEDIAN_SPEED,
                           PLAUSIBLE_P90_SPEED, PRED_LEN, SCENES, SPLITS)
-from avgcn.data import DataError, check_scene, load_split, missing_splits, split_plausibility
+from avgcn.data import DataError, check_scene, load_split, missing_splits, require_windows, split_plausibility
 from avgcn.evaluate import evaluate
 from avgcn.predictors import EXTRA_OPTIONS, ModelError, expand_models, make_predictor
 from avgcn.progress import Progress
@@ -165,7 +165,7 @@ def run_eval(models: Sequence[str], scenes: Sequence[str], data_dir: str | Path,
     implausible: list[str] = []  # test files used although implausible (--force-data)
     with Progress(total, "eval") if progress else nullcontext() as bar:
         for scene in scenes:
-            windows = load_split(data_dir, scene, "test")
+            windows = require_windows(load_split(data_dir, scene, "test"), scene, "test")
             implausible.extend(windows.implausible)
             for model in models:
                 predictor = make_predictor(model, scene, **options)
@@ -474,7 +474,7 @@ def model_note(label: str, entry: dict) -> str:
     tc = first["train_config"]
     recipe = tc.get("extra", {}).get("recipe", "custom")
     opts = ", ".join(f"{k} {tc[k]}" for k in ("lr", "epochs", "variety_k", "rotate", "residual_decoder", "shared_noise")
-                     if k in tc)
+                     if k in tc).replace("epochs", "epochs planned", 1)
     frames: dict[str, list[str]] = {}  # the frame each checkpoint used (auto resolves per fold)
     for scene, meta in metas.items():
         frames.setdefault(meta.get("frame") or meta["train_config"].get("frame", "world"), []).append(scene)
@@ -483,7 +483,28 @@ def model_note(label: str, entry: dict) -> str:
     gaze = first.get("gaze_source", "")
     if gaze == "proxy":
         gaze = "proxy (computed from trajectories, NOT human gaze)"
-    return f"{label}: recipe {recipe} ({opts}, {frame}); gaze source {gaze}"
+    return f"{label}: recipe {recipe} ({opts}, {frame}); gaze source {gaze}" + _trained_by(metas)
+
+
+def _trained_by(metas: dict[str, dict]) -> str:
+    """``; training seed 0; checkpoints DIR; training finished (best epochs eth 54, ...)``: which training
+    made the checkpoints, where they are and whether it finished (the planned epochs above are a schedule)."""
+    seeds = sorted({str(m["train_config"].get("seed", "?")) for m in metas.values()})
+    folders = sorted({str(Path(str(m["checkpoint"])).parent) for m in metas.values() if m.get("checkpoint")})
+    text = f"; training seed {', '.join(seeds)}" + (f"; checkpoints in {', '.join(folders)}" if folders else "")
+    status = {scene: m["training_status"] for scene, m in metas.items() if m.get("training_status")}
+    if status:
+        done = [s for s, st in status.items() if st["state"] in ("finished", "stopped early")]
+        best = ", ".join(f"{s} {st['best_epoch']}" for s, st in status.items())
+        text += f"; best epochs {best}"
+        if len(done) == len(status):
+            text += " (trainings finished)"
+        for scene, st in status.items():
+            if scene not in done:
+                ran = "" if st["epochs_run"] is None else f", ran {st['epochs_run']}"
+                text += (f"; {scene}: training {st['state'].upper()} (epoch {st['best_epoch']} of {st['epochs_planned']}"
+                         f"{ran}; --allow-unfinished)")
+    return text
 
 
 def to_json(report: dict) -> str:

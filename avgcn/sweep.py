@@ -42,12 +42,14 @@ from pathlib import Path
 from avgcn.checkpoint import CheckpointError, atomic_write_bytes, atomic_write_text, first_line, load_checkpoint
 from avgcn.config import ATTENTION_VARIANTS, NUM_SAMPLES, SPLITS, VARIANTS
 from avgcn.data import check_holdout, load_split, split_dir
-from avgcn.gaze import gaze_source
+from avgcn.gaze import gaze_source, parse_sigma
+from avgcn.models.base import ModelError
 from avgcn.models.frame import FRAME_RULES
+from avgcn.outlock import output_lock
 from avgcn.seedstats import paired_difference, seed_stats
 from avgcn.sweep_reporter import Reporter
-from avgcn.train import (ATTENTION_RECIPES, RECIPES, AttentionTrainConfig, PredictorTrainConfig, last_path,
-                         recipe_settings, stops_early, train_attention, train_predictor)
+from avgcn.train import (ATTENTION_RECIPES, RECIPES, AttentionTrainConfig, PredictorTrainConfig, check_setting,
+                         last_path, recipe_settings, stops_early, train_attention, train_predictor)
 
 SWEEP_FILE = "sweep.json"
 STATE_FILE = "state.json"
@@ -116,6 +118,11 @@ def parse_sets(items: Sequence[str]) -> dict[str, list]:
         values = [_parse_value(key, v.strip(), options[key]) for v in raw.split(",") if v.strip()]
         if not values:
             raise SweepError(f"--set {key}: no value given")
+        for v in values:  # the rules of the CLI's flags, before any trial starts
+            try:
+                check_setting(key, v, f"--set {key}")
+            except ModelError as e:
+                raise SweepError(str(e)) from None
         out[key] = list(dict.fromkeys(values))
     return out
 
@@ -203,6 +210,7 @@ def check_plan(trials: Sequence[Trial], data_dir: str | Path) -> None:
             split_dir(Path(data_dir), t.scene, split)
         if t.kind == "attention":
             gaze_source(c["gaze"])
+            parse_sigma(c["sigma"])
         else:
             if c["frame"] not in FRAME_RULES:
                 raise SweepError(f"--set frame: unknown frame {c['frame']!r}; valid: {', '.join(FRAME_RULES)}")
@@ -616,11 +624,18 @@ class _Run:
 def run_sweep(trials: Sequence[Trial], data_dir: str | Path, out_dir: str | Path, opts: SweepOptions | None = None,
               request: dict | None = None, stream=None) -> SweepResult:
     """Train every trial that is not finished in ``out_dir`` on Ray; failures are retried
-    ``opts.max_retries`` times, then reported (the other trials go on)."""
-    import ray
-
+    ``opts.max_retries`` times, then reported (the other trials go on). The folder is locked while it runs."""
     opts = opts or SweepOptions()
     out_dir, data_dir = Path(out_dir), Path(data_dir).resolve()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with output_lock(out_dir, "sweep folder"):  # a second sweep into it is refused, not run beside this one
+        return _run_sweep(trials, data_dir, out_dir, opts, request, stream)
+
+
+def _run_sweep(trials: Sequence[Trial], data_dir: Path, out_dir: Path, opts: SweepOptions, request: dict | None,
+               stream) -> SweepResult:
+    import ray
+
     check_plan(trials, data_dir)
     merge_manifest(out_dir, trials, request or {})  # refuses a trial the folder has with other settings
     progress = {t.id: trial_progress(out_dir, t) for t in trials}  # refuses a changed config before any work

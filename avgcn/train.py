@@ -15,16 +15,19 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from avgcn.checkpoint import PACKAGE_CHECKPOINTS, CheckpointError, load_checkpoint, save_checkpoint
-from avgcn.config import ALPHA, ATTENTION_VARIANTS, BETA, EVAL_BATCH_WINDOWS, FIELD_ANGLE_DEG, NUM_SAMPLES, VARIANTS
-from avgcn.data import (Batch, Windows, check_holdout, holdout_splits, iter_batches, load_split, resolve_data_dir,
-                        seen_test_location, split_dir)
+from avgcn.checkpoint import (PACKAGE_CHECKPOINTS, TRAINING_KEY, CheckpointError, atomic_save, last_path,
+                              load_checkpoint, save_checkpoint, status_meta, stops_early)
+from avgcn.config import (ALPHA, ATTENTION_VARIANTS, BETA, EVAL_BATCH_WINDOWS, FIELD_ANGLE_DEG, NUM_SAMPLES,
+                          SETTING_RANGES, VARIANTS)
+from avgcn.data import (Batch, Windows, check_holdout, holdout_splits, iter_batches, load_split, require_windows,
+                        resolve_data_dir, seen_test_location, split_dir)
 from avgcn.gaze import Sigma, gaze_coverage, gaze_source, gt_log_attention, kl_attention, parse_sigma
 from avgcn.health import RowStats, collapse_warning, health_line, predictor_health
 from avgcn.metrics import Totals, best_of_k_window, single
 from avgcn.models.attention import AttentionConfig, AttentionNet, load_attention, next_motion_target
 from avgcn.models.predictor import AvgcnPredictor, GCNPredictor, PredictorConfig, kl_standard_normal
 from avgcn.predictors import ModelError, predict_windows
+from avgcn.outlock import output_lock
 from avgcn.progress import Progress
 
 
@@ -88,8 +91,10 @@ def resolve_frame(frame: str, data_dir: str | Path, scene: str) -> str:
 
 def _load_splits(data_dir: str | Path, scene: str, holdout: str = "") -> tuple[Windows, Windows]:
     if holdout:
-        return holdout_splits(data_dir, scene, holdout)
-    return load_split(data_dir, scene, "train"), load_split(data_dir, scene, "val")
+        train, val = holdout_splits(data_dir, scene, holdout)
+    else:
+        train, val = load_split(data_dir, scene, "train"), load_split(data_dir, scene, "val")
+    return require_windows(train, scene, "train"), require_windows(val, scene, "val" if not holdout else f"held-out {holdout}")
 
 
 # called after each epoch with its metadata and whether it is the new best (OUT rewritten)
@@ -97,16 +102,6 @@ EpochHook = Callable[[dict, bool], None]
 
 # settings a resumed training may change: the length of the schedule and where files are
 RESUMABLE_CHANGES = ("epochs", "max_batches", "attention_checkpoint", "extra", "patience")
-
-
-def stops_early(patience: int, epochs_done: int, best_epoch: int) -> bool:
-    """Early stopping: ``patience`` epochs (0: never) without a better validation score than ``best_epoch``'s."""
-    return bool(patience) and epochs_done - best_epoch >= patience
-
-
-def last_path(out: str | Path) -> Path:
-    """``OUT.last``: the latest epoch of the training writing ``OUT``, what ``--resume`` reads."""
-    return Path(out).with_name(Path(out).name + ".last")
 
 
 def training_finished(out: str | Path) -> bool:
@@ -117,6 +112,26 @@ def training_finished(out: str | Path) -> bool:
     ck = torch.load(last_path(out), map_location="cpu", weights_only=True)
     done, tc = ck["meta"]["epoch"], ck["meta"]["train_config"]
     return done >= tc["epochs"] or stops_early(tc.get("patience", 0), done, ck["best"].get("epoch", 0))
+
+
+def interrupted_message(outs: list[Path], command: list[str]) -> str:
+    """What an interrupted training saved (the latest epoch of each unfinished file of ``outs``) and the
+    command that resumes it (``command`` with ``--resume``, without ``--force``)."""
+    saved = []
+    for out in outs:
+        last = last_path(out)
+        if not last.is_file():
+            continue
+        ck = load_checkpoint(last)
+        done, planned = ck["meta"].get("epoch", 0), ck["meta"].get("train_config", {}).get("epochs", 0)
+        if (ck["meta"].get(TRAINING_KEY) or {}).get("finished"):
+            continue
+        best = (ck.get("best") or {}).get("epoch")
+        saved.append(f"epoch {done} of {planned} in {last}" + (f" (best so far: epoch {best}, in {out})" if best else ""))
+    if not saved:
+        return "interrupted before the end of the first epoch: nothing saved"
+    resume = [a for a in command if a != "--force"] + ([] if "--resume" in command else ["--resume"])
+    return f"interrupted: saved {'; '.join(saved)}; continue with: {' '.join(resume)}"
 
 
 def _implausible(*splits: Windows) -> dict:
@@ -210,6 +225,12 @@ def train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: str | 
     """Train the attention network of fold ``cfg.scene``; returns the best checkpoint's metadata.
     ``on_epoch(meta, improved)`` is called after each epoch's files are written."""
     out = Path(out)
+    with output_lock(out, "checkpoint"):
+        return _train_attention(cfg, data_dir, out, resume, quiet, on_epoch)
+
+
+def _train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: Path, resume: bool, quiet: bool,
+                     on_epoch: EpochHook | None) -> dict:
     gaze = gaze_source(cfg.gaze, cfg.seed)
     sigma = parse_sigma(cfg.sigma)
     train, val = _load_splits(data_dir, cfg.scene)
@@ -248,7 +269,8 @@ def train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: str | 
             net.eval()
             v = attention_validation(net, val, gaze, beta, sigma)
             val_loss = v["val_loss"]
-            meta = {**meta_base, "epoch": epoch + 1, **v, "seconds_per_epoch": t_train}
+            meta = {**meta_base, "epoch": epoch + 1, **v, "seconds_per_epoch": t_train,
+                    TRAINING_KEY: status_meta(epoch + 1, cfg.epochs, False, False)}
             bar.update(0, val_loss=val_loss, val_tv=v["val_health"]["tv_uniform"])
             if val_loss < best["val_loss"]:
                 best = meta
@@ -257,7 +279,7 @@ def train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: str | 
                             optimizer=opt.state_dict(), rng=rng.bit_generator.state, best=best)
             if on_epoch is not None:
                 on_epoch(meta, best is meta)
-    return best
+    return finish_training(out, best, cfg.patience)
 
 
 # ----------------------------------------------------------------------------- predictor
@@ -314,6 +336,12 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
     """Train the predictor of fold ``cfg.scene`` and variant ``cfg.variant``; best on validation ADE.
     ``on_epoch(meta, improved)`` is called after each epoch's files are written."""
     out = Path(out)
+    with output_lock(out, "checkpoint"):
+        return _train_predictor(cfg, data_dir, out, resume, quiet, on_epoch)
+
+
+def _train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: Path, resume: bool, quiet: bool,
+                     on_epoch: EpochHook | None) -> dict:
     train, val = _load_splits(data_dir, cfg.scene, cfg.holdout)
     att_meta = None
     att = None
@@ -360,7 +388,7 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
             model.eval()
             v = validate(model, val, cfg.val_samples)
             meta = {**meta_base, "epoch": epoch + 1, **{f"val_{k}": x for k, x in v.items()},
-                    "seconds_per_epoch": t_train}
+                    "seconds_per_epoch": t_train, TRAINING_KEY: status_meta(epoch + 1, cfg.epochs, False, False)}
             bar.update(0, val_ade=v["ade"], val_fde=v["fde"])
             if v["ade"] < best["val_ade"]:
                 if att is not None:
@@ -372,7 +400,24 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
                             best=best)
             if on_epoch is not None:
                 on_epoch(meta, best is meta)
-    return best
+    return finish_training(out, best)
+
+
+def finish_training(out: Path, best: dict, patience: int = 0) -> dict:
+    """Mark ``OUT`` and ``OUT.last`` as the files of a training that ended (all epochs, or stopped early):
+    their ``meta["training"]`` said "unfinished" while it ran. Returns ``best`` with the status."""
+    last = last_path(out)
+    if "epoch" not in best or not last.is_file():
+        return best
+    done = int(torch.load(last, map_location="cpu", weights_only=True)["meta"]["epoch"])
+    planned = best["train_config"]["epochs"]
+    status = status_meta(done, planned, done < planned and stops_early(patience, done, best["epoch"]), True)
+    for path in (out, last):
+        ck = load_checkpoint(path)
+        if ck["meta"].get(TRAINING_KEY) != status:
+            ck["meta"][TRAINING_KEY] = status
+            atomic_save(ck, path)
+    return {**best, TRAINING_KEY: status}
 
 
 class _Null:
@@ -464,6 +509,18 @@ def train_fold(scene: str, data_dir: str | Path, out_dir: str | Path, recipe: st
 # checked before any output is written: the CLI calls these, then the trainings above
 
 
+def check_setting(key: str, value: object, flag: str | None = None) -> object:
+    """``value`` if it lies within ``SETTING_RANGES[key]`` (the rule of the CLI flag), else a one-line ModelError."""
+    lo, hi = SETTING_RANGES.get(key, (None, None))
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        name = flag or "--" + key.replace("_", "-")
+        if lo is not None and value < lo:
+            raise ModelError(f"{name}: {value:g} is below its minimum {lo:g} (as for --{key.replace('_', '-')})")
+        if hi is not None and value > hi:
+            raise ModelError(f"{name}: {value:g} is above its maximum {hi:g} (as for --{key.replace('_', '-')})")
+    return value
+
+
 def choose_recipe(recipe: str | None, as_written: bool) -> str:
     """The recipe of `--recipe R` / `--as-written` (default fast); contradicting them is an error."""
     if as_written and recipe == "fast":
@@ -522,13 +579,21 @@ def check_output(out: Path, resume: bool, force: bool = False) -> str | None:
         f"resuming from {last}" if resume else None)
 
 
-def check_fold_outputs(scene: str, out_dir: Path, variants: tuple[str, ...], resume: bool, force: bool) -> None:
-    """:func:`check_output` for every file ``train_fold`` writes (a file with a ``.last`` is resumed
-    with ``resume``; one without is then kept as finished)."""
+def fold_outputs(scene: str, out_dir: Path, variants: tuple[str, ...]) -> list[Path]:
+    """The files ``train_fold`` writes: the attention network (if a variant needs it), then each variant."""
     names = ([f"{scene}-attention.pt"] if any(v in ATTENTION_VARIANTS for v in variants) else [])
-    for name in names + [f"{scene}-{v}.pt" for v in variants]:
-        out = out_dir / name
-        check_output(out, resume and last_path(out).exists(), force or (resume and out.exists()))
+    return [out_dir / name for name in names + [f"{scene}-{v}.pt" for v in variants]]
+
+
+def check_fold_outputs(scene: str, out_dir: Path, variants: tuple[str, ...], resume: bool, force: bool) -> list[str]:
+    """:func:`check_output` for every file ``train_fold`` writes (a file with a ``.last`` is resumed
+    with ``resume``; one without is then kept as finished); returns the lines saying where each resumes."""
+    lines = []
+    for out in fold_outputs(scene, out_dir, variants):
+        line = check_output(out, resume and last_path(out).exists(), force or (resume and out.exists()))
+        if line:
+            lines.append(f"{out.name}: {line}")
+    return lines
 
 
 def default_attention(variant: str, scene: str, out: Path, attention: str | Path | None) -> Path | None:

@@ -7,11 +7,14 @@ PNG of a recording in a headless viewer.
 from __future__ import annotations
 
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
 from avgcn.config import NUM_SAMPLES
-from avgcn.data import check_scene, load_split, resolve_data_dir
+from avgcn.checkpoint import describe_checkpoint
+from avgcn.outlock import output_lock
+from avgcn.data import check_scene, load_split, require_windows, resolve_data_dir
 from avgcn.models.sgan import SGAN_SETS, sgan_model_names
 from avgcn.predictors import make_predictor
 from avgcn.scenes import SCENES_ENV, ScenePhoto, load_photo, resolve_scenes_dir
@@ -82,7 +85,7 @@ def load_scene(scene: str, data: str | Path | None) -> tuple[object, Path]:
     """The test split of ``scene`` and the data folder it came from."""
     check_scene(scene)
     data_dir = resolve_data_dir(data)
-    return load_split(data_dir, scene, "test"), data_dir
+    return require_windows(load_split(data_dir, scene, "test"), scene, "test"), data_dir
 
 
 def choose_windows(scene: str, windows, data_dir: Path, sel: Selection) -> SceneWindows | None:
@@ -123,7 +126,14 @@ def scene_photo(scene: str, scenes: str | Path | None) -> tuple[ScenePhoto | Non
 
 def record(scene: str, models: list[tuple[str, object]], sel: Selection, samples: int, seed: int,
            out: Path | None, connect: str | None, data: str | Path | None, drawing: Drawing | None = None) -> Result:
-    """Run every (label, predictor) on the chosen windows and write one recording of them all."""
+    """Run every (label, predictor) on the chosen windows and write one recording of them all (``out`` is
+    locked meanwhile: a second recording into it is refused at its start)."""
+    with output_lock(out, "recording") if out is not None else nullcontext():
+        return _record(scene, models, sel, samples, seed, out, connect, data, drawing)
+
+
+def _record(scene: str, models: list[tuple[str, object]], sel: Selection, samples: int, seed: int,
+            out: Path | None, connect: str | None, data: str | Path | None, drawing: Drawing | None) -> Result:
     t0 = time.perf_counter()
     drawing = drawing or Drawing()
     if samples < 1:
@@ -151,11 +161,12 @@ def record(scene: str, models: list[tuple[str, object]], sel: Selection, samples
 
 
 def avgcn_model(scene: str, variant: str | None = None, checkpoint: str | Path | None = None,
-                other_fold: bool = False) -> tuple[str, object]:
+                other_fold: bool = False, allow_unfinished: bool = False) -> tuple[str, object]:
     """(label, predictor) of the AVGCN checkpoint of the fold (or ``checkpoint``; variant None: avgcn,
-    or the named file's); a checkpoint of another fold only with ``other_fold``."""
+    or the named file's); a checkpoint of another fold only with ``other_fold``, of an unfinished
+    training only with ``allow_unfinished``."""
     predictor = make_predictor("avgcn", scene, variant=variant, checkpoint=str(checkpoint) if checkpoint else None,
-                               allow_other_fold=other_fold)
+                               allow_other_fold=other_fold, allow_unfinished=allow_unfinished)
     return predictor.name, predictor
 
 
@@ -177,20 +188,30 @@ def default_out(scene: str, *labels: str) -> Path:
 
 def viz_scene(scene: str, sel: Selection, variant: str | None = None, checkpoint: str | Path | None = None,
               samples: int = NUM_SAMPLES, seed: int = 0, out: Path | None = None, connect: str | None = None,
-              data: str | Path | None = None, drawing: Drawing | None = None, other_fold: bool = False) -> Result:
+              data: str | Path | None = None, drawing: Drawing | None = None, other_fold: bool = False,
+              allow_unfinished: bool = False) -> Result:
     """`avgcn viz scene`: the dashboard of one AVGCN checkpoint on a scene's test windows."""
     check_scene(scene)
-    model = avgcn_model(scene, variant, checkpoint, other_fold)
+    model = avgcn_model(scene, variant, checkpoint, other_fold, allow_unfinished)
     if out is None and connect is None:
         out = default_out(scene, model[0])
-    return record(scene, [model], sel, samples, seed, out, connect, data, drawing)
+    return _noted(record(scene, [model], sel, samples, seed, out, connect, data, drawing), [model])
+
+
+def _noted(result: Result, built: list[tuple[str, object]]) -> Result:
+    """``result`` with a line per trained model naming its checkpoint, training seed and training status."""
+    lines = [f"{label}: {describe_checkpoint(p.meta)}" for label, p in built
+             if "training_status" in (getattr(p, "meta", None) or {})]
+    result.note = "; ".join([result.note, *lines] if result.note else lines)
+    return result
 
 
 def compare_models(scene: str, models: list[str], sel: Selection, variant: str | None = None,
                    checkpoint: str | Path | None = None, sgan_set: str | None = None, sgan_dir: str | Path | None = None,
                    sgan_checkpoint: str | Path | None = None, stgcnn_dir: str | Path | None = None,
                    samples: int = NUM_SAMPLES, seed: int = 0, out: Path | None = None, connect: str | None = None,
-                   data: str | Path | None = None, drawing: Drawing | None = None, other_fold: bool = False) -> Result:
+                   data: str | Path | None = None, drawing: Drawing | None = None, other_fold: bool = False,
+                   allow_unfinished: bool = False) -> Result:
     """`avgcn compare MODELS SCENE`: AVGCN and ``models`` side by side on the same windows, one view each
     (AVGCN first unless ``models`` places it): cv, sgan / sgan-models / sgan-p-models, stgcnn, avgcn."""
     check_scene(scene)
@@ -202,7 +223,7 @@ def compare_models(scene: str, models: list[str], sel: Selection, variant: str |
     built = []
     for name in names:
         if name == "avgcn":
-            built.append(avgcn_model(scene, variant, checkpoint, other_fold))
+            built.append(avgcn_model(scene, variant, checkpoint, other_fold, allow_unfinished))
         elif name == "sgan" or name in SGAN_SETS:
             built.append(sgan_model(scene, name if name in SGAN_SETS else sgan_set, sgan_dir, sgan_checkpoint))
         else:  # cv, stgcnn (an unknown name: one line listing the valid ones)
@@ -213,7 +234,7 @@ def compare_models(scene: str, models: list[str], sel: Selection, variant: str |
         raise VizError(f"two models are labelled {next(x for x in labels if labels.count(x) > 1)!r}")
     if out is None and connect is None:
         out = default_out(scene, *labels)
-    return record(scene, built, sel, samples, seed, out, connect, data, drawing)
+    return _noted(record(scene, built, sel, samples, seed, out, connect, data, drawing), built)
 
 
 def compare_sgan(scene: str, sel: Selection, variant: str | None = None, checkpoint: str | Path | None = None,
@@ -230,7 +251,7 @@ def serve(rrd: Path, web_port: int | None = None, grpc_port: int | None = None, 
     """Serve ``rrd`` in Rerun's web viewer on 127.0.0.1 until interrupted (Ctrl-C); ``echo`` gets the URL."""
     from viz.viewer import web_viewer
 
-    with web_viewer(Path(rrd), web_port, grpc_port) as (url, proc):
+    with web_viewer(check_recording(rrd), web_port, grpc_port) as (url, proc):
         echo(f"serving {rrd} at {url}")
         echo("open it in a browser on this machine (or forward the two ports); Ctrl-C stops")
         try:
@@ -244,7 +265,20 @@ def screenshot(rrd: Path, png: Path, frame: int | None = None, timeline: str = "
     """Open ``rrd`` in a headless viewer, set the time, save a PNG; returns the views' error reports."""
     from viz.viewer import screenshot_recording
 
+    return screenshot_recording(check_recording(rrd), Path(png), frame=frame, timeline=timeline, size=size)
+
+
+RRD_MAGIC = b"RRF"  # a Rerun recording file begins with RRF and its format version (RRF2)
+
+
+def check_recording(rrd: str | Path) -> Path:
+    """``rrd`` if it is a Rerun recording file, else one line saying what it is not."""
     rrd = Path(rrd)
     if not rrd.is_file():
-        raise VizError(f"{rrd}: recording not found")
-    return screenshot_recording(rrd, Path(png), frame=frame, timeline=timeline, size=size)
+        raise VizError(f"{rrd}: recording not found" if not rrd.exists() else f"{rrd}: not a file")
+    with open(rrd, "rb") as f:
+        head = f.read(4)
+    if not head.startswith(RRD_MAGIC):
+        raise VizError(f"{rrd}: not a Rerun recording (.rrd files begin with {RRD_MAGIC.decode()}, this one with "
+                       f"{head!r}); make one with `avgcn viz scene` or `avgcn compare`")
+    return rrd

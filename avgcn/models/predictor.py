@@ -21,7 +21,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from avgcn.checkpoint import CheckpointError, default_checkpoint, first_line, load_checkpoint
+from avgcn.checkpoint import CheckpointError, check_finished, default_checkpoint, first_line, load_checkpoint
 from avgcn.config import ATTENTION_VARIANTS, FIELD_ANGLE_DEG, FIELD_VARIANTS, PRED_LEN, VARIANTS
 from avgcn.data import Batch
 from avgcn.models.attention import AttentionNet
@@ -255,11 +255,13 @@ class AvgcnPredictor:
 
     @classmethod
     def from_checkpoint(cls, scene: str, variant: str | None = None, checkpoint: str | None = None,
-                        other_fold: bool = False) -> AvgcnPredictor:
+                        other_fold: bool = False, allow_unfinished: bool = False) -> AvgcnPredictor:
         """The committed checkpoint of the fold (or ``checkpoint``, a file or a folder laid out as the
         package's) of ``variant`` (None: avgcn, or whichever variant the named file holds); one-line
         ModelError if unusable. A checkpoint trained for another fold is refused unless ``other_fold``:
-        its training data hold the test scene."""
+        its training data hold the test scene; one whose training did not finish (the best-so-far file of a
+        running or interrupted training, :func:`avgcn.checkpoint.training_status`) unless ``allow_unfinished``.
+        ``meta["training_status"]`` says which it is."""
         if variant is not None and variant not in VARIANTS:
             raise ModelError(f"unknown variant {variant!r}; valid variants: {', '.join(VARIANTS)}, all")
         path = Path(checkpoint) if checkpoint else default_checkpoint(scene, variant or "avgcn")
@@ -278,7 +280,11 @@ class AvgcnPredictor:
             raise ModelError(f"{path}: checkpoint of the {trained_for} fold (trained on the other scenes, {scene} "
                              f"among them); evaluating it on {scene} would test on its training data "
                              "(--allow-other-fold to do it anyway)")
-        return cls(model, meta, str(path))
+        try:
+            status = check_finished(path, meta, allow_unfinished)
+        except CheckpointError as e:
+            raise ModelError(str(e)) from None
+        return cls(model, {**meta, "training_status": status.as_dict()}, str(path))
 
     def predict(self, batch: Batch, num_samples: int, generator: torch.Generator) -> Prediction:
         enc = self.model.encode(batch)
