@@ -14,7 +14,7 @@ from avgcn import train
 from avgcn.checkpoint import (PACKAGE_CHECKPOINTS, TRAINING_KEY, atomic_save, last_path, load_checkpoint,
                               status_meta, training_status)
 from avgcn.models.base import ModelError
-from avgcn.predictors import make_predictor
+from avgcn.predictors import ModelSpec, make_predictor
 from cli import app
 
 runner = CliRunner()
@@ -60,11 +60,11 @@ def test_status_from_last_file_metadata_or_nothing(tmp_path):
 def test_unfinished_refused_everywhere_unless_allowed(tmp_path):
     path = _copy(tmp_path, 13, last_epoch=13)
     with pytest.raises(ModelError) as e:
-        make_predictor("avgcn", "zara1", checkpoint=str(path))
+        make_predictor(ModelSpec("avgcn", {"checkpoint": str(path)}), "zara1")
     msg = str(e.value)
     assert "\n" not in msg and str(path) in msg and "unfinished" in msg and "epoch 13 of 60" in msg
     assert "--allow-unfinished" in msg and "--resume" in msg
-    p = make_predictor("avgcn", "zara1", checkpoint=str(path), allow_unfinished=True)
+    p = make_predictor(ModelSpec("avgcn", {"checkpoint": str(path), "allow_unfinished": True}), "zara1")
     assert p.meta["training_status"]["state"] == "unfinished"
     from viz import commands
 

@@ -16,7 +16,7 @@ from avgcn.checkpoint import describe_checkpoint
 from avgcn.outlock import output_lock
 from avgcn.data import check_scene, load_split, require_windows, resolve_data_dir
 from avgcn.models.sgan import SGAN_SETS, sgan_model_names
-from avgcn.predictors import make_predictor
+from avgcn.predictors import ModelSpec, make_predictor, model_specs
 from avgcn.scenes import SCENES_ENV, ScenePhoto, load_photo, resolve_scenes_dir
 from viz import DEFAULT_VIEWER_URL
 from viz.recording import Settings, temp_output, write_recording
@@ -165,8 +165,9 @@ def avgcn_model(scene: str, variant: str | None = None, checkpoint: str | Path |
     """(label, predictor) of the AVGCN checkpoint of the fold (or ``checkpoint``; variant None: avgcn,
     or the named file's); a checkpoint of another fold only with ``other_fold``, of an unfinished
     training only with ``allow_unfinished``."""
-    predictor = make_predictor("avgcn", scene, variant=variant, checkpoint=str(checkpoint) if checkpoint else None,
-                               allow_other_fold=other_fold, allow_unfinished=allow_unfinished)
+    predictor = make_predictor(ModelSpec("avgcn", {"variant": variant, "checkpoint": str(checkpoint) if checkpoint else None,
+                                                   "allow_other_fold": other_fold, "allow_unfinished": allow_unfinished}),
+                               scene)
     return predictor.name, predictor
 
 
@@ -177,7 +178,7 @@ def sgan_model(scene: str, sgan_set: str | None = None, sgan_dir: str | Path | N
     if sgan_set is not None and sgan_set not in SGAN_SETS:
         raise VizError(f"unknown Social-GAN set {sgan_set!r}; valid: {', '.join(SGAN_SETS)}")
     model = "sgan" if sgan_checkpoint else sgan_set or sgan_model_names(sgan_dir)[0]
-    predictor = make_predictor(model, scene, sgan_dir=sgan_dir, sgan_checkpoint=sgan_checkpoint)
+    predictor = make_predictor(ModelSpec(model, {"sgan_dir": sgan_dir, "sgan_checkpoint": sgan_checkpoint}), scene)
     return predictor.name, predictor
 
 
@@ -189,10 +190,21 @@ def default_out(scene: str, *labels: str) -> Path:
 def viz_scene(scene: str, sel: Selection, variant: str | None = None, checkpoint: str | Path | None = None,
               samples: int = NUM_SAMPLES, seed: int = 0, out: Path | None = None, connect: str | None = None,
               data: str | Path | None = None, drawing: Drawing | None = None, other_fold: bool = False,
-              allow_unfinished: bool = False) -> Result:
-    """`avgcn viz scene`: the dashboard of one AVGCN checkpoint on a scene's test windows."""
+              model_name: str = "avgcn", options: dict | None = None, allow_unfinished: bool = False) -> Result:
+    """`avgcn viz scene`: the dashboard of one AVGCN checkpoint on a scene's test windows (or of
+    another model ``model_name``: a plug-in, with ``options``, the -o KEY=VALUE)."""
     check_scene(scene)
-    model = avgcn_model(scene, variant, checkpoint, other_fold, allow_unfinished)
+    if model_name == "avgcn":
+        if options:
+            raise VizError("-o is for a plug-in's options; AVGCN takes --variant, --checkpoint, --allow-other-fold")
+        model = avgcn_model(scene, variant, checkpoint, other_fold, allow_unfinished)
+    else:
+        if variant is not None or checkpoint is not None or other_fold:
+            raise VizError(f"--variant, --checkpoint and --allow-other-fold are AVGCN's, not {model_name!r}'s; "
+                           "give its options with -o KEY=VALUE")
+        spec, = model_specs([model_name], options or {})
+        predictor = make_predictor(spec, scene)
+        model = (predictor.name, predictor)
     if out is None and connect is None:
         out = default_out(scene, model[0])
     return _noted(record(scene, [model], sel, samples, seed, out, connect, data, drawing), [model])
@@ -211,23 +223,29 @@ def compare_models(scene: str, models: list[str], sel: Selection, variant: str |
                    sgan_checkpoint: str | Path | None = None, stgcnn_dir: str | Path | None = None,
                    samples: int = NUM_SAMPLES, seed: int = 0, out: Path | None = None, connect: str | None = None,
                    data: str | Path | None = None, drawing: Drawing | None = None, other_fold: bool = False,
-                   allow_unfinished: bool = False) -> Result:
+                   options: dict | None = None, allow_unfinished: bool = False) -> Result:
     """`avgcn compare MODELS SCENE`: AVGCN and ``models`` side by side on the same windows, one view each
-    (AVGCN first unless ``models`` places it): cv, sgan / sgan-models / sgan-p-models, stgcnn, avgcn."""
+    (AVGCN first unless ``models`` places it): cv, sgan / sgan-models / sgan-p-models, stgcnn, avgcn, a
+    plug-in (``options``: the -o KEY=VALUE, given to the models other than avgcn and sgan that take them)."""
     check_scene(scene)
     names = list(dict.fromkeys(models))
     if not names:
         raise VizError("no model to compare; e.g. `avgcn compare sgan,stgcnn SCENE`")
     if "avgcn" not in names:
         names.insert(0, "avgcn")
+    others = [n for n in names if n != "avgcn" and n != "sgan" and n not in SGAN_SETS]
+    specs = dict(zip(others, model_specs(others, options or {})))  # -o KEY=VALUE: to the models that take KEY
     built = []
     for name in names:
         if name == "avgcn":
             built.append(avgcn_model(scene, variant, checkpoint, other_fold, allow_unfinished))
         elif name == "sgan" or name in SGAN_SETS:
             built.append(sgan_model(scene, name if name in SGAN_SETS else sgan_set, sgan_dir, sgan_checkpoint))
-        else:  # cv, stgcnn (an unknown name: one line listing the valid ones)
-            predictor = make_predictor(name, scene, stgcnn_dir=stgcnn_dir, sgan_dir=sgan_dir)
+        else:  # cv, stgcnn, a plug-in (an unknown name: one line listing the valid ones)
+            spec = specs[name]
+            if name == "stgcnn":
+                spec = spec.with_options(stgcnn_dir=stgcnn_dir, sgan_dir=sgan_dir)
+            predictor = make_predictor(spec, scene)
             built.append((predictor.name, predictor))
     labels = [label for label, _ in built]
     if len(set(labels)) != len(labels):
