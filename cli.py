@@ -256,6 +256,9 @@ def data_use(
         help="Social-GAN checkpoint folder (sgan-models/, sgan-p-models/, or one of them) to use from now on.")] = None,
     stgcnn_dir: Annotated[Optional[Path], typer.Option(
         "--stgcnn-dir", show_default=False, help="Social-STGCNN weights folder (SCENE/val_best.pth) to use from now on.")] = None,
+    scenes: Annotated[Optional[Path], typer.Option(
+        "--scenes", show_default=False, help="Scene photos folder (SCENE/reference.png, SCENE/H.txt) of the dashboard "
+        "to use from now on.")] = None,
 ) -> None:
     """Keep the data folder (and/or the Social-GAN and Social-STGCNN folders) for later commands.
 
@@ -263,8 +266,8 @@ def data_use(
     names another file). --data / --sgan-dir and the environment variables
     still override it; `avgcn data check` says where the folder came from.
     """
-    if folder is None and sgan_dir is None and stgcnn_dir is None:
-        raise DataError("nothing to keep: give a data folder DIR, --sgan-dir DIR and/or --stgcnn-dir DIR")
+    if folder is None and sgan_dir is None and stgcnn_dir is None and scenes is None:
+        raise DataError("nothing to keep: give a data folder DIR, --sgan-dir DIR, --stgcnn-dir DIR and/or --scenes DIR")
     lines = []
     if folder is not None:
         check_data_folder(folder)
@@ -279,6 +282,14 @@ def data_use(
             raise DataError(f"{stgcnn_dir}: no Social-STGCNN weights (SCENE/val_best.pth) in it")
         lines.append(f"Social-STGCNN folder {stgcnn_dir.resolve()} (--stgcnn-dir and ${STGCNN_DIR_ENV} override it)")
         path = keep("stgcnn_dir", stgcnn_dir)
+    if scenes is not None:
+        from avgcn.scenes import SCENES_ENV, load_photo
+
+        if not scenes.is_dir() or not any(load_photo(scenes, s) for s in SCENES):
+            raise DataError(f"{scenes}: no scene photos (SCENE/reference.png and SCENE/H.txt) in it; fetch them with "
+                            "`avgcn data download --scenes`")
+        lines.append(f"scene photos folder {scenes.resolve()} (--scenes and ${SCENES_ENV} override it)")
+        path = keep("scenes", scenes)
     typer.echo("\n".join(f"kept {line} in {path}" for line in lines))
 
 
@@ -555,6 +566,8 @@ def train_fold_cmd(
             typer.echo(line)
     recipe_name = _recipe(recipe, as_written)
     typer.echo(f"recipe {recipe_name}; gaze: {gaze_label(gaze)}; into {out_dir}")
+    for s in scenes:  # before it starts: how long it will take here (measured on a few batches)
+        typer.echo(f"estimate: {train.estimate_fold(s, data_dir, recipe_name, tuple(names), epochs, max_batches, gaze, sigma)[1]}")
     with lock:
         for s in scenes:
             with _interrupt_says(train.fold_outputs(s, out_dir, tuple(names))):
@@ -700,6 +713,10 @@ def eval_cmd(
     checkpoint: Annotated[Optional[Path], typer.Option(
         help="Model checkpoint (file or folder) instead of the model's default.", show_default=False)] = None,
     allow_other_fold: OtherFoldOpt = False, allow_unfinished: UnfinishedOpt = False,
+    frame: Annotated[Optional[str], typer.Option(
+        "--frame", show_default=False, help="Coordinate frame AVGCN runs in: world or canonical (each window rotated "
+        "so that its main axis of motion lies along +x, the prediction rotated back); default: its training's. "
+        "canonical makes a world-frame checkpoint rotation-invariant (on another place or rotated tracks).")] = None,
     sgan_dir: SganDirOpt = None,
     stgcnn_dir: StgcnnDirOpt = None,
     opt: Annotated[Optional[list[str]], typer.Option(
@@ -745,6 +762,7 @@ def eval_cmd(
 
     options = {"variant": variant, "checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir,
                "allow_other_fold": allow_other_fold or None, "allow_unfinished": allow_unfinished or None,
+               "frame": frame,
                **report.parse_options(opt or [])}
     specs = model_specs(models, options)  # each model gets the options it takes; one no model takes is refused
     scenes = report.parse_scenes(scene)

@@ -43,7 +43,7 @@ BUILTIN_OPTIONS: dict[str, tuple[str, ...]] = {
     "cv": (),
     "sgan": ("sgan_dir", "sgan_set", "sgan_checkpoint"),
     "stgcnn": ("stgcnn_dir", "stgcnn_checkpoint", "sgan_dir"),  # sgan_dir: social-stgcnn/ beside the Social-GAN sets
-    "avgcn": ("variant", "checkpoint", "allow_other_fold", "allow_unfinished"),
+    "avgcn": ("variant", "checkpoint", "allow_other_fold", "allow_unfinished", "frame"),
 }
 OPTIONS = tuple(dict.fromkeys(o for opts in BUILTIN_OPTIONS.values() for o in opts))
 # the options of the built-in models beyond those `avgcn eval` has flags for
@@ -155,7 +155,8 @@ def make_predictor(spec: ModelSpec | str, scene: str) -> Predictor:
     checkpoint = options.get("checkpoint")
     return AvgcnPredictor.from_checkpoint(scene, variant, str(checkpoint) if checkpoint else None,
                                           other_fold=bool(options.get("allow_other_fold")),
-                                          allow_unfinished=bool(options.get("allow_unfinished")))
+                                          allow_unfinished=bool(options.get("allow_unfinished")),
+                                          frame=options.get("frame"))
 
 
 def _plugin(spec: ModelSpec, scene: str) -> Predictor:

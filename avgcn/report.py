@@ -163,6 +163,7 @@ def run_eval(models: Sequence[ModelSpec | str], scenes: Sequence[str], data_dir:
     metas: dict[tuple[str, str], dict] = {}
     healths: dict[tuple[str, str], dict] = {}  # test-split attention health (the first seed's: it has no noise)
     implausible: list[str] = []  # test files used although implausible (--force-data)
+    notes: list[str] = []  # what the reader must know about a result (a world-frame model on other data)
     with Progress(total, "eval") if progress else nullcontext() as bar:
         for scene in scenes:
             windows = require_windows(load_split(data_dir, scene, "test"), scene, "test")
@@ -172,6 +173,9 @@ def run_eval(models: Sequence[ModelSpec | str], scenes: Sequence[str], data_dir:
                 label = labels.setdefault(model.name, getattr(predictor, "label", None) or predictor.name)
                 if getattr(predictor, "meta", None) is not None:
                     metas[(label, scene)] = dict(predictor.meta)
+                    note = frame_note(label, scene, predictor.meta, data_dir)
+                    if note:
+                        notes.append(note)
                 for seed in seeds:
                     res = evaluate(predictor, windows, scene, num_samples=samples, seed=seed, metrics=metrics,
                                    kde_samples=kde_samples)
@@ -208,8 +212,22 @@ def run_eval(models: Sequence[ModelSpec | str], scenes: Sequence[str], data_dir:
             "seeds": list(seeds), "data": str(data_dir),
             "data_matches_release": not release_differences(data_dir, scenes, ("test",)),
             "implausible_data": implausible,
+            "notes": notes,
             "scenes": list(scenes), "metrics": list(metrics),
             "kde_samples": kde_samples or samples if "kde" in metrics else None, "results": results}
+
+
+def frame_note(label: str, scene: str, meta: dict, data_dir: str | Path) -> str | None:
+    """A line when a world-frame model runs on test files of ``scene`` that are not its fold's (the
+    release's): its absolute directions were learned on its fold's training tracks."""
+    if meta.get("frame", "world") != "world" or "train_config" not in meta:
+        return None
+    other = release_differences(data_dir, [scene], ("test",))
+    if not other:
+        return None
+    return (f"{label} on {scene}: a world-frame checkpoint (directions learned on its fold's training tracks) on test "
+            f"files that are not its fold's ({', '.join(sorted(other))}): if they are another place or rotated, "
+            "its absolute directions do not transfer; --frame canonical runs it rotation-invariant")
 
 
 def is_trained_model(model: ModelSpec | str) -> bool:
@@ -429,6 +447,7 @@ def eval_table(report: dict, protocol: str = "window") -> str:
     parts += _metric_tables(report, labels, table, pair)
     notes = [note for m in labels if (note := model_note(m, results[m]))]
     notes += [f"IMPLAUSIBLE DATA used (--force-data): {line}" for line in report.get("implausible_data", ())]
+    notes += [f"note: {line}" for line in report.get("notes", ())]
     return "\n\n".join(parts) + ("\n" + "\n".join(notes) if notes else "")
 
 
@@ -494,6 +513,9 @@ def _trained_by(metas: dict[str, dict]) -> str:
     seeds = sorted({str(m["train_config"].get("seed", "?")) for m in metas.values()})
     folders = sorted({str(Path(str(m["checkpoint"])).parent) for m in metas.values() if m.get("checkpoint")})
     text = f"; training seed {', '.join(seeds)}" + (f"; checkpoints in {', '.join(folders)}" if folders else "")
+    reframed = sorted({f"{m['frame']} (--frame; trained {m['trained_frame']})" for m in metas.values() if m.get("trained_frame")})
+    if reframed:
+        text += f"; run in frame {', '.join(reframed)}"
     status = {scene: m["training_status"] for scene, m in metas.items() if m.get("training_status")}
     if status:
         done = [s for s, st in status.items() if st["state"] in ("finished", "stopped early")]

@@ -77,12 +77,11 @@ def default_scenes_dir() -> Path:
 
 
 def resolve_scenes_dir(option: str | Path | None = None) -> Path:
-    """--scenes DIR, else $AVGCN_SCENES, else the per-user download folder (it may not exist)."""
-    if option:
-        return Path(option).expanduser()
-    if os.environ.get(SCENES_ENV):
-        return Path(os.environ[SCENES_ENV]).expanduser()
-    return default_scenes_dir()
+    """--scenes DIR, else $AVGCN_SCENES, else the folder kept by `avgcn data use --scenes`, else the per-user
+    download folder (it may not exist)."""
+    from avgcn.userconfig import locate
+
+    return locate("scenes", option, SCENES_ENV, default_scenes_dir()).path
 
 
 def sha256_bytes(data: bytes) -> str:

@@ -505,6 +505,73 @@ def train_fold(scene: str, data_dir: str | Path, out_dir: str | Path, recipe: st
     return results
 
 
+ESTIMATE_BATCHES = 2  # training batches timed per training for the estimate of `train fold`
+ESTIMATE_VAL_WINDOWS = 64  # validation windows timed per training for it
+
+
+def _timed(fn: Callable[[], object], repeat: int) -> float:
+    t0 = time.perf_counter()
+    for _ in range(repeat):
+        fn()
+    return (time.perf_counter() - t0) / repeat
+
+
+def estimate_fold(scene: str, data_dir: str | Path, recipe: str = "fast", variants: tuple[str, ...] = VARIANTS,
+                  epochs: int | None = None, max_batches: int | None = None, gaze: str = "proxy",
+                  sigma: str | None = None) -> tuple[float, str]:
+    """(seconds, one line) that ``train_fold`` will take here, measured now: ``ESTIMATE_BATCHES`` training
+    batches and ``ESTIMATE_VAL_WINDOWS`` validation windows of each of its trainings (untrained weights),
+    extrapolated to its epochs (the attention network's are an upper bound: early stopping ends it sooner)."""
+    train_w, val_w = _load_splits(data_dir, scene)
+    rng = np.random.default_rng(0)
+    batches = list(iter_batches(train_w, 64, shuffle=True, generator=rng, by_size=True))[:ESTIMATE_BATCHES]
+    n_val = min(ESTIMATE_VAL_WINDOWS, val_w.num_windows)
+    val_part = val_w.subset(np.arange(n_val))
+    schedule = {"epochs": epochs, "max_batches": max_batches}
+    parts: list[tuple[str, int, float]] = []  # (training, epochs, seconds per epoch)
+    n_train = math.ceil(train_w.num_windows / 64)
+    att = None
+    if any(v in ATTENTION_VARIANTS for v in variants):
+        acfg = AttentionTrainConfig(scene, gaze=gaze, **recipe_settings(recipe, ATTENTION_RECIPES, **schedule, sigma=sigma))
+        torch.manual_seed(0)
+        att = AttentionNet(AttentionConfig())
+        g, sg = gaze_source(acfg.gaze, 0), parse_sigma(acfg.sigma)
+        opt = torch.optim.Adam(att.parameters(), lr=acfg.lr)
+
+        def att_step(batch=batches[0]):
+            loss, _, _ = attention_losses(att, batch, train_w, g, acfg.beta if g is not None else 0.0, sg)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+
+        per_batch = _timed(att_step, len(batches))
+        val = _timed(lambda: attention_validation(att, val_part, g, acfg.beta, sg), 1) * val_w.num_windows / n_val
+        nb = min(n_train, acfg.max_batches or n_train)
+        parts.append(("attention", acfg.epochs, per_batch * nb + val))
+    for v in variants:
+        pcfg = PredictorTrainConfig(scene, variant=v, extra={"recipe": recipe}, **recipe_settings(recipe, RECIPES, **schedule))
+        model = new_predictor(pcfg, att, data_dir)
+        params = [p for p in model.parameters() if p.requires_grad]
+        opt = torch.optim.Adam(params, lr=pcfg.lr)
+        gen = torch.Generator().manual_seed(0)
+
+        def pred_step(batch=batches[0]):
+            loss, _, _ = predictor_loss(model, batch, pcfg.alpha, pcfg.variety_k, gen)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+
+        per_batch = _timed(pred_step, len(batches))
+        model.eval()
+        val = _timed(lambda: validate(model, val_part, pcfg.val_samples), 1) * val_w.num_windows / n_val
+        nb = min(n_train, pcfg.max_batches or n_train)
+        parts.append((v, pcfg.epochs, per_batch * nb + val))
+    total = sum(e * t for _, e, t in parts)
+    each = ", ".join(f"{name} {e} x {t:.1f} s" for name, e, t in parts)
+    return total, (f"fold {scene}: about {total / 60:.0f} min ({each}; epochs measured now on {len(batches)} training "
+                   f"batches and {n_val} validation windows each; early stopping can end the attention network sooner)")
+
+
 # ----------------------------------------------------------------------------- rules of the train commands
 # checked before any output is written: the CLI calls these, then the trainings above
 

@@ -1,4 +1,4 @@
-"""Locations the user keeps (``avgcn data use``): a small JSON file ``{"data": DIR, "sgan_dir": DIR, "stgcnn_dir": DIR}``.
+"""Locations the user keeps (``avgcn data use``): a small JSON file ``{"data": DIR, "sgan_dir": DIR, "stgcnn_dir": DIR, "scenes": DIR}``.
 
 The file is $AVGCN_CONFIG, else $XDG_CONFIG_HOME/avgcn/config.json, else ~/.config/avgcn/config.json.
 A location is taken from, in order: the command-line option, the environment variable, this file,
@@ -13,7 +13,8 @@ from pathlib import Path
 
 from avgcn.config import CONFIG_ENV
 
-KEYS = {"data": "data folder", "sgan_dir": "Social-GAN checkpoint folder", "stgcnn_dir": "Social-STGCNN weights folder"}
+KEYS = {"data": "data folder", "sgan_dir": "Social-GAN checkpoint folder", "stgcnn_dir": "Social-STGCNN weights folder",
+        "scenes": "scene photos folder"}
 
 
 class ConfigError(ValueError):

@@ -132,3 +132,34 @@ def test_new_training_records_its_status_and_ctrl_c_says_how_to_resume(data_dir,
 def test_interrupted_before_any_epoch(tmp_path):
     assert train.interrupted_message([tmp_path / "x.pt"], ["avgcn"]) == \
         "interrupted before the end of the first epoch: nothing saved"
+
+
+def test_world_frame_on_other_tracks_says_so_and_frame_is_offered(data_dir, tmp_path):
+    """zara1's test tracks rotated by 90 degrees: the world-frame checkpoint says its directions may not
+    transfer; --frame canonical runs it rotation-invariant (and says it was trained in the world frame)."""
+    import json
+
+    import numpy as np
+
+    from avgcn.data import read_trajectories
+
+    rows = read_trajectories(data_dir / "zara1" / "test" / "crowds_zara01.txt").copy()
+    rows[:, 2], rows[:, 3] = -rows[:, 3].copy(), rows[:, 2].copy()
+    d = tmp_path / "zara1" / "test"
+    d.mkdir(parents=True)
+    np.savetxt(d / "crowds_zara01.txt", rows, fmt="%.10g", delimiter="\t")
+    args = ["eval", "-m", "avgcn", "-s", "zara1", "--data", str(tmp_path), "--format", "json"]
+    world = json.loads(runner.invoke(app, args).stdout)
+    assert len(world["notes"]) == 1 and "world-frame checkpoint" in world["notes"][0] and "--frame canonical" in world["notes"][0]
+    canonical = json.loads(runner.invoke(app, [*args, "--frame", "canonical"]).stdout)
+    meta = canonical["results"]["avgcn"]["zara1"]["meta"]
+    assert (meta["frame"], meta["trained_frame"]) == ("canonical", "world") and canonical["notes"] == []
+    assert canonical["results"]["avgcn"]["zara1"]["ade"] < world["results"]["avgcn"]["zara1"]["ade"]
+    bad = runner.invoke(app, args[:-2] + ["--frame", "sideways"])
+    assert bad.exit_code == 1 and "unknown frame 'sideways'" in bad.stderr and "Traceback" not in bad.output
+
+
+def test_fold_estimate_is_measured_before_it_starts(data_dir):
+    seconds, line = train.estimate_fold("univ", data_dir, "fast", ("gcn", "avgcn"), epochs=3, max_batches=2)
+    assert seconds > 0 and line.startswith(f"fold univ: about {seconds / 60:.0f} min (attention 3 x ")
+    assert ", gcn 3 x " in line and ", avgcn 3 x " in line and "measured now on 2 training batches" in line

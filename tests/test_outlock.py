@@ -70,7 +70,7 @@ def test_second_process_refused_until_the_first_dies(tmp_path, holder):
     assert f"pid {h.proc.pid}" in str(e.value) and "another running process writes" in str(e.value)
     h.kill()
     with output_lock(out) as path:  # released by the kernel when its process died
-        assert path == lock_path(out).resolve()
+        assert path == lock_path(out) and not [p for p in tmp_path.iterdir() if p != out]  # nothing beside it
 
 
 def test_train_into_a_file_being_written_is_refused_at_start(data_dir, tmp_path, holder):

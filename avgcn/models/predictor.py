@@ -261,13 +261,16 @@ class AvgcnPredictor:
 
     @classmethod
     def from_checkpoint(cls, scene: str, variant: str | None = None, checkpoint: str | None = None,
-                        other_fold: bool = False, allow_unfinished: bool = False) -> AvgcnPredictor:
+                        other_fold: bool = False, allow_unfinished: bool = False,
+                        frame: str | None = None) -> AvgcnPredictor:
         """The committed checkpoint of the fold (or ``checkpoint``, a file or a folder laid out as the
         package's) of ``variant`` (None: avgcn, or whichever variant the named file holds); one-line
         ModelError if unusable. A checkpoint trained for another fold is refused unless ``other_fold``:
         its training data hold the test scene; one whose training did not finish (the best-so-far file of a
         running or interrupted training, :func:`avgcn.checkpoint.training_status`) unless ``allow_unfinished``.
-        ``meta["training_status"]`` says which it is."""
+        ``meta["training_status"]`` says which it is. ``frame`` (world | canonical) runs the predictor in
+        that coordinate frame instead of its training's (the frame is a rotation of its input and output:
+        every variant allows it); ``meta["frame"]`` is then the one used, ``meta["trained_frame"]`` its own."""
         if variant is not None and variant not in VARIANTS:
             raise ModelError(f"unknown variant {variant!r}; valid variants: {', '.join(VARIANTS)}, all")
         path = Path(checkpoint) if checkpoint else default_checkpoint(scene, variant or "avgcn")
@@ -290,7 +293,13 @@ class AvgcnPredictor:
             status = check_finished(path, meta, allow_unfinished)
         except CheckpointError as e:
             raise ModelError(str(e)) from None
-        return cls(model, {**meta, "training_status": status.as_dict()}, str(path))
+        extra = {"training_status": status.as_dict()}
+        if frame is not None and frame != model.cfg.frame:
+            if frame not in FRAMES:
+                raise ModelError(f"unknown frame {frame!r}; valid frames: {', '.join(FRAMES)}")
+            extra.update(trained_frame=model.cfg.frame, frame=frame)
+            model.cfg.frame = frame
+        return cls(model, {**meta, **extra}, str(path))
 
     def draw_noise(self, batch: Batch, num_samples: int, generator: torch.Generator) -> torch.Tensor:
         """eps of z, (K, B, N, z): what ``predict`` would draw."""
