@@ -899,6 +899,7 @@ def explain_cmd(
         f"pedestrian, for windows of at most {SHAPLEY_MAX_PEDS} pedestrians (0: none).")] = 0,
     checkpoint: Annotated[Optional[Path], typer.Option(
         help="AVGCN checkpoint (file or folder) instead of the package's.", show_default=False)] = None,
+    allow_unfinished: UnfinishedOpt = False,
     sgan_dir: SganDirOpt = None,
     stgcnn_dir: StgcnnDirOpt = None,
     fmt: Annotated[Format, typer.Option(
@@ -922,7 +923,8 @@ def explain_cmd(
     if not models:
         raise ModelError("no model given; e.g. --model avgcn")
 
-    specs = model_specs(models, {"checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir})
+    specs = model_specs(models, {"checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir,
+                                 "allow_unfinished": allow_unfinished or None})
     scenes = report.parse_scenes(scene)
     doc = run_explain(specs, scenes, resolve_data_dir(data), samples, seed, shapley,
                       progress=lambda line: typer.echo(line, err=True))

@@ -256,6 +256,10 @@ def training_status(path: str | Path, meta: dict) -> TrainingStatus:
 def check_finished(path: str | Path, meta: dict, allow_unfinished: bool = False) -> TrainingStatus:
     """:func:`training_status`, refused in one line (naming ``--allow-unfinished``) unless finished."""
     status = training_status(path, meta)
+    if not status.finished and not allow_unfinished and status.state == "unknown":
+        raise CheckpointError(
+            f"{path}: cannot tell whether its training finished ({status.source}; it holds epoch {status.best_epoch} "
+            f"of {status.epochs_planned} planned); pass --allow-unfinished to use it anyway")
     if not status.finished and not allow_unfinished:
         ran = "" if status.epochs_run is None else f" after {status.epochs_run} epochs"
         raise CheckpointError(

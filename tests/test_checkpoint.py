@@ -42,7 +42,7 @@ def test_predictor_round_trip_identical_predictions(saved):
     g1, g2 = torch.Generator().manual_seed(0), torch.Generator().manual_seed(0)
     with torch.no_grad():
         assert torch.equal(model(batch, 4, g1)[0], loaded(batch, 4, g2)[0])
-    p = AvgcnPredictor.from_checkpoint("univ", "avgcn", str(path))
+    p = AvgcnPredictor.from_checkpoint("univ", "avgcn", str(path), allow_unfinished=True)  # saved by hand: no training
     assert p.meta["checkpoint"] == str(path)
 
 

@@ -71,6 +71,10 @@ def test_unfinished_refused_everywhere_unless_allowed(tmp_path):
     with pytest.raises(ModelError, match="--allow-unfinished"):
         commands.avgcn_model("zara1", None, path)
     assert commands.avgcn_model("zara1", None, path, allow_unfinished=True)[0] == "gcn"
+    bare = _copy(tmp_path / "bare", 54)  # no status, no .last, not committed: cannot tell
+    with pytest.raises(ModelError, match=r"cannot tell whether its training finished \(no training status in it and "
+                                         r"no zara1-gcn.pt.last beside it; it holds epoch 54 of 60 planned\)"):
+        make_predictor(ModelSpec("avgcn", {"checkpoint": str(bare)}), "zara1")
 
 
 def test_eval_refuses_then_labels_epochs_truly(data_dir, tmp_path):
@@ -163,3 +167,10 @@ def test_fold_estimate_is_measured_before_it_starts(data_dir):
     seconds, line = train.estimate_fold("univ", data_dir, "fast", ("gcn", "avgcn"), epochs=3, max_batches=2)
     assert seconds > 0 and line.startswith(f"fold univ: about {seconds / 60:.0f} min (attention 3 x ")
     assert ", gcn 3 x " in line and ", avgcn 3 x " in line and "measured now on 2 training batches" in line
+
+
+def test_explain_refuses_an_unfinished_checkpoint(data_dir, tmp_path):
+    path = _copy(tmp_path, 13, last_epoch=13)
+    result = runner.invoke(app, ["explain", "-m", "avgcn", "-s", "zara1", "--data", str(data_dir), "--checkpoint", str(path)])
+    assert result.exit_code == 1 and "Traceback" not in result.output
+    assert result.stderr.strip().splitlines()[-1].startswith("error: ") and "--allow-unfinished" in result.stderr
