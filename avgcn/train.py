@@ -648,6 +648,7 @@ def trained_summary(kind: str, out: Path, best: dict) -> str:
     scores = " ".join(f"{k} {v:.4f}" for k, v in best.items() if k.startswith("val_") and isinstance(v, float))
     total = best["train_config"]["epochs"]
     lines = [f"{kind}: best epoch {best['epoch']}/{total}: {scores}; wrote {out} and {last_path(out)} (--resume)"]
+    lines += [f"{kind}: trained on IMPLAUSIBLE DATA (--force-data): {line}" for line in best.get("implausible_data", ())]
     health = best.get("val_health", {})  # an attention network's, or a predictor's {adjacency, attention}
     for name, h in ([("attention", health)] if "tv_uniform" in health else list(health.items())):
         lines.append(f"{kind}: val {name} health: {health_line(h)}")

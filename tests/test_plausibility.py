@@ -185,3 +185,34 @@ def test_data_check_lists_figures_and_fails_on_implausible(data_dir, tmp_path):
     bad = runner.invoke(app, ["data", "check", "--data", str(_folder(tmp_path, rows))])
     assert bad.exit_code == 1 and "IMPLAUSIBLE: 5153 rows with a non-integer pedestrian id" in bad.stdout
     assert "Traceback" not in bad.output
+
+
+def test_forced_recording_and_training_summary_say_so(data_dir, tmp_path):
+    rows = _zara1(data_dir)
+    rows[:, 2:] *= 100
+    root = _folder(tmp_path / "d", rows)
+    out = tmp_path / "px.rrd"
+    result = runner.invoke(app, ["viz", "scene", "zara1", "--window", "0", "--data", str(root), "--out", str(out),
+                                 "--force-data"])
+    assert result.exit_code == 0, result.output
+    assert "IMPLAUSIBLE DATA used (--force-data)" in result.stdout and out.is_file()
+    from avgcn import train
+
+    best = {"epoch": 1, "train_config": {"epochs": 1}, "val_ade": 1.0, "implausible_data": ["x.txt: implausible data: ..."]}
+    assert "gcn: trained on IMPLAUSIBLE DATA (--force-data): x.txt" in train.trained_summary("gcn", tmp_path / "a.pt", best)
+
+
+def test_sweep_refuses_implausible_data_before_any_trial(data_dir, tmp_path):
+    rows = _zara1(data_dir)
+    rows[:, 2:] *= 100
+    for split in ("train", "val", "test"):
+        d = tmp_path / "d" / "zara1" / split
+        d.mkdir(parents=True)
+        np.savetxt(d / f"crowds_zara01_{split}.txt", rows, fmt="%.10g", delimiter="\t")
+    out = tmp_path / "sweep"
+    result = runner.invoke(app, ["sweep", "train", "--out", str(out), "--scenes", "zara1", "--variants", "gcn",
+                                 "--data", str(tmp_path / "d")])
+    assert result.exit_code == 1 and "Traceback" not in result.output
+    last = result.stderr.strip().splitlines()[-1]
+    assert last.startswith("error: ") and "implausible data" in last and "--force-data" in last
+    assert not (out / "sweep.json").exists()

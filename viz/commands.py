@@ -156,8 +156,10 @@ def _record(scene: str, models: list[tuple[str, object]], sel: Selection, sample
                         cones=drawing.cones, samples_for=drawing.samples_for, relative=drawing.relative, photo=photo,
                         photo_note=photo_note if photo is not None else "none found; drawn without a photo")
     written = write_recording(Path(out) if out is not None else None, sw, runs, settings, connect)
+    notes = ([] if photo is not None else [photo_note]) + [f"IMPLAUSIBLE DATA used (--force-data): {line}"
+                                                           for line in windows.implausible]
     return Result(written["path"], sw.num_windows, written["bytes"], time.perf_counter() - t0,
-                  written["seconds"], connect, written["recording_id"], "" if photo is not None else photo_note)
+                  written["seconds"], connect, written["recording_id"], "; ".join(notes))
 
 
 def avgcn_model(scene: str, variant: str | None = None, checkpoint: str | Path | None = None,
