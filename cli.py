@@ -23,7 +23,7 @@ from typer.core import TyperGroup
 from avgcn import __version__
 from avgcn.config import (ALPHA, BETA, CACHE_ENV, DATA_ENV, EXTRA_OPTIONS, FIELD_ANGLE_DEG, FORCE_DATA_ENV, FRAME_RULES,
                           LOCATIONS, MAX_SAMPLES, METRICS, NUM_SAMPLES, PROTOCOLS, SCENES, SETTING_RANGES, SGAN_DIR_ENV,
-                          SHAPLEY_MAX_PEDS, STGCNN_DIR_ENV, VARIANTS, describe_recipe)
+                          SHAPLEY_MAX_PEDS, STGCNN_DIR_ENV, TPP_DERIVATIVES, TPP_DIR_ENV, VARIANTS, describe_recipe)
 from avgcn.errors import EXPECTED_ERRORS, DataError, ModelError
 from avgcn.userconfig import ConfigError, keep
 from viz import DEFAULT_VIEWER_URL
@@ -105,6 +105,16 @@ def _samples_limit(ctx: typer.Context, param, value: Optional[int]) -> Optional[
     return value
 
 
+TppDirOpt = Annotated[Optional[Path], typer.Option(
+    "--tpp-dir", show_default=False,
+    help="Folder with the released Trajectron++ pedestrian models (<scene>_vel/model_registrar-100.pt and config.json, "
+    f"or a clone of StanfordASL/Trajectron-plus-plus at commit 37040ca6; default: ${TPP_DIR_ENV}, else "
+    "trajectron-pp/ in the Social-GAN folder).")]
+TppDerivativesOpt = Annotated[Optional[str], typer.Option(
+    "--tpp-derivatives", show_default=False,
+    help=f"Trajectron++'s input velocities and accelerations: {TPP_DERIVATIVES[0]} (backward differences, leak-free; "
+    f"the default) or {TPP_DERIVATIVES[1]} (np.gradient, as its weights were trained: uses 2 future positions). "
+    "--model tpp:gradient names it per model.")]
 def _force_data(value: bool) -> bool:
     """--force-data: implausible data (pixels, another frame rate, non-integer ids) is used anyway, in this
     process and those it starts (avgcn.plausibility reads the environment variable)."""
@@ -312,6 +322,35 @@ def data_use(
         lines.append(f"scene photos folder {scenes.resolve()} (--scenes and ${SCENES_ENV} override it)")
         path = keep("scenes", scenes)
     typer.echo("\n".join(f"kept {line} in {path}" for line in lines))
+
+
+@data_app.command("add")
+@user_errors
+def data_add(
+    name: Annotated[str, typer.Argument(help="The scene's name, for --scene NAME in every command.", show_default=False)],
+    folder: Annotated[Path, typer.Argument(
+        metavar="DIR", show_default=False, help="Folder with test/ (and, to train, train/ and val/) of .txt files "
+        "(Social-GAN format: frame pedestrian x y, metres) or .csv files (header frame,pedestrian,x,y).")],
+    homography: Annotated[Optional[Path], typer.Option(
+        show_default=False, help="3x3 pixel -> metre homography (text, row by row) for .csv files in pixels.")] = None,
+    fps: Annotated[Optional[float], typer.Option(
+        show_default=False, help="Frame ids per second (default: consecutive frames are 0.4 s apart); faster "
+        "tracks are subsampled to 2.5 Hz.")] = None,
+    replace: Annotated[bool, typer.Option("--replace", help="Overwrite your scene of that name.")] = False,
+    force_data: ForceDataOpt = False,
+) -> None:
+    """Check and register your own tracks as a scene (docs/usage.md, 'Your own data').
+
+    Every file is checked on the way in (numbers, no pedestrian twice in a frame, a regular frame step,
+    walking speeds in metres at 2.5 Hz: pixels or another frame rate are refused) and stored, converted
+    to the Social-GAN format, beside the user config. Then eval, export, viz scene and explain take
+    --scene NAME, with a fold's model chosen explicitly (-o fold=zara1, or --checkpoint FILE for AVGCN).
+    """
+    from avgcn.userscenes import add_scene, user_scenes_dir
+
+    for s in add_scene(name, folder, homography, fps, replace):
+        typer.echo(f"{name}/{s.split}: {s.files} file(s), {s.windows} windows, {s.pedestrians} pedestrians")
+    typer.echo(f"added scene {name} ({user_scenes_dir() / name}); e.g. avgcn eval --model cv,avgcn -o fold=zara1 --scene {name}")
 
 
 @data_app.command("clear-cache", help=f"""Delete the cached window arrays.
@@ -792,7 +831,8 @@ PredictionsNameOpt = Annotated[Optional[str], typer.Option(
 def eval_cmd(
     model: Annotated[Optional[str], typer.Option(
         "--model", "-m", show_default=False, help="Model(s), comma-separated: cv (constant velocity), sgan (the released "
-        "Social-GAN generators), stgcnn (the released Social-STGCNN), avgcn, a plug-in package.module:factory "
+        "Social-GAN generators), stgcnn (the released Social-STGCNN), tpp (the released Trajectron++, leak-free "
+        "inputs; tpp:gradient: as trained, uses 2 future positions), avgcn, a plug-in package.module:factory "
         "(called factory(scene, **options)) or an installed plug-in's name (entry point group avgcn.predictors); "
         "docs/usage.md, 'Your own model'; default cv, none with --predictions).")] = None,
     scene: TestScenesOpt = "all",
@@ -814,6 +854,8 @@ def eval_cmd(
         "canonical makes a world-frame checkpoint rotation-invariant (on another place or rotated tracks).")] = None,
     sgan_dir: SganDirOpt = None,
     stgcnn_dir: StgcnnDirOpt = None,
+    tpp_dir: TppDirOpt = None,
+    tpp_derivatives: TppDerivativesOpt = None,
     opt: Annotated[Optional[list[str]], typer.Option(
         "--opt", "-o", show_default=False,
         help=f"Model option KEY=VALUE, passed on to the models that take KEY (repeatable; built-in keys beyond the "
@@ -863,9 +905,11 @@ def eval_cmd(
         raise ModelError("--kde-samples is for KDE-NLL: add --metrics kde (or all)")
     from avgcn.predictors import model_specs
 
+    if tpp_derivatives is not None and not any(m == "tpp" or m.startswith("tpp:") for m in models):
+        raise ModelError("--tpp-derivatives is for Trajectron++: add tpp to --model")
     options = {"variant": variant, "checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir,
-               "allow_other_fold": allow_other_fold or None, "allow_unfinished": allow_unfinished or None,
-               "frame": frame, **report.parse_options(opt or [])}
+               "tpp_dir": tpp_dir, "tpp_derivatives": tpp_derivatives, "allow_other_fold": allow_other_fold or None,
+               "allow_unfinished": allow_unfinished or None, "frame": frame, **report.parse_options(opt or [])}
     specs = model_specs(models, options) if models else []  # each model gets the options it takes; one no model takes is refused
     scenes = report.parse_scenes(scene)
     if predictions is not None:
@@ -897,6 +941,9 @@ def explain_cmd(
     shapley: Annotated[int, typer.Option(
         min=0, help=f"Also Shapley values over the neighbours by this many Monte-Carlo permutations per focal "
         f"pedestrian, for windows of at most {SHAPLEY_MAX_PEDS} pedestrians (0: none).")] = 0,
+    max_rows: Annotated[Optional[int], typer.Option(
+        min=1, show_default=False, help="Explain every s-th window of a scene, s the smallest stride that keeps its "
+        "copies (n^2 pedestrian rows a window of n) within this many (default: every window; univ has 723,596).")] = None,
     checkpoint: Annotated[Optional[Path], typer.Option(
         help="AVGCN checkpoint (file or folder) instead of the package's.", show_default=False)] = None,
     allow_unfinished: UnfinishedOpt = False,
@@ -905,6 +952,9 @@ def explain_cmd(
     fmt: Annotated[Format, typer.Option(
         "--format", help="table: text table; json: one JSON document on stdout (results/<model>/<scene>).")] = Format.table,
     threads: ThreadsOpt = 1,
+    opt: Annotated[Optional[list[str]], typer.Option(
+        "--opt", "-o", show_default=False, help="Model option KEY=VALUE, to the models that take KEY (as in `avgcn "
+        "eval -o`: a plug-in's options, fold=FOLD for your own scene).")] = None,
 ) -> None:
     """Which neighbours the predictions depend on: each neighbour deleted in turn, and all of them.
 
@@ -924,9 +974,9 @@ def explain_cmd(
         raise ModelError("no model given; e.g. --model avgcn")
 
     specs = model_specs(models, {"checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir,
-                                 "allow_unfinished": allow_unfinished or None})
+                                 "allow_unfinished": allow_unfinished or None, **report.parse_options(opt or [])})
     scenes = report.parse_scenes(scene)
-    doc = run_explain(specs, scenes, resolve_data_dir(data), samples, seed, shapley,
+    doc = run_explain(specs, scenes, resolve_data_dir(data), samples, seed, shapley, max_rows,
                       progress=lambda line: typer.echo(line, err=True))
     _warn_if_not_release(data, scenes)
     typer.echo(report.to_json(doc) if fmt is Format.json else explain_table(doc))
@@ -1126,7 +1176,8 @@ def viz_scene_cmd(
 def compare_cmd(
     models: Annotated[str, typer.Argument(
         metavar="MODELS", show_default=False,
-        help="Models to record beside AVGCN, comma-separated: sgan (or sgan-models, sgan-p-models), stgcnn, cv, "
+        help="Models to record beside AVGCN, comma-separated: sgan (or sgan-models, sgan-p-models), stgcnn, tpp "
+        "(tpp:gradient: as trained, uses 2 future positions), cv, "
         "a plug-in package.module:factory (options: -o KEY=VALUE); "
         "name avgcn too to choose its place (the first view is the one the others are compared with).")],
     scene: SceneArg, url: UrlArg = None,
@@ -1137,6 +1188,8 @@ def compare_cmd(
         show_default=False, help="Checkpoint set of sgan: sgan-models or sgan-p-models (default sgan-models where "
         "the folder holds it, else the set it holds).")] = None,
     stgcnn_dir: StgcnnDirOpt = None,
+    tpp_dir: TppDirOpt = None,
+    tpp_derivatives: TppDerivativesOpt = None,
     window: WindowOpt = None, frames: FramesOpt = None, all_: AllOpt = False, variant: VizVariantOpt = None,
     checkpoint: VizCheckpointOpt = None, samples: VizSamplesOpt = NUM_SAMPLES, seed: SeedOpt = 0,
     focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
@@ -1172,7 +1225,8 @@ def compare_cmd(
     result = commands.compare_models(scene, names, _selection(window, frames, all_, focal), variant,
                                      checkpoint, sgan_set, sgan_dir, sgan_checkpoint, stgcnn_dir, samples, seed, out,
                                      viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold,
-                                     options, allow_unfinished)
+                                     options, tpp_dir=tpp_dir, tpp_derivatives=tpp_derivatives,
+                                     allow_unfinished=allow_unfinished)
     typer.echo(result.message())
 
 
