@@ -199,6 +199,8 @@ def plan(scenes: Sequence[str], variants: Sequence[str], seeds: Sequence[int], r
 
 def check_plan(trials: Sequence[Trial], data_dir: str | Path) -> None:
     """Refuse before any training what would fail in every worker: missing splits, bad gaze, frame, holdout."""
+    from avgcn.data import load_split
+
     for scene in dict.fromkeys(t.scene for t in trials):  # implausible data (avgcn.plausibility) is refused here,
         for split in SPLITS:                              # not in every worker
             split_dir(Path(data_dir), scene, split)
