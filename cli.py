@@ -921,12 +921,14 @@ def eval_cmd(
                                              list(range(seed, seed + seeds)), report.parse_seeds(train_seeds),
                                              progress=True)
         _warn_if_not_release(data, scenes)
+        result = report.labelled(result, protocol.value)  # the JSON's top-level figures are the table's protocol
         typer.echo(report.to_json(result) if fmt is Format.json else report.train_seeds_table(result, protocol.value))
         return
     result = report.run_eval(specs, scenes, resolve_data_dir(data), samples,
                              list(range(seed, seed + seeds)), progress=True, metrics=chosen,
                              kde_samples=kde_samples)
     _warn_if_not_release(data, scenes)
+    result = report.labelled(result, protocol.value)  # the JSON's top-level figures are the table's protocol
     typer.echo(report.to_json(result) if fmt is Format.json else report.eval_table(result, protocol.value))
 
 

@@ -1,24 +1,27 @@
-"""What the CLI prints: evaluation reports (table and JSON document) and data-check tables.
+"""What the CLI prints: evaluation reports (table and JSON document).
 
 The CLI only parses options and prints; everything here takes plain values, so a new model
-plugs in through :func:`avgcn.predictors.make_predictor` without CLI changes.
+plugs in through :func:`avgcn.predictors.make_predictor` without CLI changes. The evaluations
+themselves and their statistics over seeds and scenes are :func:`avgcn.runner.evaluate_grid`'s;
+this module checks the inputs, turns a :class:`avgcn.runner.GridReport` into the JSON document
+and formats the tables.
 """
 from __future__ import annotations
 
+import copy
 import json
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
 
-from avgcn.checkpoint import seed_root
+from avgcn.checkpoint import portable_folder, portable_gaze, portable_name, seed_root
 from avgcn.config import (COLLISION_DISTANCE, DATA_ENV, KDE_LOG_PDF_MIN, MISS_DISTANCE, PRED_LEN, PROTOCOLS,  # noqa: F401
                           SCENES)
 from avgcn.data import DataError, check_scene, missing_splits
 from avgcn.predictors import ModelError, ModelSpec, expand_specs, make_predictor
 from avgcn.reference import PAPER, STGCNN_OFFICIAL
 from avgcn.runner import AVERAGE, GridReport, check_train_seeds, checkpoint_root, evaluate_grid, is_trained_model
-from avgcn.seedstats import seed_stats
 from avgcn.tables import text_table  # noqa: F401 (re-exported)
 from avgcn.release import release_differences
 
@@ -109,6 +112,51 @@ def check_inputs(specs: Sequence[ModelSpec], scenes: Sequence[str], data_dir: st
     return expanded
 
 
+def portable_meta(meta: dict, data_dir: str | Path) -> dict:
+    """A predictor's metadata as a results document records it: its files by portable names
+    (relative to the package or the data folder, :func:`avgcn.checkpoint.portable_name`), never a
+    path of this machine."""
+    meta = dict(meta)
+    if meta.get("checkpoint"):
+        meta["checkpoint"] = portable_name(meta["checkpoint"], data_dir)
+    if isinstance(meta.get("gaze_source"), str):
+        meta["gaze_source"] = portable_gaze(meta["gaze_source"], data_dir)
+    tc = meta.get("train_config")
+    if isinstance(tc, dict) and tc.get("attention_checkpoint") and Path(tc["attention_checkpoint"]).is_absolute():
+        meta["train_config"] = {**tc, "attention_checkpoint": portable_name(tc["attention_checkpoint"], data_dir)}
+    return meta
+
+
+def labelled(doc: dict, protocol: str) -> dict:
+    """The eval document with its unlabelled top-level figures under ``protocol``'s best-of-K: with
+    ``pedestrian`` each entry's ``ade``/``fde`` (and their std) are the per-pedestrian ones (the
+    paired differences of a train-seeds document too) and ``protocol`` names that protocol; the
+    labelled ``per_window``/``per_pedestrian`` figures stay. Window and both: unchanged (per window,
+    the headline)."""
+    if protocol not in PROTOCOLS:
+        raise ModelError(f"unknown protocol {protocol!r}; valid: {', '.join(PROTOCOLS)}")
+    if protocol != "pedestrian":
+        return doc
+    doc = copy.deepcopy(doc)
+
+    def entries(results: dict):
+        for by_scene in results.values():
+            for entry in by_scene.values():
+                if isinstance(entry, dict) and isinstance(entry.get("per_pedestrian"), dict):
+                    yield entry
+
+    for entry in entries(doc.get("results", {})):
+        for k in ("ade", "fde", "ade_std", "fde_std"):
+            if k in entry["per_pedestrian"]:
+                entry[k] = entry["per_pedestrian"][k]
+    if "train_seeds" in doc:
+        doc["paired"] = doc.get("paired_per_pedestrian", {})
+        doc["baselines"] = labelled({"results": doc.get("baselines", {})}, protocol)["results"]
+        doc["per_seed"] = {s: labelled(d, protocol) for s, d in doc.get("per_seed", {}).items()}
+    doc["protocol"] = PEDESTRIAN_PROTOCOL
+    return doc
+
+
 def _build(spec: ModelSpec, scene: str):
     return make_predictor(spec, scene)  # looked up at call time: tests put another registry in its place
 
@@ -146,10 +194,9 @@ def eval_document(grid: GridReport, data_dir: str | Path, train_seed: int | None
         for scene in scenes:
             cell = grid.cell(i, scene, train_seed)
             if cell.meta is not None:
-                entry[scene]["meta"] = cell.meta
-            if cell.health is not None:  # test split here; the val split's is in the checkpoint (meta)
-                val = (cell.meta or {}).get("val_health")
-                entry[scene]["health"] = {"test": cell.health, **({"val": val} if val else {})}
+                entry[scene]["meta"] = portable_meta(cell.meta, data_dir)
+            if (health := grid.health(i, scene, train_seed)) is not None:
+                entry[scene]["health"] = health
         entry[AVERAGE] = grid.figures(i, AVERAGE, train_seed)
         paper = PAPER.get(label, {})
         for scene in scenes:
@@ -165,7 +212,7 @@ def eval_document(grid: GridReport, data_dir: str | Path, train_seed: int | None
         results[label] = entry
     metrics, samples = list(grid.metrics), grid.samples
     return {"protocol": PROTOCOL, "per_pedestrian_protocol": PEDESTRIAN_PROTOCOL, "samples": samples,
-            "seeds": list(grid.eval_seeds), "data": str(data_dir),
+            "seeds": list(grid.eval_seeds), "data": portable_folder(data_dir),
             "data_matches_release": not release_differences(data_dir, scenes, ("test",)),
             "implausible_data": [line for scene in scenes for line in grid.implausible.get(scene, ())],
             "notes": [note for i in (grid.evaluated() if specs is None else specs) for scene in scenes
@@ -236,9 +283,8 @@ def run_train_seeds_eval(models: Sequence[ModelSpec], scenes: Sequence[str], dat
             entry[place] = {k: grid.over_train_seeds(i, place, k).as_dict() for k in ("ade", "fde")}
             entry[place]["per_pedestrian"] = {k: grid.over_train_seeds(i, place, f"per_pedestrian.{k}").as_dict()
                                               for k in ("ade", "fde")}
-        if health := _health_stats({s: d["results"][label] for s, d in per_seed.items()}, scenes):
-            for scene, h in health.items():
-                entry[scene]["health"] = h
+        for place, figures in grid.health_over_train_seeds(i).items():
+            entry[place]["health"] = {name: st.as_dict() for name, st in figures.items()}
         results[label] = entry
 
     def diff(a: int, b: int, place: str, figure: str) -> dict | None:
@@ -254,36 +300,8 @@ def run_train_seeds_eval(models: Sequence[ModelSpec], scenes: Sequence[str], dat
                                       for place in places}
     return {"protocol": PROTOCOL, "per_pedestrian_protocol": PEDESTRIAN_PROTOCOL, "samples": samples,
             "seeds": list(seeds), "train_seeds": list(train_seeds),
-            "checkpoints": str(root), "data": str(data_dir), "scenes": list(scenes), "results": results,
+            "checkpoints": portable_folder(root), "data": portable_folder(data_dir), "scenes": list(scenes), "results": results,
             "paired": paired, "paired_per_pedestrian": paired_ped, "baselines": baselines, "per_seed": per_seed}
-
-
-HEALTH_FIGURES = {  # name in the train-seeds report -> (split, part of the network, figure) in an eval entry's health
-    "test_attention_tv": ("test", "attention", "tv_uniform"),
-    "test_attention_max_other": ("test", "attention", "max_other"),
-    "test_adjacency_tv": ("test", "adjacency", "tv_uniform"),
-    "val_attention_tv": ("val", "attention", "tv_uniform"),
-}
-
-
-def _health_stats(by_seed: dict[int, dict], scenes: Sequence[str]) -> dict:
-    """Attention health over training seeds, per scene and on average (the mean over scenes per seed):
-    ``{scene | "average": {figure: seed_stats}}`` for the figures of HEALTH_FIGURES that every seed has
-    (GCN and VGCN: only their adjacency's; empty for a model with no health figures)."""
-    out: dict = {}
-    for scene in scenes:
-        figures = {}
-        for name, (split, part, key) in HEALTH_FIGURES.items():
-            values = {s: e[scene]["health"][split][part][key] for s, e in by_seed.items()
-                      if part in e[scene].get("health", {}).get(split, {})}
-            if len(values) == len(by_seed):
-                figures[name] = seed_stats(values)
-        if not figures:
-            return {}
-        out[scene] = figures
-    out["average"] = {name: seed_stats({s: sum(out[sc][name]["seeds"][s] for sc in scenes) / len(scenes) for s in by_seed})
-                      for name in out[scenes[0]] if all(name in out[sc] for sc in scenes)}
-    return out
 
 
 def train_seeds_table(report: dict, protocol: str = "window") -> str:
@@ -394,7 +412,7 @@ def eval_table(report: dict, protocol: str = "window") -> str:
         parts.append(table(f"ADE/FDE (m) on the test split, best-of-{k}, minimum per pedestrian "
                            f"(Social-STGCNN / Trajectron++ protocol), {seed_txt}", columns))
     parts += _metric_tables(report, labels, table, pair)
-    notes = [note for m in labels if (note := model_note(m, results[m]))]
+    notes = [note for m in labels if (note := model_note(m, results[m]))] + list(report.get("notes", ()))
     notes += [f"IMPLAUSIBLE DATA used (--force-data): {line}" for line in report.get("implausible_data", ())]
     notes += [f"note: {line}" for line in report.get("notes", ())]
     return "\n\n".join(parts) + ("\n" + "\n".join(notes) if notes else "")
