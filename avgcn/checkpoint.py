@@ -320,7 +320,7 @@ def describe_checkpoint(meta: dict) -> str:
     """``checkpoint FILE (folder DIR): training seed S, best epoch E of M planned, ran N, finished (source)``:
     what an output says about the trained model it used (``meta`` of a loaded predictor)."""
     tc = meta.get("train_config") or {}
-    path = Path(str(meta.get("checkpoint", "?")))
+    path = Path(portable_name(str(meta["checkpoint"]))) if meta.get("checkpoint") else Path("?")
     status = meta.get("training_status")
     text = TrainingStatus(**status).label() + f" ({status['source']})" if status else f"best epoch {meta.get('epoch', '?')}"
     return f"checkpoint {path.name} in {path.parent}: training seed {tc.get('seed', '?')}, {text}"

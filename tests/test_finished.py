@@ -88,7 +88,7 @@ def test_eval_refuses_then_labels_epochs_truly(data_dir, tmp_path):
     assert allowed.exit_code == 0, allowed.output
     note = allowed.stdout.strip().splitlines()[-1]
     assert "zara1: training UNFINISHED (epoch 13 of 60, ran 13" in note
-    assert "training seed 0" in note and f"checkpoints in {path.parent}" in note
+    assert "training seed 0" in note and f"checkpoints in {path.parent.name};" in note  # named portably
 
 
 def test_eval_of_committed_names_seed_and_folder(data_dir):
@@ -96,7 +96,7 @@ def test_eval_of_committed_names_seed_and_folder(data_dir):
                                  str(PACKAGE_CHECKPOINTS / "seed1")])
     assert result.exit_code == 0, result.output
     note = result.stdout.strip().splitlines()[-1]
-    assert "training seed 1" in note and f"checkpoints in {PACKAGE_CHECKPOINTS / 'seed1'}" in note
+    assert "training seed 1" in note and "checkpoints in avgcn/checkpoints/seed1;" in note
     assert "(trainings finished)" in note
 
 
