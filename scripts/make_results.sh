@@ -56,5 +56,7 @@ run influence avgcn explain --model cv,sgan,stgcnn,avgcn:gcn,avgcn:agcn,avgcn:vg
   --samples 20 --seed 0 --max-rows 20000 --sgan-dir "$sgan" --stgcnn-dir "$stgcnn" --data "$data"
 if want stgcnn_reproduction; then python scripts/reproduce_stgcnn.py --stgcnn-dir "$stgcnn" --data "$data"; fi
 if want table1; then python scripts/table1.py --data "$data"; fi
+# plausibility figures of the data, the refused cases, a world-frame checkpoint on rotated tracks (docs/usage.md)
+if want plausibility; then python scripts/plausibility.py --data "$data"; fi
 if want field_angle_sweep; then python scripts/sweep_field_angle.py --data "$data"; fi
 avgcn results render  # the figures of README.md and docs/*.md from the results just written
