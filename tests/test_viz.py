@@ -79,17 +79,20 @@ def rows(path: Path, entity: str) -> pa.Table:
     """The temporal rows of one entity (or of a subtree, ``entity/**``), in logging order."""
     chunks = RrdReader(str(path)).stream().filter(content=entity).to_chunks()
     batches = [c.to_record_batch() for c in chunks if not c.is_static]
-    return pa.Table.from_batches(batches) if batches else pa.table({})
+    if not batches:
+        return pa.table({})
+    return pa.concat_tables([pa.Table.from_batches([b]) for b in batches], promote_options="default")
 
 
 def content(path: Path) -> dict[str, list]:
-    """Every entity's rows without row ids and start time: what two recordings must share to be 'identical'."""
+    """Every entity's rows without row ids and start time, in a fixed order (how the SDK cuts them into chunks
+    may differ): what two recordings must share to be 'identical'."""
     skip = {"rerun.controls.RowId", "RecordingInfo:start_time"}
     out: dict[str, list] = {}
     for chunk in RrdReader(str(path)).stream().to_chunks():
-        batch = chunk.to_record_batch().to_pydict()
-        out.setdefault(chunk.entity_path, []).append({k: v for k, v in batch.items() if k not in skip})
-    return out
+        for row in chunk.to_record_batch().to_pylist():
+            out.setdefault(chunk.entity_path, []).append(repr(sorted((k, v) for k, v in row.items() if k not in skip)))
+    return {k: sorted(v) for k, v in out.items()}
 
 
 def all_strings(path: Path) -> list[str]:
@@ -158,99 +161,165 @@ def test_entity_tree(rrd):
         assert any(word in p.split("/") or any(word == seg for seg in p.split("/")) for p in paths), word
     for p in (f"{DATA}/observed", f"{DATA}/ground_truth", f"{DATA}/ground_truth/steps", f"{DATA}/pedestrians",
               f"{DATA}/velocity", "/scene/world/avgcn/mean", "/scene/world/avgcn/best",
-              "/scene/world/avgcn/attention/labels", "/scene/world/avgcn/attention/lines",
-              "/scene/world/avgcn/attention/network", "/scene/world/avgcn/attention/focal",
-              "/scene/world/avgcn/attention/proxy_gaze", "/scene/world/avgcn/visual_field/outline",
-              "/scene/world/grid", "/scene/overlay/readout", "/scene/overlay/scale_bar", "/scene/overlay/avgcn/score",
+              "/scene/world/avgcn/attention/labels", "/scene/world/avgcn/attention/halo",
+              "/scene/world/avgcn/attention/network", "/scene/world/avgcn/attention/ghosts",
+              "/scene/world/avgcn/attention/focal", "/scene/world/avgcn/attention/proxy_gaze",
+              "/scene/world/avgcn/visual_field/outline", "/scene/world/grid", "/scene/overlay/scale_bar",
+              "/panel/avgcn/text", "/panel/avgcn/used", "/panel/avgcn/network", "/panel/avgcn/uniform",
               "/metrics/ade/avgcn/best_of_20", "/metrics/fde/avgcn/mean", "/notes/summary", "/notes/window",
-              "/notes/attention", "/legend/text"):
+              "/notes/step", "/notes/status", "/legend/avgcn/text"):
         assert p in paths, p
-    assert any(p.startswith("/scene/world/avgcn/samples/ped_") for p in paths)
+    assert any(p.startswith("/scene/world/avgcn/samples/c") for p in paths)
     reader = RrdReader(str(rrd))
     assert len(reader.recordings()) == 1 and len(reader.blueprints()) == 1  # the default blueprint is embedded
     assert {str(i) for i in reader.store().schema().index_columns()} >= {"Index(timeline:frame)", "Index(timeline:window)"}
 
 
 def test_strip_shapes(rrd, windows):
+    from viz.recording import SAMPLE_GRID, SAMPLE_STEPS
+
     shown = [3, 10, 44]
     observed = rows(rrd, f"{DATA}/observed")
     assert observed.column("window").to_pylist() == shown
     for kind, length in ((f"{DATA}/observed", OBS_LEN), (f"{DATA}/ground_truth", PRED_LEN),
-                         ("/scene/world/avgcn/mean", PRED_LEN)):
+                         ("/scene/world/avgcn/best", PRED_LEN)):
         table = rows(rrd, kind)
         for w, row in zip(table.column("window").to_pylist(), table.column("LineStrips2D:strips").to_pylist()):
             assert len(row) == windows.sizes[w] and all(len(s) == length for s in row), kind
-    samples = rows(rrd, "/scene/world/avgcn/samples/**")
-    assert samples.num_rows == sum(windows.sizes[w] for w in shown)  # one row per pedestrian and window
-    for row in samples.column("LineStrips2D:strips").to_pylist():
-        assert len(row) == NUM_SAMPLES and all(len(s) == PRED_LEN for s in row)
+    mean = rows(rrd, "/scene/world/avgcn/mean")  # dashed: every other segment of the 12 points
+    for w, row in zip(mean.column("window").to_pylist(), mean.column("LineStrips2D:strips").to_pylist()):
+        assert len(row) == windows.sizes[w] * 6 and all(len(s) == 2 for s in row)
+    samples = rows(rrd, "/scene/world/avgcn/samples/**")  # one entity per colour, one row per window
+    per_window: dict[int, int] = {}
+    for w, row in zip(samples.column("window").to_pylist(), samples.column("LineStrips2D:strips").to_pylist()):
+        assert len(row) % NUM_SAMPLES == 0 and all(len(s) == len(SAMPLE_STEPS) for s in row)
+        per_window[w] = per_window.get(w, 0) + len(row)
+    assert per_window == {w: windows.sizes[w] * NUM_SAMPLES for w in shown}
+    pts = np.array([p for row in samples.column("LineStrips2D:strips").to_pylist() for s in row for p in s])
+    np.testing.assert_allclose(pts / SAMPLE_GRID, np.round(pts / SAMPLE_GRID), atol=1e-3)  # on the 1/32 m grid
     observed_pts = np.array(observed.column("LineStrips2D:strips").to_pylist()[0])
     np.testing.assert_allclose(observed_pts, windows.obs[windows.window_slice(3)], atol=1e-6)
 
 
 def step_rows(path: Path, entity: str) -> dict[int, dict]:
-    """frame -> the row of ``entity`` logged at that frame (as a dict of columns)."""
-    table = rows(path, entity)
-    return {r["frame"]: r for r in table.to_pylist()}
+    """frame -> the rows of ``entity`` logged at that frame, merged (as a dict of columns; later rows win)."""
+    out: dict[int, dict] = {}
+    for r in rows(path, entity).to_pylist():
+        out.setdefault(r["frame"], {}).update({k: v for k, v in r.items() if v is not None})
+    return out
+
+
+def world_transforms(path: Path) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """window -> (translation, scale) of /scene/world: view = world * scale + translation."""
+    return {r["window"]: (np.array(r["Transform3D:translation"][0])[:2], np.array(r["Transform3D:scale"][0])[:2])
+            for r in rows(path, "/scene/world").to_pylist()}
 
 
 def test_attention_is_the_models_output(rrd, windows, checkpoint):
+    from viz import labels as placement
+
     labels = step_rows(rrd, "/scene/world/avgcn/attention/labels")
     focal = step_rows(rrd, "/scene/world/avgcn/attention/focal")
-    lines = step_rows(rrd, "/scene/world/avgcn/attention/lines")
+    halo = step_rows(rrd, "/scene/world/avgcn/attention/halo")
     network = step_rows(rrd, "/scene/world/avgcn/attention/network")
+    ghosts = {r["window"]: r for r in rows(rrd, "/scene/world/avgcn/attention/ghosts").to_pylist()}
+    halo_at = {r["window"]: r for r in rows(rrd, "/scene/world/avgcn/attention/halo").to_pylist()
+               if r.get("Points2D:positions")}
+    transforms = world_transforms(rrd)
     assert labels.keys() == focal.keys()
     predictor = AvgcnPredictor.from_checkpoint(SCENE, "avgcn", str(checkpoint))
     outputs = {}
-    seen: dict[int, set] = {}
-    for frame, row in labels.items():
-        w, f = row["window"], focal[frame]["focal_id"][0]
+    seen: dict[int, list] = {}
+    for frame, row in focal.items():
+        w, f = row["window"], row["focal_id"][0]
         ids = windows.ped_ids[windows.window_slice(w)].tolist()
-        weights, net = np.array(row["weight"]), np.array(row["network_weight"])
-        assert len(weights) == len(ids) == len(row["Points2D:labels"])
-        assert weights.min() >= 0 and weights.max() <= 1 and weights.sum() == pytest.approx(1, abs=1e-5)
         if w not in outputs:
             with torch.no_grad():
                 pred = predictor.predict(make_batch(windows, [w]), 2, torch.Generator().manual_seed(0))
             outputs[w] = pred.extras["adjacency"][0].numpy(), pred.extras["attention"][0].numpy()
         me = ids.index(f)
-        np.testing.assert_allclose(weights, outputs[w][0][me], atol=1e-5)  # after the visual field
-        np.testing.assert_allclose(net, outputs[w][1][me], atol=1e-5)  # the attention network's own row
-        text = row["Points2D:labels"]
-        assert text[me].startswith(f"FOCAL {f:g} · self {weights[me]:.2f}")
-        for j, pid in enumerate(ids):
-            if j != me and weights[j] >= style.SHOWN_WEIGHT:
-                assert text[j].startswith(f"{pid:g} · {weights[j]:.2f}")
-        # lines: one per neighbour with a visible weight, never the self-weight; width grows with the weight
-        shown = sorted(x for j, x in enumerate(weights) if j != me and x >= style.SHOWN_WEIGHT)
-        assert sorted(lines[frame]["weight"] if frame in lines else []) == pytest.approx(shown, abs=1e-6)
-        if frame in lines and len(lines[frame]["weight"]) > 1:
-            order = np.argsort(lines[frame]["weight"])
-            assert np.all(np.diff(-np.array(lines[frame]["LineStrips2D:radii"])[order]) >= 0)
-        assert len(network.get(frame, {}).get("weight") or []) == sum(
-            1 for j, x in enumerate(net) if j != me and x >= max(style.SHOWN_WEIGHT, 1 / len(ids)))
-        # drawn where the pedestrians are at that step
-        k = frame - min(fr for fr, r in labels.items() if r["window"] == w) + OBS_LEN - 1
-        track = np.concatenate([windows.obs, windows.fut], 1)[windows.window_slice(w)]
-        np.testing.assert_allclose(np.array(row["Points2D:positions"]), track[:, min(k, 19)], atol=1e-5)
-        seen.setdefault(w, set()).add(f)
-    assert all(seen[w] == set(windows.ped_ids[windows.window_slice(w)].tolist()) for w in seen)  # each in turn
+        used, net = outputs[w][0][me], outputs[w][1][me]
+        drawn = (np.arange(len(ids)) != me) & (used >= style.SHOWN_WEIGHT)
+        # halo area = weight (radius ~ sqrt), on the t_obs markers; none for the self-weight
+        expected = np.where(drawn, style.HALO_RADIUS * np.sqrt(used), 0.0)
+        np.testing.assert_allclose(-np.array(halo[frame]["Points2D:radii"]), expected, atol=1e-4)
+        drawn_net = (np.arange(len(ids)) != me) & (net >= style.SHOWN_WEIGHT)
+        np.testing.assert_allclose(-np.array(network[frame]["Points2D:radii"]),
+                                   np.where(drawn_net, style.HALO_RADIUS * np.sqrt(net), 0.0), atol=1e-4)
+        obs_end = windows.obs[windows.window_slice(w)][:, -1]
+        np.testing.assert_allclose(np.array(ghosts[w]["Points2D:positions"]), obs_end, atol=1e-5)
+        np.testing.assert_allclose(np.array(halo_at[w]["Points2D:positions"]), obs_end, atol=1e-5)
+        np.testing.assert_allclose(row["Ellipses2D:centers"][0], obs_end[me], atol=1e-5)  # the focal ring at t_obs
+        # labels: the focal one first, then the TOP_LABELS largest used weights that fit, none overlapping
+        text, who = labels[frame]["Points2D:labels"], labels[frame]["pedestrian"]
+        assert who[0] == f and text[0].startswith(f"FOCAL {f:g} · ")
+        if drawn.any():
+            assert text[0] == f"FOCAL {f:g} · self {used[me]:.2f}" + (" · PROXY" if False else "")
+        else:
+            assert "no neighbour in the visual field" in text[0] or len(ids) == 1
+        top = [j for j in np.argsort(-used, kind="stable") if drawn[j]][:style.TOP_LABELS]
+        for t, pid in zip(text[1:], who[1:]):
+            j = ids.index(pid)
+            assert j in top and t.startswith(f"{pid:g} · {used[j]:.2f}")
+        t_, s_ = transforms[w]
+        view = np.array(labels[frame]["Points2D:positions"]) * s_ + t_
+        assert placement.overlapping_pairs(view, text) == 0
+        seen.setdefault(w, []).append(f)
+    for w, turns in seen.items():  # each pedestrian in turn, once
+        assert sorted(turns) == sorted(windows.ped_ids[windows.window_slice(w)].tolist())
 
 
-def test_proxy_gaze_stars(rrd, windows):
+def test_attention_panel(rrd, windows, checkpoint):
+    text = step_rows(rrd, "/panel/avgcn/text")
+    used = step_rows(rrd, "/panel/avgcn/used")
+    network = step_rows(rrd, "/panel/avgcn/network")
+    focal = step_rows(rrd, "/scene/world/avgcn/attention/focal")
+    assert text.keys() == focal.keys()
+    predictor = AvgcnPredictor.from_checkpoint(SCENE, "avgcn", str(checkpoint))
+    for frame, row in text.items():
+        w, f = row["window"], focal[frame]["focal_id"][0]
+        ids = windows.ped_ids[windows.window_slice(w)].tolist()
+        with torch.no_grad():
+            pred = predictor.predict(make_batch(windows, [w]), 2, torch.Generator().manual_seed(0))
+        me = ids.index(f)
+        u, net = pred.extras["adjacency"][0, me].numpy(), pred.extras["attention"][0, me].numpy()
+        order = [j for j in np.lexsort((-u, -net)) if j != me][:style.PANEL_ROWS]  # by the network's weight
+        bars_u = [s[1][0] - s[0][0] for s in (used.get(frame, {}).get("LineStrips2D:strips") or [])]
+        bars_n = [s[1][0] - s[0][0] for s in (network.get(frame, {}).get("LineStrips2D:strips") or [])]
+        from viz.recording import PANEL_BAR
+
+        np.testing.assert_allclose(bars_u, [PANEL_BAR * u[j] for j in order], atol=1e-4)
+        np.testing.assert_allclose(bars_n, [PANEL_BAR * net[j] for j in order], atol=1e-4)
+        labels_ = row["Points2D:labels"]
+        assert labels_[0].startswith(f"FOCAL {f:g} of {len(ids)} - self {u[me]:.2f}")
+        listed = [t for t in labels_ if t in {f"{ids[j]:g}" for j in range(len(ids))}]
+        assert listed == [f"{ids[j]:g}" for j in order]
+        nobody = not any(u[j] >= style.SHOWN_WEIGHT for j in range(len(ids)) if j != me)
+        assert any("no neighbour in the visual field" in t for t in labels_) == (nobody and len(ids) > 1)
+    uniform = rows(rrd, "/panel/avgcn/uniform")
+    from viz.recording import PANEL_BAR, PANEL_X0
+
+    for w, strips_ in zip(uniform.column("window").to_pylist(), uniform.column("LineStrips2D:strips").to_pylist()):
+        assert all(s[0][0] == pytest.approx(PANEL_X0 + PANEL_BAR / windows.sizes[w]) for s in strips_)  # 1/N
+
+
+def test_proxy_gaze_rings(rrd, windows):
     from avgcn.gaze import proxy_gaze
 
     labels = step_rows(rrd, "/scene/world/avgcn/attention/labels")
     focal = step_rows(rrd, "/scene/world/avgcn/attention/focal")
-    stars = step_rows(rrd, "/scene/world/avgcn/attention/proxy_gaze")
+    rings = step_rows(rrd, "/scene/world/avgcn/attention/proxy_gaze")
     checked = 0
-    for frame, row in labels.items():
-        w, f = row["window"], focal[frame]["focal_id"][0]
+    for frame, row in focal.items():
+        w, f = row["window"], row["focal_id"][0]
         ids = windows.ped_ids[windows.window_slice(w)].tolist()
         batch = make_batch(windows, [w])
         gazed = proxy_gaze(batch.obs, batch.mask).mask[0, ids.index(f)].numpy()
-        assert len(stars.get(frame, {}).get("LineStrips2D:strips") or []) == int(gazed.sum())
-        assert [t.endswith("PROXY") for t in row["Points2D:labels"]] == gazed.tolist()
+        centres = rings.get(frame, {}).get("Ellipses2D:centers") or []
+        np.testing.assert_allclose(np.array(centres).reshape(-1, 2),
+                                   windows.obs[windows.window_slice(w)][gazed, -1], atol=1e-5)
+        for t, pid in zip(labels[frame]["Points2D:labels"][1:], labels[frame]["pedestrian"][1:]):
+            assert t.endswith("PROXY") == bool(gazed[ids.index(pid)])
         checked += 1
     assert checked > 0
     assert "PROXY gaze" in summary_text(rrd) and "NOT human gaze" in summary_text(rrd)
@@ -260,7 +329,7 @@ def test_cone_angles_are_the_field_angle(rrd, windows, checkpoint):
     field = AvgcnPredictor.from_checkpoint(SCENE, "avgcn", str(checkpoint)).model.cfg.field_angle
     cones_ = step_rows(rrd, "/scene/world/avgcn/visual_field/outline")
     focal = step_rows(rrd, "/scene/world/avgcn/attention/focal")
-    assert cones_.keys() == focal.keys()  # --cones focal (default): the focal pedestrian's, every step from t_obs
+    assert cones_.keys() == focal.keys()  # --cones focal (default): the focal pedestrian's, every turn
     checked = 0
     for frame, row in cones_.items():
         w, f = row["window"], focal[frame]["focal_id"][0]
@@ -268,15 +337,15 @@ def test_cone_angles_are_the_field_angle(rrd, windows, checkpoint):
         obs = windows.obs[windows.window_slice(w)][windows.ped_ids[windows.window_slice(w)].tolist().index(f)]
         v = (obs[-1] - obs[-2]) / 0.4
         strip = np.array(strip)
-        np.testing.assert_allclose(strip[0], focal[frame]["Ellipses2D:centers"][0], atol=1e-5)  # at the focal one
         if np.linalg.norm(v) >= STATIONARY_SPEED:
-            assert angle == pytest.approx(field)
-            a, b = strip[1] - strip[0], strip[-2] - strip[0]
+            assert angle == pytest.approx(field) and len(strip) == 3
+            np.testing.assert_allclose(strip[1], obs[-1], atol=1e-5)  # the apex: at t_obs, where it was applied
+            a, b = strip[0] - strip[1], strip[2] - strip[1]
             between = math.degrees(math.acos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1, 1)))
             assert between == pytest.approx(field, abs=1e-3)
-            mid = strip[len(strip) // 2] - strip[0]
+            mid = a / np.linalg.norm(a) + b / np.linalg.norm(b)
             assert mid @ v / np.linalg.norm(mid) / np.linalg.norm(v) == pytest.approx(1.0, abs=1e-5)
-            assert np.linalg.norm(mid) > 10  # angle only: the rays leave the view
+            assert np.linalg.norm(a) > 10  # angle only: the rays leave the view
             checked += 1
         else:
             assert angle == 360.0
@@ -295,34 +364,61 @@ def test_velocity_only_at_t_obs(rrd, windows):
 def test_cones_full_circle_when_stationary():
     geo = cones(np.zeros((2, 2)), np.array([[1.0, 0.0], [0.0, 0.0]]), 120.0, 50.0)
     assert geo["angle"].tolist() == [120.0, 360.0]
-    assert geo["outline"].shape == (2, style.FIELD_ARC_POINTS + 2, 2)
-    assert np.linalg.norm(geo["outline"][0, 1]) == pytest.approx(50.0)
-    assert np.linalg.norm(geo["outline"][1, 1]) == pytest.approx(style.STATIONARY_RING)
+    assert geo["outline"][0].shape == (3, 2) and geo["outline"][1].shape == (style.FIELD_ARC_POINTS, 2)
+    assert np.linalg.norm(geo["outline"][0][0]) == pytest.approx(50.0)
+    assert np.linalg.norm(geo["outline"][1][1]) == pytest.approx(style.STATIONARY_RING)
 
 
-def test_one_hue_per_pedestrian_and_best_sample(rrd, windows):
+def test_colours_per_window_and_best_sample(rrd, windows):
     observed, truth = rows(rrd, f"{DATA}/observed"), rows(rrd, f"{DATA}/ground_truth")
-    mean, best = rows(rrd, "/scene/world/avgcn/mean"), rows(rrd, "/scene/world/avgcn/best")
+    best = rows(rrd, "/scene/world/avgcn/best")
     for i, w in enumerate(observed.column("window").to_pylist()):
-        ids = windows.ped_ids[windows.window_slice(w)]
-        hues = [np.array(t.column("LineStrips2D:colors").to_pylist()[i]) for t in (observed, truth, mean, best)]
-        for colors in hues:
-            assert len(colors) == len(ids)
-        # the same pedestrian: the same hue in every kind (tinted per kind); ids 12 apart share one
-        for colors, kind in zip(hues, ("observed", "ground_truth", "mean", "best")):
-            np.testing.assert_array_equal(np.array([[(c >> s) & 255 for s in (24, 16, 8, 0)] for c in colors]),
-                                          style.ped_colors(ids, kind))
-        assert len({tuple(c) for c in style.ped_rgb(ids)}) == len(set((ids % len(style.PALETTE)).tolist()))
-    for path in [p for p in entities(rrd) if "/samples/ped_" in p]:
-        table = rows(rrd, path)
-        pid = float(path.rsplit("ped_", 1)[1])
-        for w, strips_ in zip(table.column("window").to_pylist(), table.column("LineStrips2D:strips").to_pylist()):
-            ids = windows.ped_ids[windows.window_slice(w)].tolist()
-            fut = windows.fut[windows.window_slice(w)][ids.index(pid)]
-            k = observed.column("window").to_pylist().index(w)
-            best_strip = np.array(best.column("LineStrips2D:strips").to_pylist()[k][ids.index(pid)])
-            ades = [np.linalg.norm(np.array(s_) - fut, axis=1).mean() for s_ in strips_]
-            np.testing.assert_allclose(best_strip, np.array(strips_[int(np.argmin(ades))]), atol=1e-6)
+        colours = [np.array(t.column("LineStrips2D:colors").to_pylist()[i]) for t in (observed, truth, best)]
+        rgba = [np.array([[(c >> s) & 255 for s in (24, 16, 8, 0)] for c in cs]) for cs in colours]
+        slots = [next(k for k in range(len(style.PALETTE)) if (style.ped_colors(np.array([k]), "observed")[0] == c).all())
+                 for c in rgba[0]]
+        assert len(set(slots)) == len(slots) == windows.sizes[w]  # no two pedestrians of a window share one
+        for c, kind in zip(rgba, ("observed", "ground_truth", "best")):  # one colour per pedestrian in every kind
+            np.testing.assert_array_equal(c, style.ped_colors(np.array(slots), kind))
+    best_index = best.column("sample_index").to_pylist()
+    assert [len(b) for b in best_index] == [windows.sizes[w] for w in best.column("window").to_pylist()]
+
+
+def test_palette_is_colour_blind_safe():
+    """Every pair of pedestrian colours (and each against the attention red, gaze gold and collision red)
+    differs by at least MIN_CVD_DE (CIELAB dE76) for normal vision, deuteranopia and protanopia."""
+    pal = style.PALETTE
+    pairs = [(a, b) for i, a in enumerate(pal) for b in pal[i + 1:]]
+    reserved = [style.ATTENTION_RGB, style.PROXY_RGB, style.COLLISION_RGB]
+    worst = min(style.cvd_distance(a, b) for a, b in pairs + [(p, r) for p in pal for r in reserved])
+    assert worst >= style.MIN_CVD_DE, worst
+    # the simulation is real: red and green nearly merge under deuteranopia, not in normal vision
+    red, green = (200, 60, 40), (90, 130, 30)
+    deut = np.linalg.norm(style.simulate(red, "deuteranopia") - style.simulate(green, "deuteranopia"))
+    assert deut < 15 < np.linalg.norm(style.simulate(red, "normal") - style.simulate(green, "normal"))
+    assert style.cvd_distance(style.PALETTE[0], style.PALETTE[0]) == 0.0
+
+
+@pytest.mark.parametrize("scene", ["zara1", "univ"])
+def test_window_colours_on_real_splits(data_dir, _session_cache, scene):
+    with cache_at(_session_cache):
+        win = load_split(data_dir, scene, "test")
+    tracks = np.concatenate([win.obs, win.fut], 1)
+    slots = style.window_colours(win.ped_ids, win.start, tracks)
+    shared_gaps = []
+    for w in range(win.num_windows):
+        s = slots[win.window_slice(w)]
+        if win.sizes[w] <= len(style.PALETTE):
+            assert len(set(s.tolist())) == len(s), w
+        else:
+            assert len(set(s.tolist())) == len(style.PALETTE)  # every colour used before one repeats
+            t = tracks[win.window_slice(w)]
+            for a in range(len(s)):
+                for b in range(a + 1, len(s)):
+                    if s[a] == s[b]:
+                        shared_gaps.append(np.linalg.norm(t[a] - t[b], axis=-1).min())
+    if scene == "univ":
+        assert np.median(shared_gaps) > 2.0  # repeated colours sit on tracks far apart
 
 
 def test_framing_fits_every_window(rrd, windows):
@@ -340,10 +436,10 @@ def test_framing_fits_every_window(rrd, windows):
     for (strip,), w in zip(bars.column("LineStrips2D:strips").to_pylist(), bars.column("window").to_pylist()):
         s = np.array(world[w]["Transform3D:scale"][0])[0]
         assert np.linalg.norm(np.array(strip[1]) - np.array(strip[0])) == pytest.approx(s)  # 1 m at that zoom
-    readout = rows(rrd, "/scene/overlay/readout")
-    texts = [t[0] for t in readout.column("Points2D:labels").to_pylist()]
-    assert len(texts) == readout.num_rows and "t - t_obs = -2.8 s" in texts[0] and "t - t_obs = +0.0 s" in texts[7]
-    assert "t - t_obs = +4.8 s" in texts[19] and texts[0].startswith("window 3 · step 1 of 20")
+    readout = rows(rrd, "/notes/step")
+    texts = [t[0] for t in readout.column("TextDocument:text").to_pylist()]
+    assert len(texts) == 3 * 2 and texts[0].startswith("**window 3**: OBSERVED") and "-2.8 to 0.0 s" in texts[0]
+    assert texts[1].startswith("**window 3**: PREDICTED") and "+0.4 to +4.8 s" in texts[1]
 
 
 def test_metrics_and_notes(rrd, windows):
@@ -357,7 +453,7 @@ def test_metrics_and_notes(rrd, windows):
     assert "PROXY gaze" in text and "NOT human gaze" in text and "Seed** 0" in text
     assert "ADE (best-of-20)" in text
     window_notes = [t[0] for t in rows(rrd, "/notes/window").column("TextDocument:text").to_pylist()]
-    texts = [text, *window_notes, *[x for r in rows(rrd, f"{DATA}/pedestrians").column("Points2D:labels").to_pylist() for x in r]]
+    texts = [text, *window_notes, *[x for r in rows(rrd, f"{DATA}/pedestrians").column("Points2D:labels").to_pylist() for x in r or []]]
     assert all(t.isascii() for t in texts)  # the viewer aborts on glyphs its font lacks
 
 
@@ -454,25 +550,24 @@ def test_drawing_options(checkpoint, data_dir, windows, tmp_path):
                   drawing=Drawing(cones="all", samples_for="focal", relative=True))
     cones_ = rows(path, "/scene/world/avgcn/visual_field/outline")
     assert [len(r) for r in cones_.column("LineStrips2D:strips").to_pylist()] == [
-        windows.sizes[w] for w in cones_.column("window").to_pylist()]  # everyone's, every step from t_obs
+        windows.sizes[w] for w in cones_.column("window").to_pylist()]  # everyone's, every focal turn
     shown = step_rows(path, "/scene/world/avgcn/samples/shown")
     focal = step_rows(path, "/scene/world/avgcn/attention/focal")
-    assert shown.keys() == focal.keys() and not [p for p in entities(path) if "/samples/ped_" in p]
+    assert shown.keys() == focal.keys() and not [p for p in entities(path) if "/samples/c" in p]
     assert all(len(r["LineStrips2D:strips"]) == NUM_SAMPLES for r in shown.values())
     labels = step_rows(path, "/scene/world/avgcn/attention/labels")
-    for row in labels.values():
-        n = len(row["weight"])
-        for text, w in zip(row["Points2D:labels"], row["weight"]):
-            if w >= style.SHOWN_WEIGHT:
-                assert f"{w * n:.1f}x" in text  # relative to uniform
+    for frame, row in labels.items():
+        n = windows.sizes[row["window"]]
+        for text in row["Points2D:labels"][1:]:
+            assert re.fullmatch(r"\d+ · \d+\.\dx( · PROXY)?", text), text  # relative to uniform
     path = record(tmp_path, checkpoint, data_dir, "none.rrd", drawing=Drawing(cones="none", samples_for="neighbours"))
     assert "/scene/world/avgcn/visual_field/outline" not in entities(path)
     shown = step_rows(path, "/scene/world/avgcn/samples/shown")
-    labels = step_rows(path, "/scene/world/avgcn/attention/labels")
-    for frame, row in labels.items():
-        n, weights = len(row["weight"]), np.array(row["weight"])
-        me = [t.startswith("FOCAL") for t in row["Points2D:labels"]].index(True)
-        expected = 1 + sum(1 for j, w in enumerate(weights) if j != me and w > 1 / n)
+    halo = step_rows(path, "/scene/world/avgcn/attention/halo")
+    for frame, row in halo.items():
+        weights = (np.array(row["Points2D:radii"]) / style.HALO_RADIUS) ** 2  # halo area = weight
+        n = len(weights)
+        expected = 1 + sum(1 for w in weights if w > 1 / n)  # the focal one (no halo) and those above uniform
         assert len(shown[frame]["LineStrips2D:strips"]) == NUM_SAMPLES * expected
     for bad in (Drawing(cones="some"), Drawing(samples_for="everyone")):
         with pytest.raises(VizError, match="expected one of"):
@@ -660,7 +755,7 @@ def test_connect_streams_to_viewer(viewer, checkpoint, data_dir):
     schema = client.get_recording_schema(recording.store_id, paths_only=True)
     paths = {e.entity_path for e in schema.entities}
     assert {f"{DATA}/observed", "/scene/world/avgcn/mean"} <= paths
-    assert any("/samples/ped_" in p for p in paths)
+    assert any("/samples/c" in p for p in paths)
 
 
 def test_connect_cli_with_url_and_file(viewer, checkpoint, data_dir, tmp_path):
@@ -725,6 +820,67 @@ def test_web_viewer_in_chromium(rrd, tmp_path):
     assert len(fetches) <= len(outside), browser.errors
 
 
+def children(pid: int) -> list[int]:
+    """The live child processes of ``pid`` (from /proc)."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                out.append(int(entry.name))
+    return out
+
+
+def port_free(port: int) -> bool:
+    import socket
+
+    with socket.socket() as s:
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
+
+
+@pytest.mark.parametrize("signame", ["SIGTERM", "SIGINT"])
+def test_serve_stops_everything_it_started(rrd, signame):
+    """`avgcn viz serve` under SIGTERM (a service manager, `kill`) or SIGINT (Ctrl-C): the server it started
+    ends and both ports are free again."""
+    import signal
+    import sys
+    import time
+
+    if not Path("/proc").is_dir():
+        pytest.skip("needs /proc")
+    from viz.viewer import free_port
+
+    web, grpc = free_port(), free_port()
+    proc = subprocess.Popen([sys.executable, str(Path(__file__).parents[1] / "cli.py"), "viz", "serve", str(rrd),
+                             "--web-port", str(web), "--port", str(grpc)], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("serving "), line + proc.stdout.read()
+        assert "LOADING" in proc.stdout.readline()  # it says that the page shows loading until done
+        started = children(proc.pid)
+        assert started and not port_free(web) and not port_free(grpc)
+        proc.send_signal(getattr(signal, signame))
+        assert proc.wait(timeout=30) is not None
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and not (port_free(web) and port_free(grpc)):
+            time.sleep(0.2)
+        assert port_free(web) and port_free(grpc)
+        assert all(not Path(f"/proc/{pid}").exists() or "Z" in Path(f"/proc/{pid}/stat").read_text().split()[2]
+                   for pid in started)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
 def test_serve_cli_refuses_missing_file(tmp_path):
     result = runner.invoke(app, ["viz", "serve", str(tmp_path / "none.rrd")])
     assert_one_line_error(result, "none.rrd", "not found")
@@ -749,9 +905,10 @@ def test_compare_recording(checkpoint, data_dir, sgan_dir, windows, tmp_path, _s
     paths = entities(out)
     for model in ("avgcn", "sgan-models"):
         table = rows(out, f"/scene/world/{model}/samples/**")
-        assert sorted(table.column("window").to_pylist()) == sorted(sum(([w] * windows.sizes[w] for w in (3, 10, 44)), []))
-        for row in table.column("LineStrips2D:strips").to_pylist():
-            assert len(row) == NUM_SAMPLES and all(len(s) == PRED_LEN for s in row)
+        per_window: dict[int, int] = {}
+        for w, row in zip(table.column("window").to_pylist(), table.column("LineStrips2D:strips").to_pylist()):
+            per_window[w] = per_window.get(w, 0) + len(row)
+        assert per_window == {w: windows.sizes[w] * NUM_SAMPLES for w in (3, 10, 44)}
         assert f"/metrics/ade/{model}/best_of_20" in paths
     assert f"{DATA}/observed" in paths  # one copy of the shared data
     assert absolute_paths(all_strings(out)) == []  # the Social-GAN file by a portable name too
@@ -773,9 +930,13 @@ def test_compare_recording(checkpoint, data_dir, sgan_dir, windows, tmp_path, _s
                                [x[0] - y[0] for x, y in zip(a, b)], atol=1e-6)
     wins = sum(x[0] < y[0] for x, y in zip(a, b))
     assert f"| sgan-models | {wins} | {3 - wins} |" in text
+    assert "**Verdict**: avgcn vs sgan-models: ADE " in text and ", FDE " in text  # both metrics stated
     assert "/scene/world/sgan-models/best" in paths and "/scene/world/sgan-models/labels" in paths
-    score = rows(out, "/scene/overlay/sgan-models/score").column("Points2D:labels").to_pylist()
-    assert len(score) == 3 and all(t[0].startswith("sgan-models: ADE") for t in score)
+    notes = [t[0] for t in rows(out, "/notes/window").column("TextDocument:text").to_pylist()]
+    assert len(notes) == 3 and all("| sgan-models |" in t and "ADE: " in t and "FDE: " in t for t in notes)
+    win_loss = RrdReader(str(out)).stream().filter(content="/notes/win_loss").to_chunks()
+    assert win_loss and "Win/loss" in win_loss[0].to_record_batch().column("TextDocument:text").to_pylist()[0][0]
+    assert "/legend/sgan-models/text" in paths and "/legend/avgcn/text" in paths  # one legend per view
 
 
 def test_compare_cli(checkpoint, data_dir, sgan_dir, tmp_path):

@@ -227,16 +227,28 @@ def compare_sgan(scene: str, sel: Selection, variant: str | None = None, checkpo
 
 
 def serve(rrd: Path, web_port: int | None = None, grpc_port: int | None = None, echo=print) -> None:
-    """Serve ``rrd`` in Rerun's web viewer on 127.0.0.1 until interrupted (Ctrl-C); ``echo`` gets the URL."""
+    """Serve ``rrd`` in Rerun's web viewer on 127.0.0.1 until interrupted; ``echo`` gets the URL. Ctrl-C
+    (SIGINT), SIGTERM and SIGHUP all stop the server process it started before returning."""
+    import signal
+
     from viz.viewer import web_viewer
 
-    with web_viewer(Path(rrd), web_port, grpc_port) as (url, proc):
-        echo(f"serving {rrd} at {url}")
-        echo("open it in a browser on this machine (or forward the two ports); Ctrl-C stops")
-        try:
-            proc.wait()
-        except KeyboardInterrupt:
-            pass
+    def stop(signum, _frame):
+        raise KeyboardInterrupt(signal.Signals(signum).name)
+
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        with web_viewer(Path(rrd), web_port, grpc_port) as (url, proc):
+            echo(f"serving {rrd} at {url}")
+            echo("open it in a browser on this machine (or forward the two ports); the page says LOADING until the "
+                 "whole recording has arrived (a large one takes a minute or more); Ctrl-C stops")
+            try:
+                proc.wait()
+            except KeyboardInterrupt:
+                pass
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def screenshot(rrd: Path, png: Path, frame: int | None = None, timeline: str = "frame",

@@ -55,7 +55,7 @@ from avgcn.gaze import proxy_gaze
 from avgcn.metrics import collision_times
 from avgcn.models.visual_field import heading
 from avgcn.scenes import CREDIT, ScenePhoto
-from viz import DEFAULT_VIEWER_URL, style
+from viz import DEFAULT_VIEWER_URL, labels, style
 from viz.photo import photo_layer
 from viz.runs import ModelRun, SceneWindows, VizError
 
@@ -65,7 +65,15 @@ WORLD = f"{SCENE}/world"
 DATA = f"{WORLD}/data"
 OVERLAY = f"{SCENE}/overlay"
 LEGEND = "/legend"
+PANEL = "/panel"  # the attention panels (one 2D view per model with attention)
+STEP_NOTES = "/notes/step"
+STATUS = "/notes/status"
+WIN_LOSS = "/notes/win_loss"
+SAMPLE_GRID = 1.0 / 32  # m: the grid the drawn samples are rounded to (3 cm)
+LINE_GRID = 1.0 / 256  # m: the grid the walking dots, best samples and means are rounded to (4 mm)
+SAMPLE_STEPS = np.arange(1, PRED_LEN, 2)  # the predicted steps the pale fan passes through (2, 4, ..., 12)
 T_OBS = OBS_LEN - 1  # step at which the model's inputs and outputs appear
+REAL_TIME_FPS = 1.0 / DT  # steps per second of the frame timeline at real time (2.5)
 VIEW = (16.0, 10.0)  # view box (view units) every window is fitted into
 MIN_EXTENT = (7.0, 4.5)  # m: the smallest area a window is shown at
 MARGIN = 0.8  # m around a window's tracks
@@ -184,10 +192,11 @@ def velocities(sw: SceneWindows) -> np.ndarray:
     return heading(torch.from_numpy(sw.windows.obs)).numpy()
 
 
-def best_samples(sw: SceneWindows, run: ModelRun) -> np.ndarray:
-    """(P, 12, 2) each pedestrian's sample with the lowest ADE to its ground truth (best-of-K)."""
+def best_samples(sw: SceneWindows, run: ModelRun) -> tuple[np.ndarray, np.ndarray]:
+    """(P, 12, 2) each pedestrian's sample with the lowest ADE to its ground truth (best-of-K), and (P,) its index."""
     err = np.linalg.norm(run.samples - sw.windows.fut[:, None], axis=-1).mean(-1)  # (P, K)
-    return run.samples[np.arange(len(err)), err.argmin(1)]
+    index = err.argmin(1)
+    return run.samples[np.arange(len(err)), index], index.astype(np.int32)
 
 
 # ----------------------------------------------------------------------------- framing
@@ -232,17 +241,14 @@ def log_framing(rec: rr.RecordingStream, sw: SceneWindows, frame: Framing) -> No
     rec.send_columns(WORLD, indexes=times, columns=rr.Transform3D.columns(
         translation=np.stack([-s * c[:, 0], s * c[:, 1], np.zeros_like(s)], 1),
         scale=np.stack([s, -s, np.ones_like(s)], 1)))
-    # grid: integer metres over the shown area
+    # grid: integer metres over every shown window (static: it lies in world metres)
     half = frame.half_extent()
-    grid, counts = [], []
-    for k in range(sw.num_windows):
-        lo, hi = c[k] - half[k], c[k] + half[k]
-        xs, ys = np.arange(np.ceil(lo[0]), hi[0]), np.arange(np.ceil(lo[1]), hi[1])
-        lines = [[(x, lo[1]), (x, hi[1])] for x in xs] + [[(lo[0], y), (hi[0], y)] for y in ys]
-        grid += lines
-        counts.append(len(lines))
-    static_style(rec, f"{WORLD}/grid", rr.LineStrips2D, style.GRID, style.GRID_RGB)
-    send(rec, f"{WORLD}/grid", times, counts, rr.LineStrips2D.columns(strips=strips(np.array(grid), 2)))
+    lo, hi = np.floor((c - half).min(0)), np.ceil((c + half).max(0))
+    lines = [[(x, lo[1]), (x, hi[1])] for x in np.arange(lo[0], hi[0] + 1)] + \
+        [[(lo[0], y), (hi[0], y)] for y in np.arange(lo[1], hi[1] + 1)]
+    rec.log(f"{WORLD}/grid", rr.LineStrips2D(strips(np.array(lines), 2), class_ids=style.GRID.id, colors=[style.GRID_RGB],
+                                             radii=style.ui(style.GRID.radius), draw_order=style.GRID.order),
+            static=True)
     # scale bar in view coordinates, bottom left: 1 m long at the window's zoom
     x0, y0 = -VIEW[0] / 2 + 0.4, VIEW[1] / 2 - 0.35
     bars = np.array([[[x0, y0], [x0 + sk, y0]] for sk in s])
@@ -256,22 +262,36 @@ def log_framing(rec: rr.RecordingStream, sw: SceneWindows, frame: Framing) -> No
                              labels=["1 m (grid 1 m)"] * sw.num_windows))
 
 
-def log_readout(rec: rr.RecordingStream, sw: SceneWindows) -> None:
-    """Every step: the window, the step and the time relative to t_obs, top centre of each view."""
-    win, step = step_grid(sw)
-    frames = sw.windows.frames.tolist()
-    steps, index = sw.steps.tolist(), sw.index.tolist()
+def log_step_notes(rec: rr.RecordingStream, sw: SceneWindows) -> None:
+    """Per window, at step 0 and at t_obs: the window and its phase (observed or predicted), with the frames and
+    times of its steps (the "step" panel; the frame timeline gives the step within)."""
+    frames, index, first = sw.windows.frames, sw.index.tolist(), sw.frame_start.tolist()
     text = []
-    for w, k in zip(win.tolist(), step.tolist()):
-        shown = min(k, SEQ_LEN - 1)
-        phase = "observed" if shown <= T_OBS else "future"
-        hold = f", holding frame {frames[w][-1]:g}" if k >= SEQ_LEN else ""
-        text.append(f"window {index[w]} · step {k + 1} of {steps[w]} ({phase}{hold}) · "
-                    f"t - t_obs = {(shown - T_OBS) * DT:+.1f} s · frame {frames[w][shown]:g}")
-    static_style(rec, f"{OVERLAY}/readout", rr.Points2D, style.READOUT, style.TEXT_RGB + (255,), show_labels=True,
-                 radius=0.1)
-    send(rec, f"{OVERLAY}/readout", step_times(sw, win, step), np.ones(len(win)),
-         rr.Points2D.columns(positions=np.tile([[0.0, -VIEW[1] / 2 + 0.3]], (len(win), 1)), labels=text))
+    for w in range(sw.num_windows):
+        text.append(f"**window {index[w]}**: OBSERVED, steps 1-{OBS_LEN} (timeline frames {first[w]}-{first[w] + T_OBS}; "
+                    f"data frames {frames[w][0]:g}-{frames[w][T_OBS]:g}; t - t_obs = {-T_OBS * DT:.1f} to 0.0 s)")
+        text.append(f"**window {index[w]}**: PREDICTED, steps {OBS_LEN + 1}-{SEQ_LEN} (timeline frames "
+                    f"{first[w] + OBS_LEN}-{first[w] + SEQ_LEN - 1}; data frames {frames[w][OBS_LEN]:g}-{frames[w][-1]:g}; "
+                    f"t - t_obs = +{DT:.1f} to +{PRED_LEN * DT:.1f} s); t_obs = timeline frame {first[w] + T_OBS}")
+    win = np.repeat(np.arange(sw.num_windows), 2)
+    step = np.tile([0, T_OBS + 1], sw.num_windows)
+    rec.log(STEP_NOTES, rr.TextDocument.from_fields(media_type=rr.MediaType.MARKDOWN), static=True)
+    rec.send_columns(STEP_NOTES, indexes=step_times(sw, win, step), columns=rr.TextDocument.columns(text=text))
+
+
+def to_view(sw_frame: Framing, win: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """World metres -> view units of the windows ``win`` (one per point)."""
+    return (points - sw_frame.center[win]) * sw_frame.scale[win, None] * np.array([1.0, -1.0])
+
+
+def from_view(sw_frame: Framing, win: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """View units of the windows ``win`` -> world metres."""
+    return sw_frame.center[win] + points / (sw_frame.scale[win, None] * np.array([1.0, -1.0]))
+
+
+def quantized(points: np.ndarray, step: float = SAMPLE_GRID) -> np.ndarray:
+    """``points`` rounded to a binary grid (``step`` m): the file's compression then halves the samples."""
+    return (np.round(np.asarray(points, np.float64) / step) * step).astype(np.float32)
 
 
 # ----------------------------------------------------------------------------- shared data
@@ -292,21 +312,31 @@ def log_world(rec: rr.RecordingStream, photo: ScenePhoto | None, extent: np.ndar
                                               opacity=style.PHOTO_OPACITY, draw_order=style.PHOTO_ORDER), static=True)
 
 
-def log_clears(rec: rr.RecordingStream, sw: SceneWindows, labels: list[str]) -> None:
-    """Clear the scene at the start of every window (pedestrians that leave must not linger)."""
-    for root in [DATA] + [model_root(m) for m in labels] + [overlay_root(m) for m in labels]:
+def log_clears(rec: rr.RecordingStream, sw: SceneWindows, models: list[str]) -> None:
+    """Clear the scene and the panels at the start of every window (pedestrians that leave must not linger)."""
+    roots = [DATA] + [root(m) for m in models for root in (model_root, overlay_root, panel_root)]
+    for root in roots:
         rec.send_columns(root, indexes=window_times(sw, 0),
                          columns=rr.Clear.columns(is_recursive=np.ones(sw.num_windows, bool)))
 
 
+def log_status(rec: rr.RecordingStream, sw: SceneWindows, loaded: bool) -> None:
+    """The status line (static): first 'still loading', replaced by 'loaded' as the recording's last row, so a
+    viewer that shows a part of the recording says that more is coming."""
+    text = (f"**Loaded**: all {sw.num_windows} windows." if loaded else
+            f"**LOADING the recording ({sw.num_windows} windows)...** the scene, panels and plots fill in as it "
+            "arrives; this line changes when everything is there.")
+    rec.log(STATUS, rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
+
+
 def ped_colors(sw: SceneWindows, kind: str, rows: np.ndarray | None = None) -> np.ndarray:
-    """(n, 4) colours of ``kind`` for the pedestrian rows ``rows`` (default: all)."""
-    ids = sw.windows.ped_ids if rows is None else sw.windows.ped_ids[rows]
-    return style.ped_colors(ids, kind)
+    """(n, 4) colours of ``kind`` for the pedestrian rows ``rows`` (default: all): each its window's colour."""
+    slots = sw.colours if rows is None else sw.colours[rows]
+    return style.ped_colors(slots, kind)
 
 
 def log_observed(rec: rr.RecordingStream, sw: SceneWindows) -> None:
-    """The 8 observed positions of each pedestrian, one strip each, from step 0 (dark shade of its hue)."""
+    """The 8 observed positions of each pedestrian, one strip each, from step 0 (dark shade of its colour)."""
     path = f"{DATA}/observed"
     static_style(rec, path, rr.LineStrips2D, style.KIND["observed"])
     send(rec, path, window_times(sw, 0), sw.windows.sizes,
@@ -314,31 +344,52 @@ def log_observed(rec: rr.RecordingStream, sw: SceneWindows) -> None:
 
 
 def log_ground_truth(rec: rr.RecordingStream, sw: SceneWindows) -> None:
-    """The 12 true future positions of each pedestrian from t_obs: a thin line with a dot per step."""
+    """The 12 true future positions of each pedestrian from t_obs: a thin line with a dark dot per step."""
     path = f"{DATA}/ground_truth"
     static_style(rec, path, rr.LineStrips2D, style.KIND["ground_truth"])
     send(rec, path, window_times(sw, T_OBS), sw.windows.sizes,
          rr.LineStrips2D.columns(strips=strips(sw.windows.fut, PRED_LEN), colors=ped_colors(sw, "ground_truth")))
-    static_style(rec, f"{path}/steps", rr.Points2D, style.KIND["ground_truth_steps"])
+    static_style(rec, f"{path}/steps", rr.Points2D, style.KIND["ground_truth_steps"], style.TEXT_RGB + (200,))
     send(rec, f"{path}/steps", window_times(sw, T_OBS), sw.windows.sizes * PRED_LEN,
-         rr.Points2D.columns(positions=sw.windows.fut.reshape(-1, 2),
-                             colors=np.repeat(ped_colors(sw, "ground_truth"), PRED_LEN, axis=0)))
+         rr.Points2D.columns(positions=sw.windows.fut.reshape(-1, 2)))
 
 
-def log_pedestrians(rec: rr.RecordingStream, sw: SceneWindows) -> None:
-    """Every pedestrian as a dot of its hue walking its track, one row per step; its id as label before
-    t_obs (from t_obs each model's view labels them, with the attention weight)."""
+def id_labels(sw: SceneWindows, frame: Framing, win: np.ndarray, step: np.ndarray) -> list[str]:
+    """Per step row (window ``win``, step ``step``): every pedestrian's id, or '' where it would overlap an
+    earlier one (``viz.labels.place``; the viewer draws a point's label centred under it)."""
+    out: list[str] = []
+    start = sw.windows.start
+    for w, k in zip(win.tolist(), step.tolist()):
+        rows = np.arange(start[w], start[w + 1])
+        names = [ped_name(p) for p in sw.windows.ped_ids[rows].tolist()]
+        view = to_view(frame, np.full(len(rows), w), positions_at(sw, rows, np.full(len(rows), k)))
+        below = view + np.array([0.0, labels.GAP + labels.LINE / 2])  # where the viewer puts the text
+        boxes: list[np.ndarray] = []
+        for name, c in zip(names, below):
+            b = labels.box(c, name)
+            ok = not labels.overlaps(b, np.array(boxes).reshape(-1, 4))
+            boxes += [b] if ok else []
+            out.append(name if ok else "")
+    return out
+
+
+def log_pedestrians(rec: rr.RecordingStream, sw: SceneWindows, frame: Framing) -> None:
+    """Every pedestrian as a dot of its colour walking its track, steps 0-19 (colours sent once per window);
+    its id as label before t_obs, left out where it would overlap another (from t_obs each model's view labels)."""
     path = f"{DATA}/pedestrians"
     static_style(rec, path, rr.Points2D, style.KIND["pedestrian"], show_labels=True)
     win, step = step_grid(sw)
+    keep = step < SEQ_LEN
+    win, step = win[keep], step[keep]
     sizes = sw.windows.sizes[win]
     ped = row_peds(sw, win)
-    names = np.array([ped_name(p) for p in sw.windows.ped_ids], dtype=object)
-    labelled = np.repeat(step < T_OBS, sizes)
-    geometry = rr.Points2D.columns(positions=positions_at(sw, ped, np.repeat(step, sizes)),
-                                   colors=ped_colors(sw, "pedestrian", ped)).partition(sizes)
-    labels = rr.Points2D.columns(labels=names[ped][labelled].tolist()).partition(np.where(step < T_OBS, sizes, 0))
-    rec.send_columns(path, indexes=step_times(sw, win, step), columns=[*geometry, *labels])
+    send(rec, path, step_times(sw, win, step), sizes,
+         rr.Points2D.columns(positions=quantized(positions_at(sw, ped, np.repeat(step, sizes)), LINE_GRID)))
+    send(rec, path, window_times(sw, 0), sw.windows.sizes, rr.Points2D.columns(colors=ped_colors(sw, "pedestrian")))
+    named = step <= T_OBS
+    texts = id_labels(sw, frame, win[step < T_OBS], step[step < T_OBS])
+    lengths = np.where(step[named] < T_OBS, sizes[named], 0)  # emptied at t_obs
+    send(rec, path, step_times(sw, win[named], step[named]), lengths, rr.Points2D.columns(labels=texts))
 
 
 def log_velocity(rec: rr.RecordingStream, sw: SceneWindows) -> None:
@@ -356,19 +407,25 @@ def log_velocity(rec: rr.RecordingStream, sw: SceneWindows) -> None:
 # ----------------------------------------------------------------------------- focal pedestrian
 
 
-def focal_slots(sw: SceneWindows, win: np.ndarray, step: np.ndarray, focal: float | None) -> np.ndarray:
-    """Position in its window of the focal pedestrian of each step row (steps >= t_obs): each
-    pedestrian in turn, one per step; with ``focal``, the pedestrian with that id throughout."""
-    if focal is None:
-        return (step - T_OBS) % sw.windows.sizes[win]
-    slot = np.array([int(np.nonzero(sw.windows.ped_ids[sw.windows.window_slice(w)] == focal)[0][0])
-                     for w in range(sw.num_windows)])
-    return slot[win]
+def focal_turns(sw: SceneWindows, focal: float | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(window position, first step, slot) of every focal turn from t_obs: each pedestrian in turn holds an
+    equal block of the window's steps from t_obs (a row is sent when the focal pedestrian changes; the
+    viewer keeps it until the next); with ``focal``, the pedestrian with that id throughout (one turn)."""
+    wins, steps, slots = [], [], []
+    for w, (n, total) in enumerate(zip(sw.windows.sizes.tolist(), sw.steps.tolist())):
+        if focal is not None:
+            me = int(np.nonzero(sw.windows.ped_ids[sw.windows.window_slice(w)] == focal)[0][0])
+            wins.append(w), steps.append(T_OBS), slots.append(me)
+            continue
+        span = total - T_OBS
+        for k in range(n):
+            wins.append(w), steps.append(T_OBS + (k * span) // n), slots.append(k)
+    return np.array(wins, np.int64), np.array(steps, np.int64), np.array(slots, np.int64)
 
 
 @dataclass
 class FocalRows:
-    """Step rows from t_obs on: window position, step, the focal pedestrian's row (and its slot); per
+    """Focal turns from t_obs on (one row each, see ``focal_turns``): window position, step, the focal pedestrian's row (and its slot); per
     instance (every pedestrian of the row's window): pedestrian row and slot."""
 
     win: np.ndarray
@@ -381,8 +438,7 @@ class FocalRows:
 
 
 def focal_rows(sw: SceneWindows, focal: float | None) -> FocalRows:
-    win, step = step_grid(sw, T_OBS)
-    slots = focal_slots(sw, win, step, focal)
+    win, step, slots = focal_turns(sw, focal)
     sizes = sw.windows.sizes[win]
     ped = row_peds(sw, win)
     ped_slot = ped - np.repeat(sw.windows.start[win], sizes)
@@ -407,133 +463,252 @@ def proxy_targets(sw: SceneWindows) -> list[np.ndarray]:
     return out
 
 
-def star(center: np.ndarray, radius: np.ndarray | float) -> np.ndarray:
-    """(n, 11, 2) closed five-pointed stars around ``center`` (n, 2), outer radius ``radius`` (n,) or scalar."""
-    t = np.pi / 2 + np.arange(11) * np.pi / 5
-    shape = np.where(np.arange(11) % 2 == 0, 1.0, 0.42)  # outer and inner points
-    r = np.broadcast_to(np.asarray(radius, np.float64), (len(center),))[:, None] * shape[None]  # (n, 11)
-    return center[:, None] + np.stack([r * np.cos(t), r * np.sin(t)], -1)
-
-
 def weight_text(w: float, n: int, relative: bool) -> str:
     """'0.33' or, relative to uniform, '1.6x'."""
     return f"{w * n:.1f}x" if relative else f"{w:.2f}"
 
 
-def log_attention(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, settings: Settings,
-                  frame_scale: np.ndarray, targets: list[np.ndarray] | None) -> None:
-    """The focal pedestrian's attention from t_obs, drawn where everyone is at that step.
+def halo_radii(weight: np.ndarray, drawn: np.ndarray) -> np.ndarray:
+    """Halo radius (UI points, negative: screen space) of each weight: area proportional to the weight; 0
+    (not drawn) where ``drawn`` is false or the weight is below SHOWN_WEIGHT."""
+    r = style.HALO_RADIUS * np.sqrt(np.clip(weight, 0.0, 1.0))
+    return style.ui(1.0) * np.where(drawn & (weight >= style.SHOWN_WEIGHT), r, 0.0).astype(np.float32)
 
-    ``labels``: every pedestrian's id with the weight the model used ("89 · 0.33"; the focal one
-    "FOCAL 89 · self 0.20"), the plain row as ``weight`` (after the visual field) and
-    ``network_weight`` (before it); ``lines``: focal -> neighbour, width by the weight used (none for
-    the self-weight or weights below 0.005); ``network``: the attention network's own weights above uniform
-    (w > 1/N; light, underneath); ``focal``: a ring and ``focal_id``; ``proxy_gaze``: stars on the proxy gaze points
-    (when the attention network was trained against proxy gaze; their labels end in "PROXY")."""
+
+def log_ghosts(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun) -> None:
+    """Per window at t_obs: every pedestrian's position at t_obs (a pale marker of its colour), where the
+    model computed its attention, and the positions of the halos whose sizes the focal rows set."""
+    root = f"{model_root(run.label)}/attention"
+    times = window_times(sw, T_OBS)
+    at_obs = sw.windows.obs[:, -1]
+    static_style(rec, f"{root}/ghosts", rr.Points2D, style.KIND["ghost"])
+    send(rec, f"{root}/ghosts", times, sw.windows.sizes,
+         rr.Points2D.columns(positions=at_obs, colors=ped_colors(sw, "ghost")))
+    layers = [("halo", style.ATTENTION, style.ATTENTION_HALO)]
+    if run.network is not None:
+        layers.append(("network", style.NETWORK, style.NETWORK_HALO))
+    for name, kind, rgba in layers:
+        static_style(rec, f"{root}/{name}", rr.Points2D, kind, rgba, radius=False)
+        send(rec, f"{root}/{name}", times, sw.windows.sizes, rr.Points2D.columns(positions=at_obs))
+
+
+def top_neighbours(weight: np.ndarray, me: int, count: int) -> list[int]:
+    """The ``count`` neighbours (slots, not ``me``) with the largest weights of at least SHOWN_WEIGHT."""
+    order = [j for j in np.argsort(-weight, kind="stable").tolist() if j != me and weight[j] >= style.SHOWN_WEIGHT]
+    return order[:count]
+
+
+def log_attention(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, settings: Settings, frame: Framing,
+                  targets: list[np.ndarray] | None) -> None:
+    """The focal pedestrian's attention from t_obs, drawn where it was computed (everyone's t_obs position).
+
+    ``halo`` / ``network``: a translucent disc on each neighbour's t_obs marker, area proportional to the
+    weight the model used (after the visual field) / the attention network's (before it); ``labels``: the
+    TOP_LABELS largest used weights ("89 · 0.33") and the focal one ("FOCAL 89 · self 0.20", or "no neighbour
+    in the visual field"), placed so that none overlaps; ``focal``: a magenta ring and ``focal_id``;
+    ``proxy_gaze``: gold rings on the proxy gaze points (when the attention network was trained against
+    proxy gaze; their labels end in "PROXY")."""
     root = f"{model_root(run.label)}/attention"
     rows = focal_rows(sw, settings.focal)
     times = step_times(sw, rows.win, rows.step)
-    step_of = np.repeat(rows.step, rows.sizes)
-    pos = positions_at(sw, rows.ped, step_of)
-    focal_pos = positions_at(sw, rows.focal, rows.step)
-    focal_of = np.repeat(focal_pos, rows.sizes, axis=0)
     weight = focal_weights(rows, run.adjacency)
     network = focal_weights(rows, run.network) if run.network is not None else None
     is_self = rows.ped_slot == np.repeat(rows.slot, rows.sizes)
-    n_of = np.repeat(rows.sizes, rows.sizes)
-    names = [ped_name(p) for p in sw.windows.ped_ids[rows.ped].tolist()]
+    send(rec, f"{root}/halo", times, rows.sizes, rr.Points2D.columns(radii=halo_radii(weight, ~is_self)))
+    if network is not None:
+        send(rec, f"{root}/network", times, rows.sizes, rr.Points2D.columns(radii=halo_radii(network, ~is_self)))
     gazed = np.concatenate([targets[w][s] for w, s in zip(rows.win.tolist(), rows.slot.tolist())]) \
         if targets is not None and len(rows.win) else np.zeros(len(rows.ped), bool)
-    labels = []
-    for name, w, n, me, g in zip(names, weight.tolist(), n_of.tolist(), is_self.tolist(), gazed.tolist()):
-        if me:
-            text = f"FOCAL {name} · self {weight_text(w, n, settings.relative)}"
-        else:
-            text = f"{name} · {weight_text(w, n, settings.relative)}" if w >= style.SHOWN_WEIGHT else name
-        labels.append(text + (" · PROXY" if g else ""))
+    ends = np.cumsum(rows.sizes)
+    at_obs = sw.windows.obs[:, -1]
+    texts, centres, counts, label_ids = [], [], [], []
+    for i in range(len(rows.win)):
+        a, b = ends[i] - rows.sizes[i], ends[i]
+        w, me, n = int(rows.win[i]), int(rows.slot[i]), int(rows.sizes[i])
+        u, ids = weight[a:b], sw.windows.ped_ids[rows.ped[a:b]]
+        top = top_neighbours(u, me, style.TOP_LABELS)
+        alone = not top
+        head = f"FOCAL {ped_name(ids[me])} · " + ("no neighbour in the visual field" if alone and n > 1 else
+                                                  "alone in the window" if n == 1 else
+                                                  f"self {weight_text(u[me], n, settings.relative)}")
+        slots = [me] + top
+        words = [head] + [f"{ped_name(ids[j])} · {weight_text(u[j], n, settings.relative)}" +
+                          (" · PROXY" if gazed[a + j] else "") for j in top]
+        markers = to_view(frame, np.full(n, w), at_obs[rows.ped[a:b]])
+        placed, keep = labels.place(markers[slots], words, avoid=markers, bounds=(VIEW[0] / 2, VIEW[1] / 2))
+        if not keep[0]:  # the focal label is always shown: above its marker, at worst over another label
+            placed[0], keep[0] = markers[me] - np.array([0.0, labels.GAP + labels.LINE]), True
+        kept = [k for k in range(len(slots)) if keep[k]]
+        texts += [words[k] for k in kept]
+        centres.append(from_view(frame, np.full(len(kept), w), placed[kept]))
+        label_ids += [float(ids[slots[k]]) for k in kept]
+        counts.append(len(kept))
     static_style(rec, f"{root}/labels", rr.Points2D, style.LABEL, style.TEXT_RGB + (255,), show_labels=True,
                  radius=0.1)
-    values = {"weight": pa.array(weight)}
-    if network is not None:
-        values["network_weight"] = pa.array(network)
-    send(rec, f"{root}/labels", times, rows.sizes,
-         rr.Points2D.columns(positions=pos, labels=labels),
-         rr.AnyValues.columns(**values))
-
-    def lines(path: str, w: np.ndarray, kind: style.Kind, rgb, floor: np.ndarray | float) -> None:
-        keep = ~is_self & (w >= floor)
-        counts = np.add.reduceat(keep.astype(np.int64), np.concatenate([[0], np.cumsum(rows.sizes)[:-1]])) \
-            if len(keep) else np.zeros(0, np.int64)
-        static_style(rec, path, rr.LineStrips2D, kind, rgb + (255,), radius=False)
-        send(rec, path, times, counts,
-             rr.LineStrips2D.columns(strips=strips(np.stack([focal_of[keep], pos[keep]], 1), 2),
-                                     radii=style.ui(1) * (style.ATTENTION_MIN + style.ATTENTION_WIDTH * w[keep])),
-             rr.AnyValues.columns(weight=pa.array(w[keep])))
-
-    lines(f"{root}/lines", weight, style.ATTENTION, style.ATTENTION_RGB, style.SHOWN_WEIGHT)
-    if network is not None:  # only above uniform: in a crowd, 50 near-uniform lines would hide everything
-        lines(f"{root}/network", network, style.NETWORK, style.NETWORK_RGB, np.maximum(style.SHOWN_WEIGHT, 1.0 / n_of))
+    send(rec, f"{root}/labels", times, counts,
+         rr.Points2D.columns(positions=np.concatenate(centres) if centres else np.zeros((0, 2)), labels=texts),
+         rr.AnyValues.columns(pedestrian=pa.array(label_ids, pa.float64())))
+    focal_pos = at_obs[rows.focal]
     ids = sw.windows.ped_ids[rows.focal]
     static_style(rec, f"{root}/focal", rr.Ellipses2D, style.FOCAL, style.FOCAL_RGB + (255,), radius=2.5)
-    ring = 0.45 / np.sqrt(frame_scale[rows.win])  # m: about the same size on screen whatever the zoom
+    ring = 0.45 / np.sqrt(frame.scale[rows.win])  # m: about the same size on screen whatever the zoom
     send(rec, f"{root}/focal", times, np.ones(len(ids), np.int64),
          rr.Ellipses2D.columns(centers=focal_pos, half_sizes=np.stack([ring, ring], 1)),
          rr.AnyValues.columns(focal_id=pa.array(ids)))
     if targets is None:
         return
-    counts = np.add.reduceat(gazed.astype(np.int64), np.concatenate([[0], np.cumsum(rows.sizes)[:-1]])) \
-        if len(gazed) else np.zeros(0, np.int64)
-    r = style.STAR_RADIUS / np.sqrt(np.repeat(frame_scale[rows.win], rows.sizes))[gazed]
-    stars = star(pos[gazed], r)
-    static_style(rec, f"{root}/proxy_gaze", rr.LineStrips2D, style.PROXY, style.PROXY_RGB + (255,))
-    send(rec, f"{root}/proxy_gaze", times, counts, rr.LineStrips2D.columns(strips=strips(stars, 11)))
+    counts = np.add.reduceat(gazed.astype(np.int64), np.concatenate([[0], ends[:-1]])) if len(gazed) else \
+        np.zeros(0, np.int64)
+    r = 0.32 / np.sqrt(np.repeat(frame.scale[rows.win], rows.sizes))[gazed]
+    static_style(rec, f"{root}/proxy_gaze", rr.Ellipses2D, style.PROXY, style.PROXY_RGB + (255,))
+    send(rec, f"{root}/proxy_gaze", times, counts,
+         rr.Ellipses2D.columns(centers=at_obs[rows.ped[gazed]], half_sizes=np.stack([r, r], 1)))
 
 
-def log_labels(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun) -> None:
-    """Pedestrian ids from t_obs for a model without attention (its view's only labels)."""
+def panel_root(label: str) -> str:
+    """Entity path of a model's attention panel (its own 2D view, panel units, y down)."""
+    return f"{PANEL}/{rr.escape_entity_path_part(label)}"
+
+
+PANEL_BAR = 5.0  # panel units of a weight of 1
+PANEL_X0 = 1.6  # where the bars start
+PANEL_VALUES = 8.9  # centre of the values column
+PANEL_INFLUENCE = 11.4  # centre of the influence column
+PANEL_WIDTH = 12.6
+
+
+def panel_rows(used: np.ndarray, network: np.ndarray | None, me: int) -> list[int]:
+    """The neighbours (slots) the panel lists: largest network weight first (used weight where there is no
+    network), at most PANEL_ROWS."""
+    key = network if network is not None else used
+    order = [j for j in np.lexsort((-used, -key)).tolist() if j != me]
+    return order[:style.PANEL_ROWS]
+
+
+def log_attention_panel(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, settings: Settings,
+                        influence: dict | None = None) -> None:
+    """Per step from t_obs, the focal pedestrian's weights as bars (rows sorted by the network's weight):
+    used (red, after the visual field) over network (pale, before it), the 1/N reference line, the values
+    and, when measured, each neighbour's influence (m); "no neighbour in the visual field" when so."""
+    root = panel_root(run.label)
+    rows = focal_rows(sw, settings.focal)
+    times = step_times(sw, rows.win, rows.step)
+    weight = focal_weights(rows, run.adjacency)
+    network = focal_weights(rows, run.network) if run.network is not None else None
+    ends = np.cumsum(rows.sizes)
+    texts, spots, used_bars, net_bars, counts, bar_counts = [], [], [], [], [], []
+    for i in range(len(rows.win)):
+        a, b = ends[i] - rows.sizes[i], ends[i]
+        w, me, n = int(rows.win[i]), int(rows.slot[i]), int(rows.sizes[i])
+        u, ids = weight[a:b], sw.windows.ped_ids[rows.ped[a:b]]
+        net = network[a:b] if network is not None else None
+        listed = panel_rows(u, net, me)
+        title = (f"FOCAL {ped_name(ids[me])} of {n} - self {u[me]:.2f}" +
+                 (f" (network {net[me]:.2f})" if net is not None else "") + f" - 1/N = {1 / n:.2f}")
+        row_text = [title, "used / network" + (" | influence" if influence is not None else "")]
+        row_spot = [(PANEL_WIDTH / 2, 0.0), (PANEL_VALUES + (1.2 if influence is not None else 0.0), 0.75)]
+        if n == 1:
+            row_text.append("alone in the window")
+            row_spot.append((PANEL_WIDTH / 2, 1.6))
+        elif not top_neighbours(u, me, 1):
+            row_text.append("no neighbour in the visual field (all used weight on itself)")
+            row_spot.append((PANEL_WIDTH / 2, 1.6 + len(listed)))
+        for r, j in enumerate(listed):
+            y = 1.6 + r
+            row_text += [ped_name(ids[j]), f"{u[j]:.2f} / {net[j]:.2f}" if net is not None else f"{u[j]:.2f}"]
+            row_spot += [(0.6, y), (PANEL_VALUES, y)]
+            if influence is not None:
+                row_text.append(influence_text(influence[int(sw.index[w])], me, j))
+                row_spot.append((PANEL_INFLUENCE, y))
+            used_bars.append([[PANEL_X0, y - 0.14], [PANEL_X0 + PANEL_BAR * u[j], y - 0.14]])
+            if net is not None:
+                net_bars.append([[PANEL_X0, y + 0.14], [PANEL_X0 + PANEL_BAR * net[j], y + 0.14]])
+        more = n - 1 - len(listed)
+        if more > 0:
+            row_text.append(f"+ {more} more")
+            row_spot.append((0.9, 1.6 + len(listed)))
+        texts += row_text
+        spots += row_spot
+        counts.append(len(row_text))
+        bar_counts.append(len(listed))
+    static_style(rec, f"{root}/text", rr.Points2D, style.READOUT, style.TEXT_RGB + (255,), show_labels=True,
+                 radius=0.01)
+    send(rec, f"{root}/text", times, counts, rr.Points2D.columns(positions=np.array(spots, np.float32).reshape(-1, 2),
+                                                                  labels=texts))
+    static_style(rec, f"{root}/used", rr.LineStrips2D, style.ATTENTION, style.ATTENTION_RGB + (255,), radius=3.5)
+    send(rec, f"{root}/used", times, bar_counts,
+         rr.LineStrips2D.columns(strips=strips(np.array(used_bars, np.float32).reshape(-1, 2, 2), 2)))
+    if network is not None:
+        static_style(rec, f"{root}/network", rr.LineStrips2D, style.NETWORK, style.NETWORK_RGB + (255,), radius=3.5)
+        send(rec, f"{root}/network", times, bar_counts,
+             rr.LineStrips2D.columns(strips=strips(np.array(net_bars, np.float32).reshape(-1, 2, 2), 2)))
+    # the 1/N reference: a dashed vertical line, per window
+    dashes = np.linspace(1.0, 1.6 + style.PANEL_ROWS, 2 * style.PANEL_ROWS + 1)
+    uniform = [[[PANEL_X0 + PANEL_BAR / n, y0], [PANEL_X0 + PANEL_BAR / n, y1]]
+               for n in sw.windows.sizes.tolist() for y0, y1 in zip(dashes[:-1:2], dashes[1::2])]
+    static_style(rec, f"{root}/uniform", rr.LineStrips2D, style.BAR, style.TEXT_RGB + (255,), radius=0.8)
+    send(rec, f"{root}/uniform", window_times(sw, T_OBS), np.full(sw.num_windows, style.PANEL_ROWS),
+         rr.LineStrips2D.columns(strips=strips(np.array(uniform, np.float32).reshape(-1, 2, 2), 2)))
+
+
+def influence_text(wi, me: int, j: int) -> str:
+    """'0.12 m' (pedestrian ``me``'s measured influence of ``j`` in window influence ``wi``)."""
+    value = float(wi.influence[me, j])
+    return "-" if not np.isfinite(value) else f"{value:.2f} m"
+
+
+def log_labels(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, frame: Framing) -> None:
+    """Pedestrian ids from t_obs for a model without attention (its view's only labels), at the walking dots,
+    left out where they would overlap."""
     win, step = step_grid(sw, T_OBS)
+    keep = step < SEQ_LEN
+    win, step = win[keep], step[keep]
     sizes = sw.windows.sizes[win]
     ped = row_peds(sw, win)
     path = f"{model_root(run.label)}/labels"
     static_style(rec, path, rr.Points2D, style.LABEL, style.TEXT_RGB + (255,), show_labels=True, radius=0.1)
+    below = positions_at(sw, ped, np.repeat(step, sizes))
     send(rec, path, step_times(sw, win, step), sizes,
-         rr.Points2D.columns(positions=positions_at(sw, ped, np.repeat(step, sizes)),
-                             labels=[ped_name(p) for p in sw.windows.ped_ids[ped].tolist()]))
+         rr.Points2D.columns(positions=below, labels=id_labels(sw, frame, win, step)))
 
 
-def cones(pos: np.ndarray, vel: np.ndarray, angle_deg: float, reach: np.ndarray | float) -> dict[str, np.ndarray]:
+def cones(pos: np.ndarray, vel: np.ndarray, angle_deg: float, reach: np.ndarray | float) -> dict:
     """Visual fields as angles only: two rays of length ``reach`` (beyond the view's edge) around ``vel``
-    joined by an arc out there; a full ring of STATIONARY_RING where the speed is below STATIONARY_SPEED
-    (the model keeps everyone for those). Outline (P, ARC + 2, 2): apex, arc, apex; angle (P,) degrees."""
+    (3 points: ray end, apex, ray end); a ring of STATIONARY_RING (FIELD_ARC_POINTS points) where the
+    speed is below STATIONARY_SPEED (the model keeps everyone for those). Returns 'outline' (a list of
+    (L, 2) arrays) and 'angle' (P,) degrees."""
     theta = np.arctan2(vel[:, 1], vel[:, 0])
     moving = np.linalg.norm(vel, axis=1) >= STATIONARY_SPEED
-    span = np.where(moving, math.radians(angle_deg), 2 * math.pi)
-    radius = np.where(moving, np.broadcast_to(reach, theta.shape), style.STATIONARY_RING)
-    t = theta[:, None] + span[:, None] * (np.linspace(0.0, 1.0, style.FIELD_ARC_POINTS)[None] - 0.5)
-    arc = pos[:, None] + radius[:, None, None] * np.stack([np.cos(t), np.sin(t)], -1)
-    outline = np.concatenate([pos[:, None], arc, pos[:, None]], 1)
+    half = math.radians(angle_deg) / 2
+    reach = np.broadcast_to(np.asarray(reach, np.float64), theta.shape)
+    ring_t = np.linspace(0.0, 2 * math.pi, style.FIELD_ARC_POINTS)
+    outline = []
+    for p, t, m, r in zip(pos, theta, moving.tolist(), reach):
+        if m:
+            ends = p + r * np.stack([np.cos([t - half, t + half]), np.sin([t - half, t + half])], -1)
+            outline.append(np.stack([ends[0], p, ends[1]]))
+        else:
+            outline.append(p + style.STATIONARY_RING * np.stack([np.cos(ring_t), np.sin(ring_t)], -1))
     return {"outline": outline, "angle": np.where(moving, float(angle_deg), 360.0)}
 
 
 def log_visual_field(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, settings: Settings,
                      frame: Framing) -> None:
-    """Visual fields from t_obs, at the pedestrians' positions of each step, around their t_obs heading:
-    the focal pedestrian's (--cones focal) or everyone's (--cones all)."""
+    """Visual fields from t_obs at the pedestrians' t_obs positions and headings (where the model applied
+    them): the focal pedestrian's (--cones focal) or everyone's (--cones all)."""
     if run.field_angle is None or settings.cones == "none":
         return
     rows = focal_rows(sw, settings.focal)
     if settings.cones == "focal":
-        ped, counts, step = rows.focal, np.ones(len(rows.win), np.int64), rows.step
-        win = rows.win
+        ped, counts, win = rows.focal, np.ones(len(rows.win), np.int64), rows.win
     else:
-        ped, counts, step = rows.ped, rows.sizes, np.repeat(rows.step, rows.sizes)
-        win = np.repeat(rows.win, rows.sizes)
+        ped, counts, win = rows.ped, rows.sizes, np.repeat(rows.win, rows.sizes)
     reach = 2.5 * np.linalg.norm(frame.half_extent()[win], axis=1)
-    geo = cones(positions_at(sw, ped, step), velocities(sw)[ped], run.field_angle, reach)
+    geo = cones(sw.windows.obs[ped, -1], velocities(sw)[ped], run.field_angle, reach)
     path = f"{model_root(run.label)}/visual_field/outline"
     static_style(rec, path, rr.LineStrips2D, style.FIELD, style.FIELD_RGB + (255,))
     send(rec, path, step_times(sw, rows.win, rows.step), counts,
-         rr.LineStrips2D.columns(strips=strips(geo["outline"], style.FIELD_ARC_POINTS + 2)),
+         rr.LineStrips2D.columns(strips=[s.astype(np.float32) for s in geo["outline"]]),
          rr.AnyValues.columns(angle_deg=pa.array(geo["angle"])))
 
 
@@ -557,11 +732,17 @@ def shown_samples(sw: SceneWindows, runs: list[ModelRun], settings: Settings) ->
     return is_focal | (weight > 1.0 / np.repeat(rows.sizes, rows.sizes))
 
 
+def sample_strips(samples: np.ndarray) -> np.ndarray:
+    """(n, K, 12, 2) samples -> (n * K, 6, 2) strips through every second predicted step (steps 2, 4, ..., 12,
+    the last one kept), on a 1/64 m grid: what the pale fan draws (the best sample is drawn whole)."""
+    return strips(quantized(samples[:, :, SAMPLE_STEPS].reshape(-1, len(SAMPLE_STEPS), 2)), len(SAMPLE_STEPS))
+
+
 def log_samples(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, shown: np.ndarray | None,
                 focal: float | None) -> None:
-    """The K sampled futures (light tint of each pedestrian's hue). All pedestrians: one entity per
-    pedestrian, K strips per row at t_obs; otherwise ``samples/shown``, per step, of the pedestrians
-    ``shown`` selects."""
+    """The K sampled futures (light tint of each pedestrian's colour). All pedestrians: one entity per palette
+    colour (``samples/c<slot>``), the K strips of each pedestrian of that colour in one row per window, at
+    t_obs; otherwise ``samples/shown``, per step, of the pedestrians ``shown`` selects."""
     k = run.samples.shape[1]
     kind = style.KIND["samples"]
     if shown is not None:
@@ -571,32 +752,44 @@ def log_samples(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, shown:
         path = f"{model_root(run.label)}/samples/shown"
         static_style(rec, path, rr.LineStrips2D, kind)
         send(rec, path, step_times(sw, rows.win, rows.step), counts * k,
-             rr.LineStrips2D.columns(strips=strips(run.samples[ped].reshape(-1, PRED_LEN, 2), PRED_LEN),
+             rr.LineStrips2D.columns(strips=sample_strips(run.samples[ped]),
                                      colors=np.repeat(ped_colors(sw, "samples", ped), k, axis=0)))
         return
     window_of = np.repeat(np.arange(sw.num_windows), sw.windows.sizes)
-    ids = sw.windows.ped_ids
-    order = np.argsort(ids, kind="stable")
-    bounds = np.nonzero(np.diff(ids[order]))[0] + 1
-    for rows in np.split(order, bounds):
-        path = f"{model_root(run.label)}/samples/ped_{rr.escape_entity_path_part(ped_name(ids[rows[0]]))}"
-        static_style(rec, path, rr.LineStrips2D, kind, tuple(ped_colors(sw, "samples", rows[:1])[0]))
-        send(rec, path, window_times(sw, T_OBS, window_of[rows]), np.full(len(rows), k),
-             rr.LineStrips2D.columns(strips=strips(run.samples[rows].reshape(-1, PRED_LEN, 2), PRED_LEN)))
+    for slot in range(len(style.PALETTE)):
+        rows = np.nonzero(sw.colours == slot)[0]
+        if not len(rows):
+            continue
+        path = f"{model_root(run.label)}/samples/c{slot}"
+        static_style(rec, path, rr.LineStrips2D, kind, tuple(style.ped_colors(np.array([slot]), "samples")[0]))
+        shown_in = np.bincount(window_of[rows], minlength=sw.num_windows)
+        win = np.nonzero(shown_in)[0]
+        send(rec, path, window_times(sw, T_OBS, win), shown_in[win] * k,
+             rr.LineStrips2D.columns(strips=sample_strips(run.samples[rows])))
+
+
+def dashes(lines: np.ndarray) -> np.ndarray:
+    """(n, L, 2) polylines -> (n * ceil((L - 1) / 2), 2, 2) dashes: every other segment."""
+    seg = np.stack([lines[:, :-1], lines[:, 1:]], 2)[:, ::2]  # (n, D, 2, 2)
+    return seg.reshape(-1, 2, 2)
 
 
 def log_prediction_lines(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun) -> None:
-    """The best sample of each pedestrian (lowest ADE: the one best-of-K scores) and the deterministic
-    prediction (z = mu_z, when the model has one), one strip per pedestrian, from t_obs."""
+    """The best sample of each pedestrian (lowest ADE: the one best-of-K scores; its index as ``sample_index``)
+    and the deterministic prediction (z = mu_z, when the model has one, dashed), from t_obs."""
     root = model_root(run.label)
+    best, index = best_samples(sw, run)
     static_style(rec, f"{root}/best", rr.LineStrips2D, style.KIND["best"])
     send(rec, f"{root}/best", window_times(sw, T_OBS), sw.windows.sizes,
-         rr.LineStrips2D.columns(strips=strips(best_samples(sw, run), PRED_LEN), colors=ped_colors(sw, "best")))
+         rr.LineStrips2D.columns(strips=strips(quantized(best, LINE_GRID), PRED_LEN), colors=ped_colors(sw, "best")),
+         rr.AnyValues.columns(sample_index=pa.array(index)))
     if run.mean is None:
         return
+    per = math.ceil((PRED_LEN - 1) / 2)
     static_style(rec, f"{root}/mean", rr.LineStrips2D, style.KIND["mean"])
-    send(rec, f"{root}/mean", window_times(sw, T_OBS), sw.windows.sizes,
-         rr.LineStrips2D.columns(strips=strips(run.mean, PRED_LEN), colors=ped_colors(sw, "mean")))
+    send(rec, f"{root}/mean", window_times(sw, T_OBS), sw.windows.sizes * per,
+         rr.LineStrips2D.columns(strips=strips(dashes(quantized(run.mean, LINE_GRID)), 2),
+                                 colors=np.repeat(ped_colors(sw, "mean"), per, axis=0)))
 
 
 def collision_steps(sw: SceneWindows, run: ModelRun, chunk: int = 256) -> np.ndarray:
@@ -623,23 +816,17 @@ def collision_steps(sw: SceneWindows, run: ModelRun, chunk: int = 256) -> np.nda
 
 
 def log_collisions(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun) -> None:
-    """Colliding samples (Col-I) marked where and when they collide: a red dot on the sample at the step of
-    ``collision_steps``, from that step to the window's end."""
+    """Colliding samples (Col-I) marked where they collide: a red dot on the sample at the step of
+    ``collision_steps``, shown with the samples from t_obs."""
     steps = collision_steps(sw, run)
     ped, sample = np.nonzero(steps >= 0)
     step = steps[ped, sample]
     window_of = np.repeat(np.arange(sw.num_windows), sw.windows.sizes)[ped]
-    order = np.lexsort((step, window_of))  # by window, then by step
-    ped, sample, step, window_of = ped[order], sample[order], step[order], window_of[order]
-    bounds = np.searchsorted(window_of, np.arange(sw.num_windows + 1))
-    win, at = step_grid(sw, T_OBS + 1)  # one row per shown step of every window
-    picked = [np.arange(bounds[w], bounds[w] + np.searchsorted(step[bounds[w]:bounds[w + 1]], s - T_OBS - 1, "right"))
-              for w, s in zip(win.tolist(), at.tolist())]
-    rows = np.concatenate(picked) if picked else np.zeros(0, np.int64)
     path = f"{model_root(run.label)}/collisions"
     static_style(rec, path, rr.Points2D, style.COLLISION, style.COLLISION_RGB)
-    send(rec, path, step_times(sw, win, at), [len(p) for p in picked],
-         rr.Points2D.columns(positions=run.samples[ped[rows], sample[rows], step[rows]].reshape(-1, 2)))
+    send(rec, path, window_times(sw, T_OBS), np.bincount(window_of, minlength=sw.num_windows),
+         rr.Points2D.columns(positions=quantized(run.samples[ped, sample, step])),
+         rr.AnyValues.columns(step=pa.array(step.astype(np.int32))))
 
 
 # ----------------------------------------------------------------------------- metrics
@@ -677,86 +864,112 @@ def log_metrics(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRun],
         rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=first - run.per_window()["ade"]))
 
 
-def log_scores(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRun], num_samples: int) -> None:
-    """Per window, under the readout of each model's view: its ADE/FDE there and, in a comparison, who wins."""
-    per = [r.per_window() for r in runs]
-    for i, run in enumerate(runs):
-        text = []
-        for k in range(sw.num_windows):
-            t = f"{run.label}: ADE {per[i]['ade'][k]:.2f} m, FDE {per[i]['fde'][k]:.2f} m (best of {num_samples})"
-            if len(runs) > 1:
-                others = [j for j in range(len(runs)) if j != i]
-                best = min(range(len(runs)), key=lambda j: per[j]["ade"][k])
-                t += " · best ADE here" if best == i and all(per[j]["ade"][k] > per[i]["ade"][k] for j in others) \
-                    else f" · {runs[best].label} better here" if best != i else " · tie"
-            text.append(t)
-        path = f"{overlay_root(run.label)}/score"
-        static_style(rec, path, rr.Points2D, style.READOUT, style.TEXT_RGB + (255,), show_labels=True, radius=0.1)
-        send(rec, path, window_times(sw, T_OBS), np.ones(sw.num_windows),
-             rr.Points2D.columns(positions=np.tile([[0.0, -VIEW[1] / 2 + 0.85]], (sw.num_windows, 1)),
-                                 labels=text))
-
-
 # ----------------------------------------------------------------------------- legend
 
 
-LEGEND_ROWS = 5  # entries per column
-LEGEND_COLUMN = 6.6  # legend units per column
-LEGEND_CHAR = 0.17  # legend units per label character (centred labels are placed right of their drawing)
+LEGEND_ROWS = 6  # entries per column
+LEGEND_COLUMN = 7.4  # legend units per column
+LEGEND_CHAR = 0.16  # legend units per label character (centred labels are placed right of their drawing)
 
 
-def log_legend(rec: rr.RecordingStream, runs: list[ModelRun], settings: Settings) -> None:
-    """A static drawing of every kind beside its name (its own small 2D view, visible on the first screen),
-    in the colours of one pedestrian."""
-    hue = np.array([7.0])
+def legend_entries(run: ModelRun, settings: Settings, influence: bool) -> list[tuple[str, str]]:
+    """(drawing, text) of every kind a model's view shows, derived from what its run carries."""
+    k = settings.samples
+    out = [("observed", "observed track (8 steps)"), ("ground_truth", "ground truth (12 steps, dots)"),
+           ("samples", f"{k} samples (pale; every 2nd step)"), ("best", "best sample (lowest ADE; index in panel)")]
+    if run.mean is not None:
+        out.append(("mean", "mean prediction (dashed)"))
+    out += [("pedestrian", "pedestrian now (id before t_obs)"), ("velocity", "velocity at t_obs (1 s)"),
+            ("collision", "sample collides (< 0.2 m)")]
+    if run.adjacency is not None or influence:
+        out.append(("ghost", "position at t_obs (computed there)"))
+    if run.adjacency is not None:
+        out += [("halo", "attention used: halo area = weight"), ("focal", "FOCAL pedestrian (ring)")]
+        if run.network is not None:
+            out.append(("network", "network weight (before field)"))
+        if run.info.get("gaze_source") == "proxy":
+            out.append(("proxy", "PROXY gaze point (not human)"))
+    if run.field_angle is not None and settings.cones != "none":
+        out.append(("field", f"visual field ({run.field_angle:g} deg, angle only)"))
+    if influence:
+        out += [("influence", "influence: ring radius = change (m)"), ("alone", "focal prediction alone")]
+    return out
 
-    def color(kind):
-        return tuple(int(c) for c in style.ped_colors(hue, kind)[0])
 
-    entries = ["observed (8 steps)", "ground truth (dots)", f"{settings.samples} samples (pale)", "best sample",
-               "mean (z = mu_z)", "attention used (width)", "network (above 1/N)", "FOCAL (ring)",
-               "PROXY gaze (not human)", "visual field (angle)"]
-    lines, line_colors, line_radii = [], [], []
-    dots, stars_, rays = [], [], []
-    for i, text in enumerate(entries):
-        x0, y = LEGEND_COLUMN * (i // LEGEND_ROWS), 0.9 * (i % LEGEND_ROWS)
-        x = np.linspace(x0, x0 + 1.4, 8)
+def log_legend(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRun], settings: Settings,
+               influence: set[str] | None = None) -> None:
+    """Per model, a static legend (its own small 2D view under the model's scene view): the palette ("colour =
+    pedestrian") and a drawing of every kind that view shows beside its name."""
+    influence = influence or set()
+    for run in runs:
+        root = f"{LEGEND}/{rr.escape_entity_path_part(run.label)}"
+        entries = legend_entries(run, settings, run.label in influence)
+        slot = np.array([0])
 
-        def add(c, r, bend=0.0):
-            lines.append(np.stack([x, y + bend * ((x - x0) / 1.4) ** 2], 1)), line_colors.append(c), line_radii.append(r)
+        def color(kind):
+            return tuple(int(c) for c in style.ped_colors(slot, kind)[0])
 
-        if i == 0:
-            add(color("observed"), 3.0)
-        elif i == 1:
-            add(color("ground_truth"), 1.0)
-            dots += [(xx, y) for xx in x[::2]]
-        elif i == 2:
-            for bend in (-0.3, 0.0, 0.3):
-                add(color("samples"), 0.7, bend)
-        elif i == 3:
-            add(color("best"), 1.6)
-        elif i == 4:
-            add(color("mean"), 2.2)
-        elif i == 5:
-            add(style.ATTENTION_RGB + (255,), 6.0)
-        elif i == 6:
-            add(style.NETWORK_RGB + (255,), 6.0)
-        elif i == 7:
-            rec.log(f"{LEGEND}/focal", rr.Ellipses2D(centers=[[x0 + 0.7, y]], half_sizes=[[0.3, 0.3]],
-                                                     colors=[style.FOCAL_RGB], line_radii=style.ui(2.5)), static=True)
-        elif i == 8:
-            stars_.append(star(np.array([[x0 + 0.7, y]]), 0.32)[0])
-        else:
-            rays += [np.array([[x0 + 1.4, y - 0.35], [x0, y], [x0 + 1.4, y + 0.35]])]
-    rec.log(f"{LEGEND}/lines", rr.LineStrips2D(lines, colors=line_colors, radii=[style.ui(r) for r in line_radii]),
-            static=True)
-    rec.log(f"{LEGEND}/dots", rr.Points2D(dots, colors=[color("ground_truth_steps")], radii=style.ui(3.0)), static=True)
-    rec.log(f"{LEGEND}/proxy", rr.LineStrips2D(stars_, colors=[style.PROXY_RGB], radii=style.ui(1.5)), static=True)
-    rec.log(f"{LEGEND}/field", rr.LineStrips2D(rays, colors=[style.FIELD_RGB], radii=style.ui(1.0)), static=True)
-    centres = [[LEGEND_COLUMN * (i // LEGEND_ROWS) + 1.7 + LEGEND_CHAR * len(t) / 2, 0.9 * (i % LEGEND_ROWS)]
-               for i, t in enumerate(entries)]
-    rec.log(f"{LEGEND}/text", rr.Points2D(centres, labels=entries, radii=0.01, colors=[style.TEXT_RGB],
-                                          show_labels=True), static=True)
+        lines, line_colors, line_radii, points, point_colors, point_radii, rings = [], [], [], [], [], [], []
+        for i, (what, _) in enumerate(entries):
+            x0, y = LEGEND_COLUMN * (i // LEGEND_ROWS), 0.9 * (1 + i % LEGEND_ROWS)
+            x = np.linspace(x0, x0 + 1.4, 7)
+
+            def add(c, r, pts=None):
+                lines.append(np.stack([x, np.full_like(x, y)], 1) if pts is None else pts)
+                line_colors.append(c), line_radii.append(r)
+
+            if what in ("observed", "ground_truth", "best"):
+                add(color(what), style.KIND[what].radius)
+                if what == "ground_truth":
+                    points += [(xx, y) for xx in x[::2]]
+                    point_colors += [style.TEXT_RGB + (200,)] * 4
+                    point_radii += [style.KIND["ground_truth_steps"].radius] * 4
+            elif what == "samples":
+                for bend in (-0.3, 0.0, 0.3):
+                    add(color("samples"), 0.7, np.stack([x[::2], y + bend * ((x[::2] - x0) / 1.4) ** 2], 1))
+            elif what == "mean":
+                for a in range(0, 6, 2):
+                    add(color("mean"), style.KIND["mean"].radius, np.stack([x[a:a + 2], [y, y]], 1))
+            elif what in ("pedestrian", "ghost", "collision"):
+                points.append((x0 + 0.7, y))
+                point_colors.append(style.COLLISION_RGB + (255,) if what == "collision" else color(what))
+                point_radii.append(style.COLLISION.radius if what == "collision" else style.KIND[what].radius)
+            elif what == "velocity":
+                rec.log(f"{root}/velocity", rr.Arrows2D(origins=[[x0, y]], vectors=[[1.4, 0.0]], colors=[color("velocity")],
+                                                        radii=style.ui(1.2)), static=True)
+            elif what in ("halo", "network"):
+                points += [(x0 + 0.35, y), (x0 + 1.05, y)]
+                rgba = style.ATTENTION_HALO if what == "halo" else style.NETWORK_HALO
+                point_colors += [rgba, rgba]
+                point_radii += [style.HALO_RADIUS * 0.5 ** 0.5 * 0.5, style.HALO_RADIUS * 0.1 ** 0.5 * 0.5]
+            elif what in ("focal", "proxy", "influence"):
+                rgb = {"focal": style.FOCAL_RGB, "proxy": style.PROXY_RGB, "influence": style.INFLUENCE_RGB}[what]
+                rings.append(((x0 + 0.7, y), rgb))
+            elif what == "alone":
+                add(style.ALONE_RGB + (255,), style.ALONE.radius)
+            elif what == "field":
+                add(style.FIELD_RGB + (255,), 1.0, np.array([[x0 + 1.4, y - 0.35], [x0, y], [x0 + 1.4, y + 0.35]]))
+        # the palette: colour = pedestrian
+        swatches = [(0.4 + 0.55 * c, 0.0) for c in range(len(style.PALETTE))]
+        points += swatches
+        point_colors += [tuple(int(v) for v in style.PALETTE[c]) + (255,) for c in range(len(style.PALETTE))]
+        point_radii += [5.0] * len(style.PALETTE)
+        rec.log(f"{root}/lines", rr.LineStrips2D(lines, colors=line_colors, radii=[style.ui(r) for r in line_radii]),
+                static=True)
+        rec.log(f"{root}/points", rr.Points2D(points, colors=point_colors, radii=[style.ui(r) for r in point_radii]),
+                static=True)
+        if rings:
+            rec.log(f"{root}/rings", rr.Ellipses2D(centers=[c for c, _ in rings], half_sizes=[[0.3, 0.3]] * len(rings),
+                                                   colors=[c for _, c in rings], line_radii=style.ui(2.0)), static=True)
+        texts = [t for _, t in entries]
+        centres = [[LEGEND_COLUMN * (i // LEGEND_ROWS) + 1.7 + LEGEND_CHAR * len(t) / 2, 0.9 * (1 + i % LEGEND_ROWS)]
+                   for i, t in enumerate(texts)]
+        title = f"{run.label}: colour = pedestrian (one per pedestrian of the window; repeats only beyond " \
+                f"{len(style.PALETTE)}, far apart)"
+        texts.append(title)
+        centres.append([0.4 + 0.55 * len(style.PALETTE) + LEGEND_CHAR * len(title) / 2, 0.0])
+        rec.log(f"{root}/text", rr.Points2D(centres, labels=texts, radii=0.01, colors=[style.TEXT_RGB],
+                                            show_labels=True), static=True)
 
 
 # ----------------------------------------------------------------------------- notes and properties
@@ -813,16 +1026,28 @@ def ranking(sw: SceneWindows, runs: list[ModelRun], count: int = 10) -> str:
 
 
 def win_loss(sw: SceneWindows, runs: list[ModelRun], num_samples: int) -> str:
-    """Markdown: per other model, the windows where the first model's best-of-K ADE is lower, higher, equal."""
-    a = runs[0].per_window()["ade"]
-    lines = [f"| {runs[0].label} vs | better in | worse in | tied | mean ADE difference (m) |",
-             "|---|---:|---:|---:|---:|"]
+    """Markdown: per other model, the windows where the first model's best-of-K ADE (and FDE) is lower, higher,
+    equal, and the mean differences; then a one-line verdict that states both."""
+    per0 = runs[0].per_window()
+    lines = [f"| {runs[0].label} vs | ADE better in | worse in | tied | mean ADE diff. (m) | FDE better in | worse in "
+             "| mean FDE diff. (m) |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    verdicts = []
     for run in runs[1:]:
-        d = a - run.per_window()["ade"]
+        per = run.per_window()
+        d, f = per0["ade"] - per["ade"], per0["fde"] - per["fde"]
         lines.append(f"| {run.label} | {int((d < -1e-9).sum())} | {int((d > 1e-9).sum())} | "
-                     f"{int((abs(d) <= 1e-9).sum())} | {d.mean():+.3f} |")
-    return (f"**Win/loss over the {sw.num_windows} shown windows** (best-of-{num_samples} ADE per window; "
-            f"difference = {runs[0].label} - other, below 0 = {runs[0].label} better)\n\n" + "\n".join(lines))
+                     f"{int((abs(d) <= 1e-9).sum())} | {d.mean():+.3f} | {int((f < -1e-9).sum())} | "
+                     f"{int((f > 1e-9).sum())} | {f.mean():+.3f} |")
+        verdicts.append(f"{runs[0].label} vs {run.label}: ADE {verdict(d.mean())}, FDE {verdict(f.mean())} "
+                        f"(mean {d.mean():+.3f} m / {f.mean():+.3f} m)")
+    return (f"**Win/loss over the {sw.num_windows} shown windows** (best-of-{num_samples} per window; "
+            f"difference = {runs[0].label} - other, below 0 = {runs[0].label} better)\n\n" + "\n".join(lines)
+            + "\n\n**Verdict**: " + "; ".join(verdicts) + ".")
+
+
+def verdict(mean_difference: float) -> str:
+    """'lower', 'higher' or 'equal' for a mean difference (first model - other) in metres."""
+    return "lower" if mean_difference < -1e-9 else "higher" if mean_difference > 1e-9 else "equal"
 
 
 def summary_markdown(sw: SceneWindows, runs: list[ModelRun], settings: Settings, data_sha256: str) -> str:
@@ -853,77 +1078,51 @@ def summary_markdown(sw: SceneWindows, runs: list[ModelRun], settings: Settings,
     if len(runs) > 1:
         parts.append(ranking(sw, runs))
     parts.append(
-        "## Reading the scene\nOne colour per pedestrian (its id modulo 12 hues): dark thick line = observed track "
-        f"(8 steps); thin line with dots = ground truth (12 steps); pale fan = the {settings.samples} samples; "
-        "medium line = the best sample (lowest ADE, the one best-of-K scores); dark line = mean prediction "
-        "(z = mu_z). From t_obs one pedestrian per step is FOCAL (magenta ring; each in turn unless --focal): "
-        "labels read `id . weight` (the weight the focal pedestrian gives that neighbour, after the visual "
-        "field; the focal label carries its self-weight, which gets no line); red lines from the focal "
-        "pedestrian, width by that weight; light red lines underneath = the attention network's own weights "
-        "before the visual field, where above uniform (1/N); gold stars = PROXY gaze points (computed from the "
-        "trajectories: the collision-risk neighbours; NOT human gaze); grey rays = the visual field's angle (the model's field has no "
-        "range). Attention, stars and cones are drawn where the pedestrians are at that step; the values are "
-        "those the model computed at t_obs. Each window is re-centred and zoomed to fit its tracks and "
-        "predictions; the grid is 1 m. Timelines: `frame` plays the windows, `window` jumps between them "
-        "(and plots the metrics against window numbers).")
+        "## Reading the scene\nColour = pedestrian: each pedestrian of a window has its own colour (eight "
+        "colour-blind-safe colours, Okabe-Ito and Tol; in windows of more than eight a colour repeats only on "
+        "tracks far apart). Dark thick line = observed track (8 steps); thin line with dots = ground truth (12 "
+        f"steps); pale fan = the {settings.samples} samples (drawn through every 2nd step); medium line = the best "
+        "sample (lowest ADE, the one best-of-K scores; its index is in the panel and on hover); dashed line = mean "
+        "prediction (z = mu_z). From t_obs one pedestrian per step is FOCAL (magenta ring; each in turn unless "
+        "--focal). Attention is drawn WHERE IT WAS COMPUTED: at every pedestrian's position at t_obs (pale marker), "
+        "a red translucent halo whose AREA is the weight the focal pedestrian gives that neighbour (after the "
+        "visual field), a pale halo underneath for the attention network's own weight (before the field); the "
+        f"{style.TOP_LABELS} largest weights are labelled `id . weight`; the panel lists the neighbours by the "
+        "network's weight with both bars and the 1/N line, and says when no neighbour is in the visual field. "
+        "Gold rings = PROXY gaze points (computed from the trajectories: the collision-risk neighbours; NOT human "
+        "gaze); grey rays = the visual field's angle (it has no range). Each window is re-centred and zoomed to "
+        "fit its tracks and predictions; the grid is 1 m. Timelines: `frame` plays the windows at real time "
+        "(2.5 steps per second); `window` jumps between them and plots the metrics against window numbers.")
     return "\n\n".join(parts)
 
 
+def window_note(sw: SceneWindows, runs: list[ModelRun], per: list[dict], k: int, num_samples: int) -> str:
+    """Markdown of window ``k``: frames, file, pedestrians and every model's scores there (who is better)."""
+    frames = sw.windows.frames[k]
+    ids = ", ".join(ped_name(p) for p in sw.windows.ped_ids[sw.windows.window_slice(k)])
+    rows = "\n".join(f"| {run.label} | {p['ade'][k]:.3f} | {p['fde'][k]:.3f} | {fmt(p['mean_ade'][k] if 'mean_ade' in p else None)} "
+                     f"| {fmt(p['mean_fde'][k] if 'mean_fde' in p else None)} |" for run, p in zip(runs, per))
+    text = (f"### window {sw.index[k]} of {sw.total}\nframes {frames[0]:g}-{frames[-1]:g} "
+            f"(t_obs {frames[OBS_LEN - 1]:g}) of `{data_name(sw, sw.windows.files[sw.windows.source[k]])}`; "
+            f"{sw.windows.sizes[k]} pedestrians: {ids}\n\n| model | ADE | FDE | mean ADE | mean FDE |\n"
+            f"|---|---:|---:|---:|---:|\n{rows}\n\n(best of {num_samples})")
+    if len(runs) > 1:
+        for metric in ("ade", "fde"):
+            values = [p[metric][k] for p in per]
+            best = int(np.argmin(values))
+            tie = sum(abs(v - values[best]) <= 1e-9 for v in values) > 1
+            text += f"  \n{metric.upper()}: " + ("tie" if tie else f"**{runs[best].label}** lowest here")
+    return text
+
+
 def log_notes(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRun], settings: Settings) -> None:
-    """The static notes panel and, per window, a short description of the window."""
+    """The static notes panel and, per window, a short description of the window with the scores."""
     rec.log("/notes/summary", rr.TextDocument(ascii_only(summary_markdown(sw, runs, settings, sw.windows.data_sha256)),
                                               media_type=rr.MediaType.MARKDOWN), static=True)
     per = [run.per_window() for run in runs]
-    texts = []
-    for k in range(sw.num_windows):
-        frames = sw.windows.frames[k]
-        ids = ", ".join(ped_name(p) for p in sw.windows.ped_ids[sw.windows.window_slice(k)])
-        rows = "\n".join(f"| {run.label} | {p['ade'][k]:.3f} | {p['fde'][k]:.3f} | {fmt(p.get('mean_ade', [None] * (k + 1))[k])} "
-                         f"| {fmt(p.get('mean_fde', [None] * (k + 1))[k])} |" for run, p in zip(runs, per))
-        texts.append(f"### window {sw.index[k]} of {sw.total}\nframes {frames[0]:g}-{frames[-1]:g} "
-                     f"(t_obs {frames[OBS_LEN - 1]:g}) of `{data_name(sw, sw.windows.files[sw.windows.source[k]])}`; "
-                     f"{sw.windows.sizes[k]} pedestrians: {ids}\n\n| model | ADE | FDE | mean ADE | mean FDE |\n"
-                     f"|---|---:|---:|---:|---:|\n{rows}")
+    texts = [ascii_only(window_note(sw, runs, per, k, settings.samples)) for k in range(sw.num_windows)]
     rec.log("/notes/window", rr.TextDocument.from_fields(media_type=rr.MediaType.MARKDOWN), static=True)
-    rec.send_columns("/notes/window", indexes=window_times(sw, 0), columns=rr.TextDocument.columns(text=[ascii_only(t) for t in texts]))
-    log_attention_notes(rec, sw, [r for r in runs if r.adjacency is not None], settings)
-
-
-def log_attention_notes(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRun], settings: Settings,
-                        top: int = 6) -> None:
-    """Per step from t_obs: the focal pedestrian's self-weight and its largest weights, before and after
-    the visual field, for every model with attention."""
-    if not runs:
-        return
-    rows = focal_rows(sw, settings.focal)
-    ends = np.cumsum(rows.sizes)
-    per_run = [(r, focal_weights(rows, r.adjacency), focal_weights(rows, r.network) if r.network is not None else None)
-               for r in runs]
-    texts, done = [], {}
-    for i in range(len(rows.win)):
-        key = (int(rows.win[i]), int(rows.slot[i]))
-        if key in done:
-            texts.append(done[key])
-            continue
-        a, b = ends[i] - rows.sizes[i], ends[i]
-        ids = sw.windows.ped_ids[rows.ped[a:b]]
-        me = int(rows.slot[i])
-        n = int(rows.sizes[i])
-        parts = [f"**FOCAL {ped_name(ids[me])}** ({n} pedestrians, uniform weight 1/N = {1 / n:.2f})"]
-        for run, used, net in per_run:
-            u, w = used[a:b], (net[a:b] if net is not None else None)
-            head = f"**{run.label}**: self-weight {u[me]:.2f}" + (f" (network {w[me]:.2f})" if w is not None else "")
-            order = [j for j in np.argsort(-u, kind="stable") if j != me][:top]
-            table = "| neighbour | used | x N |" + (" network |" if w is not None else "") + "\n|---:|---:|---:|" + \
-                ("---:|" if w is not None else "")
-            for j in order:
-                table += f"\n| {ped_name(ids[j])} | {u[j]:.2f} | {u[j] * n:.1f} |" + (f" {w[j]:.2f} |" if w is not None else "")
-            parts.append(head + "\n\n" + table)
-        done[key] = ascii_only("\n\n".join(parts))
-        texts.append(done[key])
-    rec.log("/notes/attention", rr.TextDocument.from_fields(media_type=rr.MediaType.MARKDOWN), static=True)
-    rec.send_columns("/notes/attention", indexes=step_times(sw, rows.win, rows.step),
-                     columns=rr.TextDocument.columns(text=texts))
+    rec.send_columns("/notes/window", indexes=window_times(sw, 0), columns=rr.TextDocument.columns(text=texts))
 
 
 def property_key(label: str) -> str:
@@ -963,33 +1162,67 @@ def view_bounds() -> rrb.VisualBounds2D:
     return rrb.VisualBounds2D(x_range=[-VIEW[0] / 2, VIEW[0] / 2], y_range=[-VIEW[1] / 2, VIEW[1] / 2])
 
 
-def build_blueprint(sw: SceneWindows, labels: list[str], with_attention: bool = True) -> rrb.Blueprint:
-    """One 2D view per model (shared data + that model), then the legend, ADE and FDE points (and their
-    difference in a comparison), the focal pedestrian's attention, the window and the notes."""
-    views = []
-    for label in labels:
-        hide = [f"- {root(other)}/**" for other in labels if other != label for root in (model_root, overlay_root)]
-        views.append(rrb.Spatial2DView(origin=SCENE, contents=[f"+ {SCENE}/**", *hide], name=f"{label}: scene (m)",
-                                       background=style.BACKGROUND, visual_bounds=view_bounds()))
-    panels = [rrb.Spatial2DView(origin=LEGEND, name="legend", background=style.BACKGROUND,
-                                visual_bounds=rrb.VisualBounds2D(x_range=[-0.3, 2 * LEGEND_COLUMN - 0.2],
-                                                                 y_range=[-0.5, 0.9 * LEGEND_ROWS])),
-              rrb.TimeSeriesView(origin="/metrics/ade", name="ADE per window (m)"),
-              rrb.TimeSeriesView(origin="/metrics/fde", name="FDE per window (m)")]
-    shares = [1.7, 0.9, 0.9]
+def scene_view(label: str, labels: list[str]) -> rrb.Spatial2DView:
+    """A model's 2D scene view: the shared data and that model's subtree (the other models' hidden)."""
+    hide = [f"- {root(other)}/**" for other in labels if other != label for root in (model_root, overlay_root)]
+    return rrb.Spatial2DView(origin=SCENE, contents=[f"+ {SCENE}/**", *hide], name=f"{label}: scene (m)",
+                             background=style.BACKGROUND, visual_bounds=view_bounds())
+
+
+def legend_view(label: str) -> rrb.Spatial2DView:
+    """A model's legend (under its scene view)."""
+    return rrb.Spatial2DView(origin=f"{LEGEND}/{rr.escape_entity_path_part(label)}", name=f"{label}: legend",
+                             background=style.BACKGROUND,
+                             visual_bounds=rrb.VisualBounds2D(x_range=[-0.3, 3 * LEGEND_COLUMN - 0.3],
+                                                              y_range=[-0.5, 0.9 * (LEGEND_ROWS + 0.6)]))
+
+
+def panel_view(label: str) -> rrb.Spatial2DView:
+    """A model's attention panel (bars of the focal pedestrian's weights)."""
+    return rrb.Spatial2DView(origin=panel_root(label), name=f"{label}: attention of the focal pedestrian",
+                             background=style.BACKGROUND,
+                             visual_bounds=rrb.VisualBounds2D(x_range=[-0.2, PANEL_WIDTH],
+                                                              y_range=[-0.5, 2.1 + style.PANEL_ROWS]))
+
+
+def series_key(labels: list[str]) -> str:
+    """'avgcn blue, sgan-models orange; dots best-of-K, diamonds mean' (the plots' legends are hidden)."""
+    return ", ".join(f"{label} {style.MODEL_PALETTE[i][0]}" for i, label in enumerate(labels)) + \
+        "; dots best-of-K, diamonds mean"
+
+
+def build_blueprint(sw: SceneWindows, labels: list[str], attention: list[str] | None = None) -> rrb.Blueprint:
+    """Per model a scene view over its legend; beside them the status, (in a comparison) the win/loss
+    table, the step, each attention panel, the window and its scores, the ADE/FDE plots (and their
+    difference) and the notes. Playback at real time (2.5 steps per second)."""
+    attention = attention or []
+    columns = [rrb.Vertical(scene_view(label, labels), legend_view(label), row_shares=[5, 1.5]) for label in labels]
+    panels, shares = [rrb.TextDocumentView(origin=STATUS, name="recording")], [0.35]
     if len(labels) > 1:
-        panels.append(rrb.TimeSeriesView(origin="/metrics/ade_difference", name=f"ADE {labels[0]} - other (m)"))
-        shares.append(1)
-    if with_attention:
-        panels.append(rrb.TextDocumentView(origin="/notes/attention", name="attention of the focal pedestrian"))
-        shares.append(1.6)
-    panels += [rrb.TextDocumentView(origin="/notes/window", name="window"),
-               rrb.TextDocumentView(origin="/notes/summary", name="notes")]
-    shares += [1.2, 1.6]
+        panels.append(rrb.TextDocumentView(origin=WIN_LOSS, name="win/loss"))
+        shares.append(1.4)
+    panels.append(rrb.TextDocumentView(origin=STEP_NOTES, name="step"))
+    shares.append(0.45)
+    for label in attention:
+        panels.append(panel_view(label))
+        shares.append(1.8)
+    panels.append(rrb.TextDocumentView(origin="/notes/window", name="window and scores"))
+    shares.append(1.5)
+    key = series_key(labels)
+    hidden = rrb.PlotLegend(visible=False)
+    panels += [rrb.TimeSeriesView(origin="/metrics/ade", name=f"ADE per window (m): {key}", plot_legend=hidden),
+               rrb.TimeSeriesView(origin="/metrics/fde", name=f"FDE per window (m): {key}", plot_legend=hidden)]
+    shares += [1.0, 1.0]
+    if len(labels) > 1:
+        panels.append(rrb.TimeSeriesView(origin="/metrics/ade_difference", name=f"ADE {labels[0]} - other (m)",
+                                         plot_legend=hidden))
+        shares.append(1.0)
+    panels.append(rrb.TextDocumentView(origin="/notes/summary", name="notes"))
+    shares.append(1.6)
     side = rrb.Vertical(*panels, row_shares=shares)
     return rrb.Blueprint(
-        rrb.Horizontal(*views, side, column_shares=[3] * len(views) + [1.6 if len(views) == 1 else 2.2]),
-        rrb.TimePanel(timeline="frame", state="collapsed"),
+        rrb.Horizontal(*columns, side, column_shares=[3] * len(columns) + [1.8 if len(columns) == 1 else 2.4]),
+        rrb.TimePanel(timeline="frame", state="collapsed", fps=REAL_TIME_FPS),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
     )
@@ -1026,36 +1259,47 @@ def check_viewer(url: str) -> None:
         raise VizError(f"no Rerun viewer at {url}; start one with `rerun` (or leave out --connect)") from None
 
 
-def log_everything(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRun], settings: Settings) -> None:
-    """All entities of the recording, column-wise."""
-    labels = [r.label for r in runs]
+def log_everything(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRun], settings: Settings,
+                   influence: dict[str, dict] | None = None) -> None:
+    """All entities of the recording, column-wise (``influence``: per model label, window number -> its
+    measured influence, ``avgcn.influence.WindowInfluence``)."""
+    influence = influence or {}
+    models = [r.label for r in runs]
+    log_status(rec, sw, loaded=False)
     log_properties(rec, sw, runs, settings)
     log_world(rec, settings.photo, sw.extent)
-    log_clears(rec, sw, labels)  # first: a window's own rows must come after its clear
+    log_clears(rec, sw, models)  # first: a window's own rows must come after its clear
     frame = framing(sw, runs)
     log_framing(rec, sw, frame)
-    log_readout(rec, sw)
-    log_legend(rec, runs, settings)
+    log_step_notes(rec, sw)
+    log_legend(rec, sw, runs, settings, set(influence))
     log_notes(rec, sw, runs, settings)
+    if len(runs) > 1:
+        rec.log(WIN_LOSS, rr.TextDocument(ascii_only(win_loss(sw, runs, settings.samples)),
+                                          media_type=rr.MediaType.MARKDOWN), static=True)
     log_observed(rec, sw)
     log_ground_truth(rec, sw)
-    log_pedestrians(rec, sw)
+    log_pedestrians(rec, sw, frame)
     log_velocity(rec, sw)
     shown = shown_samples(sw, runs, settings)
     targets = None
     for run in runs:
-        log_visual_field(rec, sw, run, settings, frame)
-        if run.adjacency is not None:
-            if targets is None and run.info.get("gaze_source") == "proxy":
-                targets = proxy_targets(sw)
-            log_attention(rec, sw, run, settings, frame.scale, targets if run.info.get("gaze_source") == "proxy" else None)
-        else:
-            log_labels(rec, sw, run)
         log_samples(rec, sw, run, shown, settings.focal)
         log_prediction_lines(rec, sw, run)
         log_collisions(rec, sw, run)
+        log_visual_field(rec, sw, run, settings, frame)
+        if run.adjacency is not None or run.label in influence:
+            log_ghosts(rec, sw, run)
+        if run.adjacency is not None:
+            proxy = run.info.get("gaze_source") == "proxy"
+            if targets is None and proxy:
+                targets = proxy_targets(sw)
+            log_attention(rec, sw, run, settings, frame, targets if proxy else None)
+            log_attention_panel(rec, sw, run, settings, influence.get(run.label))
+        else:
+            log_labels(rec, sw, run, frame)
     log_metrics(rec, sw, runs, settings.samples)
-    log_scores(rec, sw, runs, settings.samples)
+    log_status(rec, sw, loaded=True)
 
 
 def write_recording(out: Path | None, sw: SceneWindows, runs: list[ModelRun], settings: Settings,
@@ -1080,8 +1324,8 @@ def write_recording(out: Path | None, sw: SceneWindows, runs: list[ModelRun], se
     rec = rr.RecordingStream(APP_ID, recording_id=rid)
     sinks = ([rr.FileSink(str(tmp))] if tmp is not None else []) + ([rr.GrpcSink(connect)] if connect else [])
     try:
-        rec.set_sinks(*sinks, default_blueprint=build_blueprint(sw, [r.label for r in runs],
-                                                                 any(r.adjacency is not None for r in runs)))
+        rec.set_sinks(*sinks, default_blueprint=build_blueprint(
+            sw, [r.label for r in runs], [r.label for r in runs if r.adjacency is not None]))
         log_everything(rec, sw, runs, settings)
         rec.flush()
         rec.disconnect()  # writes the footer

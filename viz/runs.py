@@ -39,6 +39,7 @@ class SceneWindows:
     total: int  # windows in the split
     data_dir: str = ""
     extent: np.ndarray | None = None  # (2, 2) [min, max] of every track of the split (m): the photo's crop
+    _colours: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     @property
     def num_windows(self) -> int:
@@ -54,6 +55,16 @@ class SceneWindows:
     def frame_start(self) -> np.ndarray:
         """(W,) first step of each window on the ``frame`` timeline."""
         return np.concatenate([[0], np.cumsum(self.steps)[:-1]]).astype(np.int64)
+
+    @property
+    def colours(self) -> np.ndarray:
+        """(P,) each pedestrian row's palette slot (``viz.style.window_colours``, computed once)."""
+        if self._colours is None:
+            from viz.style import window_colours
+
+            tracks = np.concatenate([self.windows.obs, self.windows.fut], axis=1)
+            self._colours = window_colours(self.windows.ped_ids, self.windows.start, tracks)
+        return self._colours
 
     def subset(self, positions: np.ndarray | list[int]) -> SceneWindows:
         """The windows at ``positions`` (indices into this set)."""

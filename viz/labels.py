@@ -1,0 +1,66 @@
+"""Labels that never overlap: a greedy placement in view units (the 16 x 10 box every window is fitted into).
+
+The viewer draws a label centred on its anchor point; a label's box is estimated from its length
+(``CHAR``, ``LINE`` view units per character and per line, measured on 1600 x 1000 screenshots with
+some room). Labels are placed in priority order; each takes the first candidate offset whose box
+meets no box placed before it (and no marker), or is left out.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+CHAR = 0.125  # view units per character of a label
+LINE = 0.3  # view units per line of a label
+GAP = 0.18  # view units between a marker and its label
+
+
+def box(centre: np.ndarray, text: str) -> np.ndarray:
+    """[x0, y0, x1, y1] of a label centred on ``centre`` (view units)."""
+    half = np.array([CHAR * len(text) / 2, LINE / 2])
+    return np.concatenate([centre - half, centre + half])
+
+
+def overlaps(b: np.ndarray, boxes: np.ndarray) -> bool:
+    """Whether box ``b`` meets any of ``boxes`` (m, 4)."""
+    if not len(boxes):
+        return False
+    return bool(np.any((b[0] < boxes[:, 2]) & (boxes[:, 0] < b[2]) & (b[1] < boxes[:, 3]) & (boxes[:, 1] < b[3])))
+
+
+def candidates(marker: np.ndarray, text: str, radius: float) -> list[np.ndarray]:
+    """Label centres around a marker (view units): right, left, above, below, then the four diagonals."""
+    dx = radius + GAP + CHAR * len(text) / 2
+    dy = radius + GAP + LINE / 2
+    return [marker + np.array(d) for d in ((dx, 0.0), (-dx, 0.0), (0.0, -dy), (0.0, dy), (dx, -dy), (-dx, -dy),
+                                            (dx, dy), (-dx, dy))]
+
+
+def place(markers: np.ndarray, texts: list[str], radius: float = 0.12, avoid: np.ndarray | None = None,
+          bounds: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Centres (n, 2) and a keep mask (n,) for labels of ``markers`` (n, 2, view units) in priority order:
+    no two kept labels overlap, none covers a marker (of ``markers`` or ``avoid``), none leaves ``bounds``
+    (half width, half height of the view, centred on 0)."""
+    dots = np.concatenate([markers, avoid]) if avoid is not None and len(avoid) else markers
+    marker_boxes = np.concatenate([dots - radius, dots + radius], 1) if len(dots) else np.zeros((0, 4))
+    placed: list[np.ndarray] = []
+    out = np.zeros((len(markers), 2))
+    keep = np.zeros(len(markers), bool)
+    for i, (m, text) in enumerate(zip(markers, texts)):
+        if not text:
+            continue
+        for c in candidates(m, text, radius):
+            b = box(c, text)
+            if bounds is not None and (b[0] < -bounds[0] or b[2] > bounds[0] or b[1] < -bounds[1] or b[3] > bounds[1]):
+                continue
+            if overlaps(b, np.array(placed).reshape(-1, 4)) or overlaps(b, marker_boxes):
+                continue
+            placed.append(b)
+            out[i], keep[i] = c, True
+            break
+    return out, keep
+
+
+def overlapping_pairs(centres: np.ndarray, texts: list[str]) -> int:
+    """How many pairs of labels (centres, texts) overlap: 0 for a placement of ``place``."""
+    boxes = np.array([box(c, t) for c, t in zip(centres, texts)]).reshape(-1, 4)
+    return sum(overlaps(boxes[i], boxes[i + 1:]) for i in range(len(boxes)))
