@@ -14,19 +14,20 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
-import torch
 
-from avgcn.config import CACHE_ENV, DATA_ENV, DECIMALS, MIN_PEDS, OBS_LEN, PRED_LEN, SCENES, SEQ_LEN, SPLITS
+from avgcn import plausibility
+from avgcn.config import (CACHE_ENV, DATA_ENV, DECIMALS, LOCATIONS, MIN_PEDS, OBS_LEN, PRED_LEN, SCENES, SEQ_LEN,
+                          SGAN_DIR_ENV, SPLITS)
+from avgcn.errors import DataError
 from avgcn.userconfig import Location, locate
 
+if TYPE_CHECKING:
+    import torch
+
 CACHE_VERSION = 1
-
-
-class DataError(ValueError):
-    """Bad input data; the message is one line naming the file (and line) at fault."""
 
 
 # ----------------------------------------------------------------------------- locations
@@ -47,6 +48,12 @@ def locate_data_dir(option: str | Path | None = None) -> Location:
 def resolve_data_dir(option: str | Path | None = None) -> Path:
     """The data folder (see :func:`locate_data_dir`)."""
     return locate_data_dir(option).path
+
+
+def locate_sgan_dir(sgan_dir: str | Path | None = None) -> Location:
+    """The Social-GAN checkpoint folder and where it came from: ``sgan_dir`` (--sgan-dir), else
+    $AVGCN_SGAN_DIR, else the user config (`avgcn data use --sgan-dir`), else the per-user cache's ``sgan``."""
+    return locate("sgan_dir", sgan_dir, SGAN_DIR_ENV, user_cache_dir() / "sgan")
 
 
 def windows_cache_dir() -> Path:
@@ -109,6 +116,8 @@ def read_trajectories(path: str | Path) -> np.ndarray:
 
 def parse_trajectories(raw: bytes, name: str) -> np.ndarray:
     """Parse and validate the bytes of one trajectory file; errors name ``name`` and the line."""
+    import pandas as pd  # here, not at the top: `avgcn --help` and the window cache need no pandas
+
     text = raw.decode("utf-8", errors="replace")
     lines = text.splitlines()
     if not any(line.strip() for line in lines):
@@ -168,6 +177,7 @@ class Windows:
     source: np.ndarray  # (W,) int64 index into ``files``
     files: list[str] = field(default_factory=list)  # file names (scene/split/name.txt)
     data_sha256: str = ""  # digest over the files' digests (identifies the data)
+    implausible: tuple[str, ...] = ()  # the files used although implausible (--force-data), one line each
 
     @property
     def num_windows(self) -> int:
@@ -192,7 +202,7 @@ class Windows:
         rows = np.concatenate([np.arange(self.start[w], self.start[w + 1]) for w in idx]) if len(idx) else np.zeros(0, np.int64)
         start = np.concatenate([[0], np.cumsum(self.sizes[idx])]).astype(np.int64)
         return Windows(self.obs[rows], self.fut[rows], self.ped_ids[rows], self.frames[idx], start,
-                       self.source[idx], list(self.files), self.data_sha256)
+                       self.source[idx], list(self.files), self.data_sha256, self.implausible)
 
     @staticmethod
     def concat(parts: list[Windows]) -> Windows:
@@ -209,6 +219,7 @@ class Windows:
             np.concatenate([p.obs for p in parts]), np.concatenate([p.fut for p in parts]),
             np.concatenate([p.ped_ids for p in parts]), np.concatenate([p.frames for p in parts]),
             np.concatenate(start), np.concatenate(source), files, digest,
+            tuple(dict.fromkeys(line for p in parts for line in p.implausible)),
         )
 
 
@@ -246,7 +257,8 @@ def build_windows(traj: np.ndarray, obs_len: int = OBS_LEN, pred_len: int = PRED
 
 
 def _file_windows(path: Path, cache: bool) -> tuple[dict[str, np.ndarray], str]:
-    """Windows of one file, from the on-disk cache when its content and settings match."""
+    """Windows of one file, from the on-disk cache when its content and settings match; with them, under
+    ``plausibility``, the file's :class:`avgcn.plausibility.Plausibility` figures."""
     raw = path.read_bytes()
     digest = hashlib.sha256(raw).hexdigest()
     key = f"v{CACHE_VERSION}-{digest}-{OBS_LEN}-{PRED_LEN}-{MIN_PEDS}-{DECIMALS}"
@@ -254,24 +266,39 @@ def _file_windows(path: Path, cache: bool) -> tuple[dict[str, np.ndarray], str]:
     if cache and cfile.exists():
         try:
             with np.load(cfile) as z:
-                return {k: z[k] for k in z.files}, digest
+                arrays = {k: z[k] for k in z.files}
+            if "plausibility" in arrays:  # entries written before the plausibility checks are rebuilt
+                return arrays, digest
         except (OSError, ValueError, KeyError):
             pass  # unreadable cache entry: rebuild it
-    arrays = build_windows(parse_trajectories(raw, str(path)))
+    traj = parse_trajectories(raw, str(path))
+    arrays = {**build_windows(traj), "plausibility": plausibility.measure(traj).to_array()}
     if cache:
-        cfile.parent.mkdir(parents=True, exist_ok=True)
-        tmp = cfile.with_suffix(f".tmp{os.getpid()}.npz")
-        np.savez(tmp, **arrays)
-        os.replace(tmp, cfile)
+        try:
+            cfile.parent.mkdir(parents=True, exist_ok=True)
+            tmp = cfile.with_suffix(f".tmp{os.getpid()}.npz")
+            np.savez(tmp, **arrays)
+            os.replace(tmp, cfile)
+        except OSError as e:
+            raise DataError(f"cannot write the window cache {cfile.parent} ({e.strerror or e}): point ${CACHE_ENV} "
+                            "at a writable folder") from None
     return arrays, digest
+
+
+def file_plausibility(arrays: dict[str, np.ndarray]) -> plausibility.Plausibility:
+    """The plausibility figures of one file's cached arrays (see :func:`_file_windows`)."""
+    return plausibility.Plausibility.from_array(arrays["plausibility"])
 
 
 def load_split(data_dir: str | Path, scene: str, split: str, cache: bool = True) -> Windows:
     """All windows of ``scene/split`` (files in name order)."""
     d = split_dir(Path(data_dir), scene, split)
-    parts, files, digests = [], [], []
+    parts, files, digests, implausible = [], [], [], []
     for i, path in enumerate(sorted(d.glob("*.txt"))):
         arrays, digest = _file_windows(path, cache)
+        warning = plausibility.check(file_plausibility(arrays), str(path))  # refuses unless --force-data
+        if warning:
+            implausible.append(warning)
         parts.append((i, arrays))
         files.append(f"{scene}/{split}/{path.name}")
         digests.append(digest)
@@ -283,16 +310,14 @@ def load_split(data_dir: str | Path, scene: str, split: str, cache: bool = True)
         ped_ids=np.concatenate([a["ped_ids"] for _, a in parts]),
         frames=np.concatenate([a["frames"] for _, a in parts]).reshape(-1, SEQ_LEN),
         start=start, source=source, files=files,
-        data_sha256=hashlib.sha256("".join(digests).encode()).hexdigest(),
+        data_sha256=hashlib.sha256("".join(digests).encode()).hexdigest(), implausible=tuple(implausible),
     )
 
 
-# recording locations of the files (zara1/zara2/zara03 are one place, univ's files another)
-LOCATIONS: dict[str, tuple[str, ...]] = {
-    "eth": ("biwi_eth",), "hotel": ("biwi_hotel",),
-    "univ": ("students001", "students003", "uni_examples"),
-    "zara": ("crowds_zara01", "crowds_zara02", "crowds_zara03"),
-}
+def split_plausibility(data_dir: str | Path, scene: str, split: str) -> dict[str, plausibility.Plausibility]:
+    """The plausibility figures of every file of ``scene/split`` (by file name), refusing nothing."""
+    return {path.name: file_plausibility(_file_windows(path, True)[0])
+            for path in sorted(split_dir(Path(data_dir), scene, split).glob("*.txt"))}
 
 
 def recording(name: str) -> str:
@@ -409,10 +434,13 @@ def bench_cache(data_dir: str | Path, repeat: int = 5) -> dict[str, dict[str, fl
 
 
 # ----------------------------------------------------------------------------- batches
+# torch is imported by the functions that make tensors: checking data and the window cache need none
 
 
 def relative(obs: torch.Tensor) -> torch.Tensor:
     """Displacements x_t - x_{t-1} of observed tracks (..., T, 2); the first one is 0."""
+    import torch
+
     return torch.cat([torch.zeros_like(obs[..., :1, :]), obs[..., 1:, :] - obs[..., :-1, :]], dim=-2)
 
 
@@ -436,6 +464,8 @@ class Batch:
     @property
     def fut_rel(self) -> torch.Tensor:
         """(B, N, PRED_LEN, 2) future displacements (targets only, never features)."""
+        import torch
+
         full = torch.cat([self.obs[..., -1:, :], self.fut], dim=-2)
         return (full[..., 1:, :] - full[..., :-1, :]) * self.mask[..., None, None]
 
@@ -446,6 +476,8 @@ class Batch:
 
 def make_batch(win: Windows, idx: np.ndarray | list[int]) -> Batch:
     """Pad windows ``idx`` of ``win`` into one Batch."""
+    import torch
+
     idx = np.asarray(idx, dtype=np.int64)
     sizes = win.sizes[idx]
     b, n = len(idx), int(sizes.max()) if len(idx) else 0
