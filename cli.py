@@ -1005,14 +1005,18 @@ VizModelOpt = Annotated[str, typer.Option(
     "name (docs/usage.md, 'Your own model'), with its options as -o KEY=VALUE.")]
 VizOptionOpt = Annotated[Optional[list[str]], typer.Option(
     "--opt", "-o", show_default=False, help="A plug-in's option KEY=VALUE (repeatable), as in `avgcn eval -o`.")]
+InfluenceOpt = Annotated[Optional[bool], typer.Option(
+    "--influence/--no-influence", show_default=False,
+    help="Measure and draw each neighbour's counterfactual influence and the focal pedestrian's 'alone' "
+    "prediction (avgcn.influence; default: on for at most 60 windows, off above, e.g. with --all).")]
 ConnectOpt = Annotated[bool, typer.Option(
     "--connect", help=f"Stream live to a running viewer: --connect [URL] (default {DEFAULT_VIEWER_URL}).")]
 
 
-def _drawing(cones, samples_for, relative, scenes):
+def _drawing(cones, samples_for, relative, scenes, influence=None):
     from viz.commands import Drawing
 
-    return Drawing(cones=cones, samples_for=samples_for, relative=relative, scenes=scenes)
+    return Drawing(cones=cones, samples_for=samples_for, relative=relative, scenes=scenes, influence=influence)
 
 
 def _selection(window, frames, all_, focal):
@@ -1035,6 +1039,7 @@ def viz_scene_cmd(
     seed: SeedOpt = 0, focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
     force_data: ForceDataOpt = False,
     cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
+    influence: InfluenceOpt = None,
     allow_other_fold: OtherFoldOpt = False, model: VizModelOpt = "avgcn", opt: VizOptionOpt = None,
     predictions: PredictionsOpt = None, name: PredictionsNameOpt = None,
 ) -> None:
@@ -1057,7 +1062,7 @@ def viz_scene_cmd(
     elif name is not None:
         raise ModelError("--name labels the --predictions file's view: give --predictions FILE")
     result = commands.viz_scene(scene, _selection(window, frames, all_, focal), variant, checkpoint, samples, seed,
-                                out, viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold,
+                                out, viewer, data, _drawing(cones, samples_for, relative, scenes, influence), allow_other_fold,
                                 model, options)
     typer.echo(result.message())
 
@@ -1086,6 +1091,7 @@ def compare_cmd(
     focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
     force_data: ForceDataOpt = False,
     cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
+    influence: InfluenceOpt = None,
     allow_other_fold: OtherFoldOpt = False, opt: VizOptionOpt = None,
     predictions: PredictionsOpt = None, name: PredictionsNameOpt = None,
 ) -> None:
@@ -1115,7 +1121,7 @@ def compare_cmd(
         raise ModelError("--name labels the --predictions file's view: give --predictions FILE")
     result = commands.compare_models(scene, names, _selection(window, frames, all_, focal), variant,
                                      checkpoint, sgan_set, sgan_dir, sgan_checkpoint, stgcnn_dir, samples, seed, out,
-                                     viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold,
+                                     viewer, data, _drawing(cones, samples_for, relative, scenes, influence), allow_other_fold,
                                      options, tpp_dir=tpp_dir, tpp_derivatives=tpp_derivatives)
     typer.echo(result.message())
 

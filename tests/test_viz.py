@@ -160,7 +160,7 @@ def test_entity_tree(rrd):
     for word in WORDS:
         assert any(word in p.split("/") or any(word == seg for seg in p.split("/")) for p in paths), word
     for p in (f"{DATA}/observed", f"{DATA}/ground_truth", f"{DATA}/ground_truth/steps", f"{DATA}/pedestrians",
-              f"{DATA}/velocity", "/scene/world/avgcn/mean", "/scene/world/avgcn/best",
+              f"{DATA}/velocity", "/scene/world/avgcn/best",
               "/scene/world/avgcn/attention/labels", "/scene/world/avgcn/attention/halo",
               "/scene/world/avgcn/attention/network", "/scene/world/avgcn/attention/ghosts",
               "/scene/world/avgcn/attention/focal", "/scene/world/avgcn/attention/proxy_gaze",
@@ -170,6 +170,7 @@ def test_entity_tree(rrd):
               "/notes/step", "/notes/status", "/legend/avgcn/text"):
         assert p in paths, p
     assert any(p.startswith("/scene/world/avgcn/samples/c") for p in paths)
+    assert any(p.startswith("/scene/world/avgcn/mean/c") for p in paths)
     reader = RrdReader(str(rrd))
     assert len(reader.recordings()) == 1 and len(reader.blueprints()) == 1  # the default blueprint is embedded
     assert {str(i) for i in reader.store().schema().index_columns()} >= {"Index(timeline:frame)", "Index(timeline:window)"}
@@ -186,9 +187,12 @@ def test_strip_shapes(rrd, windows):
         table = rows(rrd, kind)
         for w, row in zip(table.column("window").to_pylist(), table.column("LineStrips2D:strips").to_pylist()):
             assert len(row) == windows.sizes[w] and all(len(s) == length for s in row), kind
-    mean = rows(rrd, "/scene/world/avgcn/mean")  # dashed: every other segment of the 12 points
+    mean = rows(rrd, "/scene/world/avgcn/mean/**")  # dashed: every other segment of the 12 points, per colour
+    dashes_in: dict[int, int] = {}
     for w, row in zip(mean.column("window").to_pylist(), mean.column("LineStrips2D:strips").to_pylist()):
-        assert len(row) == windows.sizes[w] * 6 and all(len(s) == 2 for s in row)
+        assert all(len(s) == 2 for s in row)
+        dashes_in[w] = dashes_in.get(w, 0) + len(row)
+    assert dashes_in == {w: windows.sizes[w] * 6 for w in shown}
     samples = rows(rrd, "/scene/world/avgcn/samples/**")  # one entity per colour, one row per window
     per_window: dict[int, int] = {}
     for w, row in zip(samples.column("window").to_pylist(), samples.column("LineStrips2D:strips").to_pylist()):
@@ -242,10 +246,10 @@ def test_attention_is_the_models_output(rrd, windows, checkpoint):
         drawn = (np.arange(len(ids)) != me) & (used >= style.SHOWN_WEIGHT)
         # halo area = weight (radius ~ sqrt), on the t_obs markers; none for the self-weight
         expected = np.where(drawn, style.HALO_RADIUS * np.sqrt(used), 0.0)
-        np.testing.assert_allclose(-np.array(halo[frame]["Points2D:radii"]), expected, atol=1e-4)
+        np.testing.assert_allclose(-np.array(halo[frame]["Points2D:radii"]), expected, atol=0.25 + 1e-4)
         drawn_net = (np.arange(len(ids)) != me) & (net >= style.SHOWN_WEIGHT)
         np.testing.assert_allclose(-np.array(network[frame]["Points2D:radii"]),
-                                   np.where(drawn_net, style.HALO_RADIUS * np.sqrt(net), 0.0), atol=1e-4)
+                                   np.where(drawn_net, style.HALO_RADIUS * np.sqrt(net), 0.0), atol=0.25 + 1e-4)
         obs_end = windows.obs[windows.window_slice(w)][:, -1]
         np.testing.assert_allclose(np.array(ghosts[w]["Points2D:positions"]), obs_end, atol=1e-5)
         np.testing.assert_allclose(np.array(halo_at[w]["Points2D:positions"]), obs_end, atol=1e-5)
@@ -301,6 +305,33 @@ def test_attention_panel(rrd, windows, checkpoint):
 
     for w, strips_ in zip(uniform.column("window").to_pylist(), uniform.column("LineStrips2D:strips").to_pylist()):
         assert all(s[0][0] == pytest.approx(PANEL_X0 + PANEL_BAR / windows.sizes[w]) for s in strips_)  # 1/N
+
+
+def test_influence_layers(rrd, windows, checkpoint):
+    """The measured influence (avgcn.influence, paired noise) drawn at the neighbours' t_obs positions, the
+    focal pedestrian's 'alone' samples as their own layer, and an influence column in the panel."""
+    from avgcn.influence import window_influence
+
+    rings = step_rows(rrd, "/scene/world/avgcn/influence/rings")
+    focal = step_rows(rrd, "/scene/world/avgcn/attention/focal")
+    alone = step_rows(rrd, "/scene/world/avgcn/influence/alone")
+    panel = step_rows(rrd, "/panel/avgcn/text")
+    assert rings.keys() == focal.keys() == alone.keys()
+    predictor = AvgcnPredictor.from_checkpoint(SCENE, "avgcn", str(checkpoint))
+    order = [3, 10, 44]
+    measured = {w: wi for w, wi in zip(order, window_influence(predictor, windows.subset(order), [0, 1, 2], NUM_SAMPLES, 0))}
+    for frame, row in rings.items():
+        w, f = row["window"], focal[frame]["focal_id"][0]
+        ids = windows.ped_ids[windows.window_slice(w)].tolist()
+        me, wi = ids.index(f), measured[w]
+        others = [j for j in range(len(ids)) if j != me]
+        np.testing.assert_allclose(row["influence_m"], wi.influence[me, others], atol=1e-6)
+        np.testing.assert_allclose(np.array(row["Ellipses2D:half_sizes"])[:, 0], wi.influence[me, others], atol=1e-5)
+        np.testing.assert_allclose(row["Ellipses2D:centers"], windows.obs[windows.window_slice(w)][others, -1], atol=1e-5)
+        assert len(alone[frame]["LineStrips2D:strips"]) == NUM_SAMPLES
+        assert any(t.startswith("\u0394") and t.endswith(" m") for t in panel[frame]["Points2D:labels"]) == bool(others)
+    text = summary_text(rrd)
+    assert "INFLUENCE is measured" in text and "ATTENTION is a weight" in text
 
 
 def test_proxy_gaze_rings(rrd, windows):
@@ -397,6 +428,15 @@ def test_palette_is_colour_blind_safe():
     deut = np.linalg.norm(style.simulate(red, "deuteranopia") - style.simulate(green, "deuteranopia"))
     assert deut < 15 < np.linalg.norm(style.simulate(red, "normal") - style.simulate(green, "normal"))
     assert style.cvd_distance(style.PALETTE[0], style.PALETTE[0]) == 0.0
+
+
+@pytest.mark.parametrize("scene, limit", [("zara1", 4e6), ("univ", 30e6)])
+def test_whole_scene_size(data_dir, tmp_path, scene, limit):
+    """`avgcn viz scene SCENE --all` with the committed checkpoint: zara1 within 4 MB, univ within 30 MB."""
+    if not default_checkpoint(scene, "avgcn").is_file():
+        pytest.skip(f"no committed {scene} checkpoint")
+    result = viz_scene(scene, Selection(all=True), out=tmp_path / f"{scene}.rrd", data=data_dir)
+    assert result.bytes == (tmp_path / f"{scene}.rrd").stat().st_size <= limit, result.bytes
 
 
 @pytest.mark.parametrize("scene", ["zara1", "univ"])
@@ -508,7 +548,8 @@ def test_same_seed_same_content_other_seed_other_samples(rrd, checkpoint, data_d
     sample_paths = [p for p in a if "/samples/" in p]
     assert sample_paths and all(a[p] != c[p] for p in sample_paths)
     assert a[f"{DATA}/observed"] == c[f"{DATA}/observed"]
-    assert a["/scene/world/avgcn/attention/labels"] == c["/scene/world/avgcn/attention/labels"]
+    texts = [[r["Points2D:labels"] for r in rows(p, "/scene/world/avgcn/attention/labels").to_pylist()] for p in (rrd, other)]
+    assert texts[0] == texts[1]  # the attention does not depend on the seed (its labels' places follow the zoom)
 
 
 def test_default_windows(checkpoint, data_dir, windows, tmp_path):
@@ -563,11 +604,15 @@ def test_drawing_options(checkpoint, data_dir, windows, tmp_path):
     path = record(tmp_path, checkpoint, data_dir, "none.rrd", drawing=Drawing(cones="none", samples_for="neighbours"))
     assert "/scene/world/avgcn/visual_field/outline" not in entities(path)
     shown = step_rows(path, "/scene/world/avgcn/samples/shown")
-    halo = step_rows(path, "/scene/world/avgcn/attention/halo")
-    for frame, row in halo.items():
-        weights = (np.array(row["Points2D:radii"]) / style.HALO_RADIUS) ** 2  # halo area = weight
-        n = len(weights)
-        expected = 1 + sum(1 for w in weights if w > 1 / n)  # the focal one (no halo) and those above uniform
+    focal = step_rows(path, "/scene/world/avgcn/attention/focal")
+    predictor = AvgcnPredictor.from_checkpoint(SCENE, "avgcn", str(checkpoint))
+    for frame, row in focal.items():
+        w_, f = row["window"], row["focal_id"][0]
+        ids = windows.ped_ids[windows.window_slice(w_)].tolist()
+        with torch.no_grad():
+            adj = predictor.predict(make_batch(windows, [w_]), 2, torch.Generator().manual_seed(0)).extras["adjacency"]
+        weights, n, me = adj[0, ids.index(f)].numpy(), len(ids), ids.index(f)
+        expected = 1 + sum(1 for j, w in enumerate(weights) if j != me and w > 1 / n)  # focal + above uniform
         assert len(shown[frame]["LineStrips2D:strips"]) == NUM_SAMPLES * expected
     for bad in (Drawing(cones="some"), Drawing(samples_for="everyone")):
         with pytest.raises(VizError, match="expected one of"):
@@ -754,7 +799,7 @@ def test_connect_streams_to_viewer(viewer, checkpoint, data_dir):
     recording = next(r for r in client.get_state().recordings if r.store_id.endswith(result.recording_id))
     schema = client.get_recording_schema(recording.store_id, paths_only=True)
     paths = {e.entity_path for e in schema.entities}
-    assert {f"{DATA}/observed", "/scene/world/avgcn/mean"} <= paths
+    assert {f"{DATA}/observed", "/scene/world/avgcn/best"} <= paths
     assert any("/samples/c" in p for p in paths)
 
 

@@ -21,6 +21,7 @@ from viz.runs import (DEFAULT_RULE, SceneWindows, VizError, all_windows, default
                       explicit_windows, parse_window_list, run_model)
 
 RECORDINGS = Path("recordings")
+INFLUENCE_WINDOWS = 60  # influence is measured by default up to this many windows (it costs N + 1 predictions a window)
 
 
 @dataclass
@@ -35,12 +36,14 @@ class Selection:
 
 @dataclass
 class Drawing:
-    """What to draw: --cones, --samples-for, --relative, --scenes (the photo folder)."""
+    """What to draw: --cones, --samples-for, --relative, --scenes (the photo folder), --influence (None: on for
+    at most INFLUENCE_WINDOWS windows)."""
 
     cones: str = "focal"
     samples_for: str = "all"
     relative: bool = False
     scenes: str | Path | None = None
+    influence: bool | None = None
 
 
 @dataclass
@@ -142,12 +145,27 @@ def record(scene: str, models: list[tuple[str, object]], sel: Selection, samples
         runs = [r.subset(keep, full.windows) for r in runs_full]
     else:
         runs = [run_model(label, p, sw, samples, seed) for label, p in models]
+    measure = drawing.influence if drawing.influence is not None else sw.num_windows <= INFLUENCE_WINDOWS
+    influence = {label: measure_influence(p, sw, samples, seed) for label, p in models} if measure else {}
+    influence_note = ("measured (avgcn.influence: each neighbour removed in turn, and all of them, with the same noise "
+                      "draws)" if measure else f"not measured ({sw.num_windows} windows; add --influence)")
     settings = Settings(samples=samples, seed=seed, focal=sel.focal, selection=describe_selection(sel, sw),
                         cones=drawing.cones, samples_for=drawing.samples_for, relative=drawing.relative, photo=photo,
-                        photo_note=photo_note if photo is not None else "none found; drawn without a photo")
-    written = write_recording(Path(out) if out is not None else None, sw, runs, settings, connect)
+                        photo_note=photo_note if photo is not None else "none found; drawn without a photo",
+                        influence_note=influence_note)
+    written = write_recording(Path(out) if out is not None else None, sw, runs, settings, connect, influence)
     return Result(written["path"], sw.num_windows, written["bytes"], time.perf_counter() - t0,
                   written["seconds"], connect, written["recording_id"], "" if photo is not None else photo_note)
+
+
+def measure_influence(predictor, sw: SceneWindows, samples: int, seed: int) -> dict:
+    """Window position -> ``avgcn.influence.WindowInfluence`` of every shown window (one torch thread)."""
+    from avgcn.influence import window_influence
+    from viz.runs import one_thread
+
+    with one_thread():
+        found = window_influence(predictor, sw.windows, list(range(sw.num_windows)), samples, seed)
+    return {wi.window: wi for wi in found}
 
 
 def avgcn_model(scene: str, variant: str | None = None, checkpoint: str | Path | None = None,

@@ -36,13 +36,13 @@ def candidates(marker: np.ndarray, text: str, radius: float) -> list[np.ndarray]
 
 
 def place(markers: np.ndarray, texts: list[str], radius: float = 0.12, avoid: np.ndarray | None = None,
-          bounds: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+          bounds: tuple[float, float] | None = None, taken: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Centres (n, 2) and a keep mask (n,) for labels of ``markers`` (n, 2, view units) in priority order:
-    no two kept labels overlap, none covers a marker (of ``markers`` or ``avoid``), none leaves ``bounds``
-    (half width, half height of the view, centred on 0)."""
+    no two kept labels overlap or meet a box of ``taken`` (m, 4: labels placed before), none covers a marker
+    (of ``markers`` or ``avoid``), none leaves ``bounds`` (half width, half height of the view, centred on 0)."""
     dots = np.concatenate([markers, avoid]) if avoid is not None and len(avoid) else markers
     marker_boxes = np.concatenate([dots - radius, dots + radius], 1) if len(dots) else np.zeros((0, 4))
-    placed: list[np.ndarray] = []
+    placed: list[np.ndarray] = [] if taken is None else list(taken)
     out = np.zeros((len(markers), 2))
     keep = np.zeros(len(markers), bool)
     for i, (m, text) in enumerate(zip(markers, texts)):

@@ -3,12 +3,12 @@
 Everything is sent column-wise (``send_columns``, one call per entity) on two timelines:
 
 - ``frame``: the scene plays window after window. Each window takes steps 0..19 (8 observed, 12
-  future; crowded windows hold the last frame a few more steps, see ``SceneWindows.steps``).
+  future).
   The observed tracks appear at step 0 and the pedestrians walk along them; at the last observed
   step (t_obs = 7) the model's outputs appear (ground truth, samples, best sample, mean, metrics);
-  from t_obs on one pedestrian per step is the FOCAL one (each in turn, or ``--focal``): its
-  attention, proxy gaze points and visual field are drawn where the pedestrians are at that step
-  (the values are the model's at t_obs).
+  from t_obs on each pedestrian in turn is the FOCAL one for an equal block of steps (or
+  ``--focal`` throughout): its attention, proxy gaze points, visual field and measured influence
+  are drawn where they were computed, at everyone's t_obs position (pale markers).
 - ``window``: the window's number in the test split (every row carries both).
 
 Each window is re-centred and zoomed to fit its tracks and predictions (a per-window transform of
@@ -20,15 +20,19 @@ Entity tree (``<m>`` = a model's label; ``<id>`` = a pedestrian id)::
     /scene/world/photo                static scene photo (metres), when found
     /scene/world/grid                 1 m grid of the window
     /scene/world/data/{observed, ground_truth, ground_truth/steps, pedestrians, velocity}
-    /scene/world/<m>/samples/ped_<id>  20 strips per row (--samples-for all), or samples/shown per step
-    /scene/world/<m>/{best, mean}     one 12-point strip per pedestrian
-    /scene/world/<m>/attention/{labels, lines, network, focal, proxy_gaze}
+    /scene/world/<m>/samples/c<slot>  per palette colour, 20 strips per pedestrian and a row per window
+                                      (--samples-for all), or samples/shown per focal turn
+    /scene/world/<m>/best             one 12-point strip per pedestrian (``sample_index``: which sample)
+    /scene/world/<m>/mean/c<slot>     per palette colour, the dashes of the mean predictions
+    /scene/world/<m>/attention/{ghosts, halo, network, labels, focal, proxy_gaze}
     /scene/world/<m>/labels           pedestrian ids from t_obs (models without attention)
     /scene/world/<m>/visual_field/outline
-    /scene/overlay/{readout, scale_bar}, /scene/overlay/<m>/score   (view coordinates)
-    /legend/...                       static legend view
+    /scene/overlay/scale_bar          (view coordinates)
+    /legend/<m>/...                   static legend of each model's view
     /metrics/{ade, fde}/<m>/{best_of_K, mean}, /metrics/ade_difference/<m>
-    /notes/summary, /notes/window, /notes/attention
+    /scene/world/<m>/influence/{rings, labels, alone}   measured influence (avgcn.influence), when measured
+    /panel/<m>/{text, used, network, uniform}   the focal pedestrian's weights (and influence) as bars
+    /notes/{status, win_loss, step, window, summary}
 """
 from __future__ import annotations
 
@@ -70,6 +74,7 @@ STEP_NOTES = "/notes/step"
 STATUS = "/notes/status"
 WIN_LOSS = "/notes/win_loss"
 SAMPLE_GRID = 1.0 / 32  # m: the grid the drawn samples are rounded to (3 cm)
+HALO_STEP = 0.5  # UI points: halo radii are rounded to this (the file compresses them; invisible on screen)
 LINE_GRID = 1.0 / 256  # m: the grid the walking dots, best samples and means are rounded to (4 mm)
 SAMPLE_STEPS = np.arange(1, PRED_LEN, 2)  # the predicted steps the pale fan passes through (2, 4, ..., 12)
 T_OBS = OBS_LEN - 1  # step at which the model's inputs and outputs appear
@@ -77,7 +82,15 @@ REAL_TIME_FPS = 1.0 / DT  # steps per second of the frame timeline at real time 
 VIEW = (16.0, 10.0)  # view box (view units) every window is fitted into
 MIN_EXTENT = (7.0, 4.5)  # m: the smallest area a window is shown at
 MARGIN = 0.8  # m around a window's tracks
+CROWD_RADIUS = 2.0  # m: in a window of more than 13 pedestrians, the focal turns go to those with most neighbours this close
 CONES = ("all", "focal", "none")
+INFLUENCE_VS_ATTENTION = (
+    "A neighbour's INFLUENCE is measured: how far the focal pedestrian's predicted future moves (mean over the "
+    "paired samples of the distance between its prediction with and without that neighbour, in metres; dark ring "
+    "of that radius, 'D0.12 m' in the panel) when the neighbour is deleted from the input, everything else and the "
+    "noise draws kept. ATTENTION is a weight the model computes on the way (red halo, area = weight) and need not "
+    "move the prediction at all: a big halo with a tiny ring is attention the output does not use, a big ring "
+    "without a halo is a neighbour that matters through another path.")
 SAMPLES_FOR = ("all", "focal", "neighbours")
 
 
@@ -94,6 +107,7 @@ class Settings:
     relative: bool = False  # attention values as w x N (1 = uniform) instead of w
     photo: ScenePhoto | None = None
     photo_note: str = ""  # where the photo came from, or that none was found
+    influence_note: str = "not measured"
 
     def check(self) -> None:
         if self.cones not in CONES:
@@ -164,7 +178,7 @@ def send(rec: rr.RecordingStream, path: str, times: list[rr.TimeColumn], lengths
     """send_columns of one entity: ``columns`` (ComponentColumnLists) cut into rows of ``lengths`` instances.
     (AnyValues columns get pyarrow arrays: from numpy they are converted value by value.)"""
     lengths = np.asarray(lengths, dtype=np.int64)
-    rec.send_columns(path, indexes=times, columns=[c for cols in columns for c in cols.partition(lengths)])
+    rec.send_columns(path, indexes=times, columns=[c for cols in columns for c in cols.partition(lengths)], strict=True)
 
 
 def static_style(rec: rr.RecordingStream, path: str, archetype, kind: style.Kind, color=None,
@@ -409,17 +423,24 @@ def log_velocity(rec: rr.RecordingStream, sw: SceneWindows) -> None:
 
 def focal_turns(sw: SceneWindows, focal: float | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(window position, first step, slot) of every focal turn from t_obs: each pedestrian in turn holds an
-    equal block of the window's steps from t_obs (a row is sent when the focal pedestrian changes; the
-    viewer keeps it until the next); with ``focal``, the pedestrian with that id throughout (one turn)."""
+    equal block of the window's 13 steps from t_obs (a row is sent when the focal pedestrian changes; the
+    viewer keeps it until the next). A window of more than 13 pedestrians gives its 13 turns to those with
+    the most neighbours within CROWD_RADIUS at t_obs (ties: window order; ``--focal ID`` shows anyone);
+    with ``focal``, the pedestrian with that id throughout (one turn)."""
     wins, steps, slots = [], [], []
-    for w, (n, total) in enumerate(zip(sw.windows.sizes.tolist(), sw.steps.tolist())):
+    span = SEQ_LEN - T_OBS
+    for w, n in enumerate(sw.windows.sizes.tolist()):
         if focal is not None:
             me = int(np.nonzero(sw.windows.ped_ids[sw.windows.window_slice(w)] == focal)[0][0])
             wins.append(w), steps.append(T_OBS), slots.append(me)
             continue
-        span = total - T_OBS
-        for k in range(n):
-            wins.append(w), steps.append(T_OBS + (k * span) // n), slots.append(k)
+        who = list(range(n))
+        if n > span:
+            pos = sw.windows.obs[sw.windows.window_slice(w), -1]
+            near = (np.linalg.norm(pos[:, None] - pos[None], axis=-1) < CROWD_RADIUS).sum(1) - 1
+            who = sorted(np.argsort(-near, kind="stable")[:span].tolist())
+        for k, me in enumerate(who):
+            wins.append(w), steps.append(T_OBS + (k * span) // len(who)), slots.append(me)
     return np.array(wins, np.int64), np.array(steps, np.int64), np.array(slots, np.int64)
 
 
@@ -471,7 +492,7 @@ def weight_text(w: float, n: int, relative: bool) -> str:
 def halo_radii(weight: np.ndarray, drawn: np.ndarray) -> np.ndarray:
     """Halo radius (UI points, negative: screen space) of each weight: area proportional to the weight; 0
     (not drawn) where ``drawn`` is false or the weight is below SHOWN_WEIGHT."""
-    r = style.HALO_RADIUS * np.sqrt(np.clip(weight, 0.0, 1.0))
+    r = np.round(style.HALO_RADIUS * np.sqrt(np.clip(weight, 0.0, 1.0)) / HALO_STEP) * HALO_STEP
     return style.ui(1.0) * np.where(drawn & (weight >= style.SHOWN_WEIGHT), r, 0.0).astype(np.float32)
 
 
@@ -499,7 +520,7 @@ def top_neighbours(weight: np.ndarray, me: int, count: int) -> list[int]:
 
 
 def log_attention(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, settings: Settings, frame: Framing,
-                  targets: list[np.ndarray] | None) -> None:
+                  targets: list[np.ndarray] | None) -> list[np.ndarray]:
     """The focal pedestrian's attention from t_obs, drawn where it was computed (everyone's t_obs position).
 
     ``halo`` / ``network``: a translucent disc on each neighbour's t_obs marker, area proportional to the
@@ -507,7 +528,7 @@ def log_attention(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, sett
     TOP_LABELS largest used weights ("89 · 0.33") and the focal one ("FOCAL 89 · self 0.20", or "no neighbour
     in the visual field"), placed so that none overlaps; ``focal``: a magenta ring and ``focal_id``;
     ``proxy_gaze``: gold rings on the proxy gaze points (when the attention network was trained against
-    proxy gaze; their labels end in "PROXY")."""
+    proxy gaze; their labels end in "PROXY"). Returns per focal turn the boxes (m, 4, view units) of its labels."""
     root = f"{model_root(run.label)}/attention"
     rows = focal_rows(sw, settings.focal)
     times = step_times(sw, rows.win, rows.step)
@@ -521,7 +542,7 @@ def log_attention(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, sett
         if targets is not None and len(rows.win) else np.zeros(len(rows.ped), bool)
     ends = np.cumsum(rows.sizes)
     at_obs = sw.windows.obs[:, -1]
-    texts, centres, counts, label_ids = [], [], [], []
+    texts, centres, counts, label_ids, boxes = [], [], [], [], []
     for i in range(len(rows.win)):
         a, b = ends[i] - rows.sizes[i], ends[i]
         w, me, n = int(rows.win[i]), int(rows.slot[i]), int(rows.sizes[i])
@@ -539,6 +560,7 @@ def log_attention(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, sett
         if not keep[0]:  # the focal label is always shown: above its marker, at worst over another label
             placed[0], keep[0] = markers[me] - np.array([0.0, labels.GAP + labels.LINE]), True
         kept = [k for k in range(len(slots)) if keep[k]]
+        boxes.append(np.array([labels.box(placed[k], words[k]) for k in kept]).reshape(-1, 4))
         texts += [words[k] for k in kept]
         centres.append(from_view(frame, np.full(len(kept), w), placed[kept]))
         label_ids += [float(ids[slots[k]]) for k in kept]
@@ -547,22 +569,81 @@ def log_attention(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, sett
                  radius=0.1)
     send(rec, f"{root}/labels", times, counts,
          rr.Points2D.columns(positions=np.concatenate(centres) if centres else np.zeros((0, 2)), labels=texts),
-         rr.AnyValues.columns(pedestrian=pa.array(label_ids, pa.float64())))
-    focal_pos = at_obs[rows.focal]
-    ids = sw.windows.ped_ids[rows.focal]
-    static_style(rec, f"{root}/focal", rr.Ellipses2D, style.FOCAL, style.FOCAL_RGB + (255,), radius=2.5)
-    ring = 0.45 / np.sqrt(frame.scale[rows.win])  # m: about the same size on screen whatever the zoom
-    send(rec, f"{root}/focal", times, np.ones(len(ids), np.int64),
-         rr.Ellipses2D.columns(centers=focal_pos, half_sizes=np.stack([ring, ring], 1)),
-         rr.AnyValues.columns(focal_id=pa.array(ids)))
+         rr.AnyValues.columns(pedestrian=pa.array(label_ids, pa.float32())))
+    log_focal_ring(rec, sw, rows, frame, f"{root}/focal")
     if targets is None:
-        return
+        return boxes
     counts = np.add.reduceat(gazed.astype(np.int64), np.concatenate([[0], ends[:-1]])) if len(gazed) else \
         np.zeros(0, np.int64)
     r = 0.32 / np.sqrt(np.repeat(frame.scale[rows.win], rows.sizes))[gazed]
     static_style(rec, f"{root}/proxy_gaze", rr.Ellipses2D, style.PROXY, style.PROXY_RGB + (255,))
     send(rec, f"{root}/proxy_gaze", times, counts,
          rr.Ellipses2D.columns(centers=at_obs[rows.ped[gazed]], half_sizes=np.stack([r, r], 1)))
+    return boxes
+
+
+def log_focal_ring(rec: rr.RecordingStream, sw: SceneWindows, rows: FocalRows, frame: Framing, path: str) -> None:
+    """Per focal turn: a magenta ring on the focal pedestrian's t_obs position and ``focal_id``."""
+    ids = sw.windows.ped_ids[rows.focal]
+    static_style(rec, path, rr.Ellipses2D, style.FOCAL, style.FOCAL_RGB + (255,), radius=2.5)
+    ring = 0.45 / np.sqrt(frame.scale[rows.win])  # m: about the same size on screen whatever the zoom
+    send(rec, path, step_times(sw, rows.win, rows.step), np.ones(len(ids), np.int64),
+         rr.Ellipses2D.columns(centers=sw.windows.obs[rows.focal, -1], half_sizes=np.stack([ring, ring], 1)),
+         rr.AnyValues.columns(focal_id=pa.array(ids)))
+
+
+def influence_row(rows: FocalRows, influence: dict, i: int) -> np.ndarray:
+    """(n,) metres: the focal pedestrian's measured influence of each pedestrian of turn ``i``'s window (NaN: itself)."""
+    return influence[int(rows.win[i])].influence[int(rows.slot[i])]
+
+
+def log_influence(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, settings: Settings, frame: Framing,
+                  influence: dict, taken: list[np.ndarray] | None) -> None:
+    """Per focal turn, the measured influence (``avgcn.influence``) as its own layer, at the neighbours' t_obs
+    positions: ``influence/rings``, a dark ring of radius = how far the focal pedestrian's predicted future moves
+    (mean paired ADE over the samples, m) when that neighbour is removed; ``influence/labels``, the INFLUENCE_LABELS
+    largest as "Δ0.12 m" (placed clear of the attention labels ``taken``); ``influence/alone``, the focal
+    pedestrian's samples with every neighbour removed (same noise), grey: hide or show it with the eye icon."""
+    root = f"{model_root(run.label)}/influence"
+    rows = focal_rows(sw, settings.focal)
+    times = step_times(sw, rows.win, rows.step)
+    at_obs = sw.windows.obs[:, -1]
+    if run.adjacency is None:
+        log_focal_ring(rec, sw, rows, frame, f"{root}/focal")
+    centres, radii, counts, texts, spots, label_counts, values = [], [], [], [], [], [], []
+    ends = np.cumsum(rows.sizes)
+    for i in range(len(rows.win)):
+        a, b = ends[i] - rows.sizes[i], ends[i]
+        w, me, n = int(rows.win[i]), int(rows.slot[i]), int(rows.sizes[i])
+        row = influence_row(rows, influence, i)
+        others = [j for j in range(n) if j != me]
+        centres.append(at_obs[rows.ped[a:b]][others])
+        radii += [float(row[j]) for j in others]
+        values += [float(row[j]) for j in others]
+        counts.append(len(others))
+        top = sorted(others, key=lambda j: -row[j])[:style.INFLUENCE_LABELS]
+        words = [f"\u0394{row[j]:.2f} m" for j in top]
+        markers = to_view(frame, np.full(n, w), at_obs[rows.ped[a:b]])
+        placed, keep = labels.place(markers[top], words, radius=0.3, avoid=markers, bounds=(VIEW[0] / 2, VIEW[1] / 2),
+                                    taken=taken[i] if taken is not None else None)
+        kept = [k for k in range(len(top)) if keep[k]]
+        texts += [words[k] for k in kept]
+        spots.append(from_view(frame, np.full(len(kept), w), placed[kept]))
+        label_counts.append(len(kept))
+    r = np.array(radii, np.float64)
+    static_style(rec, f"{root}/rings", rr.Ellipses2D, style.INFLUENCE, style.INFLUENCE_RGB + (255,))
+    send(rec, f"{root}/rings", times, counts,
+         rr.Ellipses2D.columns(centers=np.concatenate(centres).reshape(-1, 2), half_sizes=np.stack([r, r], 1)),
+         rr.AnyValues.columns(influence_m=pa.array(np.array(values, np.float64))))
+    static_style(rec, f"{root}/labels", rr.Points2D, style.LABEL, style.INFLUENCE_RGB + (255,), show_labels=True,
+                 radius=0.1)
+    send(rec, f"{root}/labels", times, label_counts,
+         rr.Points2D.columns(positions=np.concatenate(spots).reshape(-1, 2), labels=texts))
+    alone = np.stack([influence[int(w)].alone[:, s] for w, s in zip(rows.win.tolist(), rows.slot.tolist())])  # (T, K, 12, 2)
+    k = alone.shape[1]
+    static_style(rec, f"{root}/alone", rr.LineStrips2D, style.ALONE, style.ALONE_RGB + (255,))
+    send(rec, f"{root}/alone", times, np.full(len(rows.win), k),
+         rr.LineStrips2D.columns(strips=sample_strips(alone)))
 
 
 def panel_root(label: str) -> str:
@@ -618,7 +699,7 @@ def log_attention_panel(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun
             row_text += [ped_name(ids[j]), f"{u[j]:.2f} / {net[j]:.2f}" if net is not None else f"{u[j]:.2f}"]
             row_spot += [(0.6, y), (PANEL_VALUES, y)]
             if influence is not None:
-                row_text.append(influence_text(influence[int(sw.index[w])], me, j))
+                row_text.append(influence_text(influence[w], me, j))
                 row_spot.append((PANEL_INFLUENCE, y))
             used_bars.append([[PANEL_X0, y - 0.14], [PANEL_X0 + PANEL_BAR * u[j], y - 0.14]])
             if net is not None:
@@ -652,9 +733,9 @@ def log_attention_panel(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun
 
 
 def influence_text(wi, me: int, j: int) -> str:
-    """'0.12 m' (pedestrian ``me``'s measured influence of ``j`` in window influence ``wi``)."""
+    """'\u03940.12 m' (pedestrian ``me``'s measured influence of ``j`` in window influence ``wi``)."""
     value = float(wi.influence[me, j])
-    return "-" if not np.isfinite(value) else f"{value:.2f} m"
+    return "-" if not np.isfinite(value) else f"\u0394{value:.2f} m"
 
 
 def log_labels(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, frame: Framing) -> None:
@@ -786,10 +867,17 @@ def log_prediction_lines(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRu
     if run.mean is None:
         return
     per = math.ceil((PRED_LEN - 1) / 2)
-    static_style(rec, f"{root}/mean", rr.LineStrips2D, style.KIND["mean"])
-    send(rec, f"{root}/mean", window_times(sw, T_OBS), sw.windows.sizes * per,
-         rr.LineStrips2D.columns(strips=strips(dashes(quantized(run.mean, LINE_GRID)), 2),
-                                 colors=np.repeat(ped_colors(sw, "mean"), per, axis=0)))
+    window_of = np.repeat(np.arange(sw.num_windows), sw.windows.sizes)
+    for slot in range(len(style.PALETTE)):  # one entity per colour: the dashes carry no colour each
+        rows = np.nonzero(sw.colours == slot)[0]
+        if not len(rows):
+            continue
+        path = f"{root}/mean/c{slot}"
+        static_style(rec, path, rr.LineStrips2D, style.KIND["mean"], tuple(style.ped_colors(np.array([slot]), "mean")[0]))
+        count = np.bincount(window_of[rows], minlength=sw.num_windows)
+        win = np.nonzero(count)[0]
+        send(rec, path, window_times(sw, T_OBS, win), count[win] * per,
+             rr.LineStrips2D.columns(strips=strips(dashes(quantized(run.mean[rows], LINE_GRID)), 2)))
 
 
 def collision_steps(sw: SceneWindows, run: ModelRun, chunk: int = 256) -> np.ndarray:
@@ -1063,7 +1151,8 @@ def summary_markdown(sw: SceneWindows, runs: list[ModelRun], settings: Settings,
              f"**data** `{data_name(sw)}` (sha256 `{data_sha256[:16]}...`), **avgcn** {avgcn.__version__}.  \n"
              f"**Drawn**: cones {settings.cones}, samples for {settings.samples_for}, attention values "
              f"{'relative to uniform (w x N)' if settings.relative else 'as weights w'}.",
-             f"**Photo**: {settings.photo_note}"]
+             f"**Photo**: {settings.photo_note}",
+             f"**Influence**: {settings.influence_note}. {INFLUENCE_VS_ATTENTION}"]
     if settings.photo is not None:
         parts.append(f"_{CREDIT}_")
     parts.append("## Models")
@@ -1294,16 +1383,19 @@ def log_everything(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRu
             proxy = run.info.get("gaze_source") == "proxy"
             if targets is None and proxy:
                 targets = proxy_targets(sw)
-            log_attention(rec, sw, run, settings, frame, targets if proxy else None)
+            taken = log_attention(rec, sw, run, settings, frame, targets if proxy else None)
             log_attention_panel(rec, sw, run, settings, influence.get(run.label))
         else:
+            taken = None
             log_labels(rec, sw, run, frame)
+        if run.label in influence:
+            log_influence(rec, sw, run, settings, frame, influence[run.label], taken)
     log_metrics(rec, sw, runs, settings.samples)
     log_status(rec, sw, loaded=True)
 
 
 def write_recording(out: Path | None, sw: SceneWindows, runs: list[ModelRun], settings: Settings,
-                    connect: str | None = None) -> dict:
+                    connect: str | None = None, influence: dict[str, dict] | None = None) -> dict:
     """Write the recording to ``out`` (via a temporary file, renamed at the end) and/or stream it to
     the viewer at ``connect``; returns {'path', 'bytes', 'seconds', 'recording_id'}."""
     if len({r.label for r in runs}) != len(runs):
@@ -1326,7 +1418,7 @@ def write_recording(out: Path | None, sw: SceneWindows, runs: list[ModelRun], se
     try:
         rec.set_sinks(*sinks, default_blueprint=build_blueprint(
             sw, [r.label for r in runs], [r.label for r in runs if r.adjacency is not None]))
-        log_everything(rec, sw, runs, settings)
+        log_everything(rec, sw, runs, settings, influence)
         rec.flush()
         rec.disconnect()  # writes the footer
         size = 0

@@ -25,9 +25,8 @@ from viz.options import DEFAULT_RULE, DEFAULT_WINDOWS, VizError, parse_window_li
 class SceneWindows:
     """The windows of one scene's test split that a recording shows, in recording order.
 
-    Window ``k`` occupies the steps ``frame_start[k] .. frame_start[k] + steps[k] - 1`` of the
-    ``frame`` timeline: its 20 frames, then (in crowded windows) extra steps that hold the last
-    frame until every pedestrian has been the focal one of the attention circles.
+    Window ``k`` occupies the steps ``frame_start[k] .. frame_start[k] + 19`` of the ``frame``
+    timeline: its 20 frames.
     """
 
     scene: str
@@ -44,9 +43,8 @@ class SceneWindows:
 
     @property
     def steps(self) -> np.ndarray:
-        """(W,) steps per window: 20, or more in crowded windows so that from t_obs on each pedestrian is
-        the focal one of the attention circles for one step."""
-        return np.maximum(SEQ_LEN, OBS_LEN - 1 + self.windows.sizes)
+        """(W,) steps per window: its 20 frames."""
+        return np.full(self.num_windows, SEQ_LEN, np.int64)
 
     @property
     def frame_start(self) -> np.ndarray:

@@ -87,6 +87,7 @@ COLLISION_RGB = (230, 0, 0)
 HALO_RADIUS = 30.0
 SHOWN_WEIGHT = 0.005  # weights below this (outside the visual field) get no halo and no value
 TOP_LABELS = 4  # neighbours labelled in the scene (largest weight used); the panel lists more
+INFLUENCE_LABELS = 3  # neighbours whose measured influence is labelled in the scene ("\u03940.12 m")
 PANEL_ROWS = 6  # neighbours listed in the attention panel (largest network weight first)
 STAR_RADIUS = 0.28  # m: outer radius of a proxy-gaze star
 STATIONARY_RING = 0.5  # m: radius of the all-round field of a standing pedestrian
