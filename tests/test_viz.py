@@ -200,7 +200,7 @@ def test_strip_shapes(rrd, windows):
         per_window[w] = per_window.get(w, 0) + len(row)
     assert per_window == {w: windows.sizes[w] * NUM_SAMPLES for w in shown}
     pts = np.array([p for row in samples.column("LineStrips2D:strips").to_pylist() for s in row for p in s])
-    np.testing.assert_allclose(pts / SAMPLE_GRID, np.round(pts / SAMPLE_GRID), atol=1e-3)  # on the 1/32 m grid
+    np.testing.assert_allclose(pts / SAMPLE_GRID, np.round(pts / SAMPLE_GRID), atol=1e-3)  # on the 1/16 m grid
     observed_pts = np.array(observed.column("LineStrips2D:strips").to_pylist()[0])
     np.testing.assert_allclose(observed_pts, windows.obs[windows.window_slice(3)], atol=1e-6)
 

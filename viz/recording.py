@@ -73,9 +73,9 @@ PANEL = "/panel"  # the attention panels (one 2D view per model with attention)
 STEP_NOTES = "/notes/step"
 STATUS = "/notes/status"
 WIN_LOSS = "/notes/win_loss"
-SAMPLE_GRID = 1.0 / 32  # m: the grid the drawn samples are rounded to (3 cm)
+SAMPLE_GRID = 1.0 / 16  # m: the grid the drawn samples are rounded to (6 cm: the pale fan only)
 HALO_STEP = 0.5  # UI points: halo radii are rounded to this (the file compresses them; invisible on screen)
-LINE_GRID = 1.0 / 256  # m: the grid the walking dots, best samples and means are rounded to (4 mm)
+LINE_GRID = 1.0 / 256  # m: the grid the walking dots, best samples and means are rounded to (4 mm; invisible)
 SAMPLE_STEPS = np.arange(1, PRED_LEN, 2)  # the predicted steps the pale fan passes through (2, 4, ..., 12)
 T_OBS = OBS_LEN - 1  # step at which the model's inputs and outputs appear
 REAL_TIME_FPS = 1.0 / DT  # steps per second of the frame timeline at real time (2.5)
@@ -651,11 +651,11 @@ def panel_root(label: str) -> str:
     return f"{PANEL}/{rr.escape_entity_path_part(label)}"
 
 
-PANEL_BAR = 5.0  # panel units of a weight of 1
-PANEL_X0 = 1.6  # where the bars start
-PANEL_VALUES = 8.9  # centre of the values column
-PANEL_INFLUENCE = 11.4  # centre of the influence column
-PANEL_WIDTH = 12.6
+PANEL_BAR = 9.0  # panel units of a weight of 1 (1 unit is about 20 screen pixels in the default layout)
+PANEL_X0 = 2.0  # where the bars start
+PANEL_VALUES = 14.6  # centre of the values column
+PANEL_INFLUENCE = 19.6  # centre of the influence column
+PANEL_WIDTH = 22.0
 
 
 def panel_rows(used: np.ndarray, network: np.ndarray | None, me: int) -> list[int]:
@@ -687,7 +687,7 @@ def log_attention_panel(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun
         title = (f"FOCAL {ped_name(ids[me])} of {n} - self {u[me]:.2f}" +
                  (f" (network {net[me]:.2f})" if net is not None else "") + f" - 1/N = {1 / n:.2f}")
         row_text = [title, "used / network" + (" | influence" if influence is not None else "")]
-        row_spot = [(PANEL_WIDTH / 2, 0.0), (PANEL_VALUES + (1.2 if influence is not None else 0.0), 0.75)]
+        row_spot = [(PANEL_WIDTH / 2, 0.0), (PANEL_VALUES + (2.5 if influence is not None else 0.0), 0.8)]
         if n == 1:
             row_text.append("alone in the window")
             row_spot.append((PANEL_WIDTH / 2, 1.6))
@@ -697,7 +697,7 @@ def log_attention_panel(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun
         for r, j in enumerate(listed):
             y = 1.6 + r
             row_text += [ped_name(ids[j]), f"{u[j]:.2f} / {net[j]:.2f}" if net is not None else f"{u[j]:.2f}"]
-            row_spot += [(0.6, y), (PANEL_VALUES, y)]
+            row_spot += [(0.8, y), (PANEL_VALUES, y)]
             if influence is not None:
                 row_text.append(influence_text(influence[w], me, j))
                 row_spot.append((PANEL_INFLUENCE, y))
@@ -707,7 +707,7 @@ def log_attention_panel(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun
         more = n - 1 - len(listed)
         if more > 0:
             row_text.append(f"+ {more} more")
-            row_spot.append((0.9, 1.6 + len(listed)))
+            row_spot.append((1.2, 1.6 + len(listed)))
         texts += row_text
         spots += row_spot
         counts.append(len(row_text))
@@ -955,32 +955,38 @@ def log_metrics(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRun],
 # ----------------------------------------------------------------------------- legend
 
 
-LEGEND_ROWS = 6  # entries per column
-LEGEND_COLUMN = 7.4  # legend units per column
-LEGEND_CHAR = 0.16  # legend units per label character (centred labels are placed right of their drawing)
+LEGEND_ROW = 1.2  # legend units per entry (1 unit is about 20 screen pixels in the default layout)
+LEGEND_COLUMN = 12.0  # legend units per column
+LEGEND_CHAR = 0.36  # legend units per label character (centred labels are placed right of their drawing)
+
+
+def legend_shape(models: int) -> tuple[int, int]:
+    """(columns, rows) of each legend: 3 columns under a lone view, 2 under each of several."""
+    columns = 3 if models == 1 else 2
+    return columns, 18 // columns
 
 
 def legend_entries(run: ModelRun, settings: Settings, influence: bool) -> list[tuple[str, str]]:
     """(drawing, text) of every kind a model's view shows, derived from what its run carries."""
     k = settings.samples
     out = [("observed", "observed track (8 steps)"), ("ground_truth", "ground truth (12 steps, dots)"),
-           ("samples", f"{k} samples (pale; every 2nd step)"), ("best", "best sample (lowest ADE; index in panel)")]
+           ("samples", f"{k} samples (pale, every 2nd step)"), ("best", "best sample (lowest ADE)")]
     if run.mean is not None:
         out.append(("mean", "mean prediction (dashed)"))
-    out += [("pedestrian", "pedestrian now (id before t_obs)"), ("velocity", "velocity at t_obs (1 s)"),
-            ("collision", "sample collides (< 0.2 m)")]
+    out += [("pedestrian", "pedestrian now"), ("velocity", "velocity at t_obs (1 s)"),
+            ("collision", "collision (< 0.2 m)")]
     if run.adjacency is not None or influence:
-        out.append(("ghost", "position at t_obs (computed there)"))
+        out.append(("ghost", "position at t_obs"))
     if run.adjacency is not None:
-        out += [("halo", "attention used: halo area = weight"), ("focal", "FOCAL pedestrian (ring)")]
+        out += [("halo", "attention: halo area = weight"), ("focal", "FOCAL pedestrian")]
         if run.network is not None:
-            out.append(("network", "network weight (before field)"))
+            out.append(("network", "network (before field)"))
         if run.info.get("gaze_source") == "proxy":
-            out.append(("proxy", "PROXY gaze point (not human)"))
+            out.append(("proxy", "PROXY gaze (not human)"))
     if run.field_angle is not None and settings.cones != "none":
-        out.append(("field", f"visual field ({run.field_angle:g} deg, angle only)"))
+        out.append(("field", f"visual field {run.field_angle:g} deg"))
     if influence:
-        out += [("influence", "influence: ring radius = change (m)"), ("alone", "focal prediction alone")]
+        out += [("influence", "influence: ring radius (m)"), ("alone", "focal's samples alone")]
     return out
 
 
@@ -989,6 +995,7 @@ def log_legend(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRun], 
     """Per model, a static legend (its own small 2D view under the model's scene view): the palette ("colour =
     pedestrian") and a drawing of every kind that view shows beside its name."""
     influence = influence or set()
+    _, per_column = legend_shape(len(runs))
     for run in runs:
         root = f"{LEGEND}/{rr.escape_entity_path_part(run.label)}"
         entries = legend_entries(run, settings, run.label in influence)
@@ -999,7 +1006,7 @@ def log_legend(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRun], 
 
         lines, line_colors, line_radii, points, point_colors, point_radii, rings = [], [], [], [], [], [], []
         for i, (what, _) in enumerate(entries):
-            x0, y = LEGEND_COLUMN * (i // LEGEND_ROWS), 0.9 * (1 + i % LEGEND_ROWS)
+            x0, y = LEGEND_COLUMN * (i // per_column), LEGEND_ROW * (1 + i % per_column)
             x = np.linspace(x0, x0 + 1.4, 7)
 
             def add(c, r, pts=None):
@@ -1038,7 +1045,7 @@ def log_legend(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRun], 
             elif what == "field":
                 add(style.FIELD_RGB + (255,), 1.0, np.array([[x0 + 1.4, y - 0.35], [x0, y], [x0 + 1.4, y + 0.35]]))
         # the palette: colour = pedestrian
-        swatches = [(0.4 + 0.55 * c, 0.0) for c in range(len(style.PALETTE))]
+        swatches = [(0.4 + 0.7 * c, 0.0) for c in range(len(style.PALETTE))]
         points += swatches
         point_colors += [tuple(int(v) for v in style.PALETTE[c]) + (255,) for c in range(len(style.PALETTE))]
         point_radii += [5.0] * len(style.PALETTE)
@@ -1050,12 +1057,11 @@ def log_legend(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRun], 
             rec.log(f"{root}/rings", rr.Ellipses2D(centers=[c for c, _ in rings], half_sizes=[[0.3, 0.3]] * len(rings),
                                                    colors=[c for _, c in rings], line_radii=style.ui(2.0)), static=True)
         texts = [t for _, t in entries]
-        centres = [[LEGEND_COLUMN * (i // LEGEND_ROWS) + 1.7 + LEGEND_CHAR * len(t) / 2, 0.9 * (1 + i % LEGEND_ROWS)]
+        centres = [[LEGEND_COLUMN * (i // per_column) + 1.7 + LEGEND_CHAR * len(t) / 2, LEGEND_ROW * (1 + i % per_column)]
                    for i, t in enumerate(texts)]
-        title = f"{run.label}: colour = pedestrian (one per pedestrian of the window; repeats only beyond " \
-                f"{len(style.PALETTE)}, far apart)"
+        title = f"{run.label}: colour = pedestrian (a window's own)"
         texts.append(title)
-        centres.append([0.4 + 0.55 * len(style.PALETTE) + LEGEND_CHAR * len(title) / 2, 0.0])
+        centres.append([0.2 + 0.7 * len(style.PALETTE) + LEGEND_CHAR * len(title) / 2, 0.0])
         rec.log(f"{root}/text", rr.Points2D(centres, labels=texts, radii=0.01, colors=[style.TEXT_RGB],
                                             show_labels=True), static=True)
 
@@ -1258,12 +1264,13 @@ def scene_view(label: str, labels: list[str]) -> rrb.Spatial2DView:
                              background=style.BACKGROUND, visual_bounds=view_bounds())
 
 
-def legend_view(label: str) -> rrb.Spatial2DView:
+def legend_view(label: str, models: int) -> rrb.Spatial2DView:
     """A model's legend (under its scene view)."""
+    columns, rows = legend_shape(models)
     return rrb.Spatial2DView(origin=f"{LEGEND}/{rr.escape_entity_path_part(label)}", name=f"{label}: legend",
                              background=style.BACKGROUND,
-                             visual_bounds=rrb.VisualBounds2D(x_range=[-0.3, 3 * LEGEND_COLUMN - 0.3],
-                                                              y_range=[-0.5, 0.9 * (LEGEND_ROWS + 0.6)]))
+                             visual_bounds=rrb.VisualBounds2D(x_range=[-0.3, columns * LEGEND_COLUMN - 0.3],
+                                                              y_range=[-0.6, LEGEND_ROW * (rows + 0.6)]))
 
 
 def panel_view(label: str) -> rrb.Spatial2DView:
@@ -1285,7 +1292,8 @@ def build_blueprint(sw: SceneWindows, labels: list[str], attention: list[str] | 
     table, the step, each attention panel, the window and its scores, the ADE/FDE plots (and their
     difference) and the notes. Playback at real time (2.5 steps per second)."""
     attention = attention or []
-    columns = [rrb.Vertical(scene_view(label, labels), legend_view(label), row_shares=[5, 1.5]) for label in labels]
+    columns = [rrb.Vertical(scene_view(label, labels), legend_view(label, len(labels)),
+                            row_shares=[5, 1.5] if len(labels) == 1 else [4, 1.7]) for label in labels]
     panels, shares = [rrb.TextDocumentView(origin=STATUS, name="recording")], [0.35]
     if len(labels) > 1:
         panels.append(rrb.TextDocumentView(origin=WIN_LOSS, name="win/loss"))
