@@ -97,6 +97,16 @@ PLAUSIBLE_P90_SPEED = (0.8, 4.0)  # m/s: 90th percentile (the walkers)
 PLAUSIBILITY_MIN_STEPS = 50  # fewer measured steps: the speeds are not judged (said so)
 REGULAR_FRAME_SHARE = 0.95  # at least this share of frame-id steps are multiples of the most common one
 
+# Valid ranges (inclusive; None: unbounded) of the training settings: the CLI flags (--epochs, --field-angle,
+# ...) and `avgcn sweep train --set KEY=...` both check these, before any training starts.
+SETTING_RANGES: dict[str, tuple[float | None, float | None]] = {
+    "epochs": (1, None), "lr": (0.0, None), "batch_size": (1, None), "alpha": (0.0, None), "beta": (0.0, None),
+    "field_angle": (0.0, 360.0), "variety_k": (1, None), "patience": (0, None), "val_samples": (1, None),
+    "max_batches": (1, None),
+}
+MAX_SAMPLES = 2000  # --samples (and --kde-samples) above this are refused with the memory they would need
+LARGEST_WINDOW = 57  # pedestrians in the release's largest window (univ); sizes the memory figure of --samples
+
 # Counterfactual influence (avgcn/influence.py, `avgcn explain`; docs/model.md)
 INFLUENCE_BANDS = (1.0, 2.0, 4.0)  # m: distance bands at t_obs (0-1, 1-2, 2-4, > 4 m)
 RELIANCE_THRESHOLD = 0.1  # m: a pedestrian "relies" on its neighbours when removing them all moves it more
