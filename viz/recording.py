@@ -261,7 +261,8 @@ def log_framing(rec: rr.RecordingStream, sw: SceneWindows, frame: Framing) -> No
     lines = [[(x, lo[1]), (x, hi[1])] for x in np.arange(lo[0], hi[0] + 1)] + \
         [[(lo[0], y), (hi[0], y)] for y in np.arange(lo[1], hi[1] + 1)]
     rec.log(f"{WORLD}/grid", rr.LineStrips2D(strips(np.array(lines), 2), class_ids=style.GRID.id, colors=[style.GRID_RGB],
-                                             radii=style.ui(style.GRID.radius), draw_order=style.GRID.order),
+                                             radii=style.ui(style.GRID.radius), draw_order=style.GRID.order,
+                                             show_labels=False),
             static=True)
     # scale bar in view coordinates, bottom left: 1 m long at the window's zoom
     x0, y0 = -VIEW[0] / 2 + 0.4, VIEW[1] / 2 - 0.35

@@ -108,11 +108,22 @@ def screenshot_recording(rrd: Path, png: Path, frame: int | None = None, timelin
     with headless_viewer(size) as (client, _):
         show(client, rrd, frame, timeline)
         reports = view_reports(client)
-        data = client.take_screenshot()
+        data = take_screenshot(client)
     png = Path(png)
     png.parent.mkdir(parents=True, exist_ok=True)
     png.write_bytes(data)
     return reports
+
+
+def take_screenshot(client, tries: int = 3) -> bytes:
+    """The viewer's screenshot, asked again when a busy machine lets the request's deadline pass."""
+    for attempt in range(tries):
+        try:
+            return client.take_screenshot()
+        except TimeoutError:
+            if attempt == tries - 1:
+                raise ViewerUnavailable("the headless viewer did not answer the screenshot request in time") from None
+    raise AssertionError("unreachable")
 
 
 def busiest_frame(rrd: Path) -> int:
