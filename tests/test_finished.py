@@ -174,3 +174,9 @@ def test_explain_refuses_an_unfinished_checkpoint(data_dir, tmp_path):
     result = runner.invoke(app, ["explain", "-m", "avgcn", "-s", "zara1", "--data", str(data_dir), "--checkpoint", str(path)])
     assert result.exit_code == 1 and "Traceback" not in result.output
     assert result.stderr.strip().splitlines()[-1].startswith("error: ") and "--allow-unfinished" in result.stderr
+
+
+def test_fold_resume_says_where_each_file_continues(tmp_path):
+    path = _copy(tmp_path, 13, last_epoch=13)  # run/zara1-gcn.pt and its .last at epoch 13
+    lines = train.check_fold_outputs("zara1", path.parent, ("gcn",), resume=True, force=False)
+    assert lines == [f"zara1-gcn.pt: resuming from epoch 13 ({last_path(path)}); the next epoch is 14"]
