@@ -524,7 +524,7 @@ def log_attention(rec: rr.RecordingStream, sw: SceneWindows, run: ModelRun, sett
                   targets: list[np.ndarray] | None) -> list[np.ndarray]:
     """The focal pedestrian's attention from t_obs, drawn where it was computed (everyone's t_obs position).
 
-    ``halo`` / ``network``: a translucent disc on each neighbour's t_obs marker, area proportional to the
+    ``halo`` / ``network``: a disc under each neighbour's t_obs marker, area proportional to the
     weight the model used (after the visual field) / the attention network's (before it); ``labels``: the
     TOP_LABELS largest used weights ("89 · 0.33") and the focal one ("FOCAL 89 · self 0.20", or "no neighbour
     in the visual field"), placed so that none overlaps; ``focal``: a magenta ring and ``focal_id``;
@@ -1181,7 +1181,7 @@ def summary_markdown(sw: SceneWindows, runs: list[ModelRun], settings: Settings,
         "sample (lowest ADE, the one best-of-K scores; its index is in the panel and on hover); dashed line = mean "
         "prediction (z = mu_z). From t_obs one pedestrian per step is FOCAL (magenta ring; each in turn unless "
         "--focal). Attention is drawn WHERE IT WAS COMPUTED: at every pedestrian's position at t_obs (pale marker), "
-        "a red translucent halo whose AREA is the weight the focal pedestrian gives that neighbour (after the "
+        "a red halo whose AREA is the weight the focal pedestrian gives that neighbour (after the "
         "visual field), a pale halo underneath for the attention network's own weight (before the field); the "
         f"{style.TOP_LABELS} largest weights are labelled `id . weight`; the panel lists the neighbours by the "
         "network's weight with both bars and the 1/N line, and says when no neighbour is in the visual field. "

@@ -71,9 +71,9 @@ BAR = Kind(32, "bar", 0.0, 0.0, 5.0)
 PHOTO_ORDER = -10.0
 
 ATTENTION_RGB = (205, 20, 20)
-ATTENTION_HALO = (205, 20, 20, 95)  # translucent: the pedestrian's own marker shows through
+ATTENTION_HALO = (232, 90, 90, 255)  # opaque (the viewer darkens translucent points): under the t_obs marker
 NETWORK_RGB = (250, 170, 150)
-NETWORK_HALO = (240, 150, 130, 100)
+NETWORK_HALO = (250, 205, 190, 255)
 INFLUENCE_RGB = (20, 20, 20)
 ALONE_RGB = (120, 120, 120)
 FOCAL_RGB = (220, 0, 150)
