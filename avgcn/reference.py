@@ -50,3 +50,8 @@ TPP_OFFICIAL: dict[str, dict[str, tuple[float, float]]] = {
                  "zara2": (0.268, 0.439), "average": (0.595, 0.946)},
 }
 TPP_OFFICIAL_WINDOWS = {"eth": 364, "hotel": 1197, "univ": 24334, "zara1": 2356, "zara2": 5910}
+# Trajectron++'s paper (Salzmann et al., ECCV 2020, ETH/UCY table, best-of-20, its own windows)
+TPP_PAPER: dict[str, tuple[float, float]] = {
+    "eth": (0.39, 0.83), "hotel": (0.12, 0.21), "univ": (0.20, 0.44), "zara1": (0.15, 0.33), "zara2": (0.11, 0.25),
+    "average": (0.19, 0.41),
+}

@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
 # Regenerate the committed results/ tables from the committed checkpoints.
-#   bash scripts/make_results.sh DATA_DIR SGAN_DIR [STGCNN_DIR]   (STGCNN_DIR default: SGAN_DIR/social-stgcnn)
+#   bash scripts/make_results.sh DATA_DIR SGAN_DIR [STGCNN_DIR [TPP_DIR]]   (defaults: SGAN_DIR/social-stgcnn,
+#   SGAN_DIR/trajectron-pp)
 #   ONLY="table2_3 table1" bash scripts/make_results.sh ...       (only those results, by file name)
 set -euo pipefail
 data=${1:?usage: make_results.sh DATA_DIR SGAN_DIR [STGCNN_DIR]}
 sgan=${2:?usage: make_results.sh DATA_DIR SGAN_DIR [STGCNN_DIR]}
 stgcnn=${3:-$sgan/social-stgcnn}
+tpp=${4:-$sgan/trajectron-pp}
 mkdir -p results
 want() {  # want NAME: whether to make results/NAME (all unless $ONLY names some)
   [[ -z "${ONLY:-}" || " $ONLY " == *" $1 "* ]]
@@ -34,9 +36,16 @@ run table2_3_canonical avgcn eval --model avgcn --variant avgcn --scene all --sa
 run comparison avgcn eval --model cv,sgan,avgcn --sgan-dir "$sgan" --scene all --samples 20 --seed 0 --data "$data"
 # the fair table: every released model and ours on the same windows, both best-of-20 protocols, the
 # deterministic prediction, miss rate, collisions, KDE-NLL (docs/fair_comparison.md)
-TABLE_PROTOCOL=both run fair_comparison avgcn eval --model cv,sgan,stgcnn,avgcn --scene all --protocol both \
-  --metrics all --sgan-dir "$sgan" --stgcnn-dir "$stgcnn" --data "$data"
+# (Trajectron++ twice: leak-free, and as trained, which uses 2 future positions)
+TABLE_PROTOCOL=both run fair_comparison avgcn eval --model cv,sgan,stgcnn,tpp,tpp:gradient,avgcn --scene all \
+  --protocol both --metrics all --sgan-dir "$sgan" --stgcnn-dir "$stgcnn" --tpp-dir "$tpp" --data "$data"
 if want stgcnn_reproduction; then python scripts/reproduce_stgcnn.py --stgcnn-dir "$stgcnn" --data "$data"; fi
+# Trajectron++ on its own protocol, both derivative modes (univ: 2 seeds, about 8 min a run on 2 shared cores)
+if want tpp_reproduction; then
+  python scripts/reproduce_tpp.py --tpp-dir "$tpp" --data "$data" --scene-seeds univ=2
+fi
+# the leak's worked example and its share of the published advantage (reads tpp_reproduction and fair_comparison)
+if want tpp_leak; then python scripts/tpp_leak.py --tpp-dir "$tpp" --data "$data"; fi
 if want table1; then python scripts/table1.py --data "$data"; fi
 if want field_angle_sweep; then python scripts/sweep_field_angle.py --data "$data"; fi
 avgcn results render  # the figures of README.md and docs/*.md from the results just written

@@ -313,3 +313,36 @@ def test_compare_draws_both_derivative_modes_beside_avgcn(data_dir, tmp_path):
     for model in ("avgcn", "tpp", "tpp-gradient"):
         assert f"/metrics/ade/{model}/best_of_20" in paths, model
         assert rows(out, f"/scene/world/{model}/best").column("window").to_pylist() == [0, 1]
+
+
+@needs_weights
+def test_reproduce_script_writes_its_table(data_dir, tmp_path):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("reproduce_tpp", Path(__file__).parents[1] / "scripts" / "reproduce_tpp.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = tmp_path / "rep"
+    assert mod.main(["--tpp-dir", str(TPP_DIR), "--data", str(data_dir), "--scenes", "eth", "--seeds", "1",
+                     "--modes", "gradient", "--out", str(out)]) == 0
+    doc = json.loads(out.with_suffix(".json").read_text())
+    assert set(doc["results"]) == {"gradient"} and doc["all_pass"]
+    assert doc["results"]["gradient"]["eth"]["windows"] == 364
+    assert "| eth | 1 |" in out.with_suffix(".md").read_text()
+
+
+def test_leak_share_is_leak_over_advantage():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("tpp_leak", Path(__file__).parents[1] / "scripts" / "tpp_leak.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    fig = lambda a, f: {"ade": a, "fde": f}  # noqa: E731
+    rep = {"average": {"gradient": fig(0.2, 0.4), "backward": fig(0.6, 0.9)}}
+    row = lambda a: {"average": {"per_window": fig(a, 2 * a), "per_pedestrian": fig(a / 2, a)}}  # noqa: E731
+    fair = {"results": {"avgcn": row(0.4), "tpp": row(0.8), "tpp-gradient (uses 2 future positions)": row(0.3)}}
+    out = mod.shares(rep, fair)
+    assert out["per_window"]["leak_share"]["ade"] == pytest.approx((0.8 - 0.3) / (0.4 - 0.3))
+    assert out["trajectron_protocol"]["leak"]["ade"] == pytest.approx(0.4)
+    with pytest.raises(SystemExit, match="no 'tpp-gradient' row"):
+        mod.shares(rep, {"results": {"avgcn": row(0.4)}})
