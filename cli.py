@@ -845,6 +845,7 @@ def explain_cmd(
         help="AVGCN checkpoint (file or folder) instead of the package's.", show_default=False)] = None,
     sgan_dir: SganDirOpt = None,
     stgcnn_dir: StgcnnDirOpt = None,
+    tpp_dir: TppDirOpt = None,
     fmt: Annotated[Format, typer.Option(
         "--format", help="table: text table; json: one JSON document on stdout (results/<model>/<scene>).")] = Format.table,
     threads: ThreadsOpt = 1,
@@ -866,7 +867,8 @@ def explain_cmd(
     if not models:
         raise ModelError("no model given; e.g. --model avgcn")
 
-    specs = model_specs(models, {"checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir})
+    specs = model_specs(models, {"checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir,
+                                 "tpp_dir": tpp_dir})
     scenes = report.parse_scenes(scene)
     doc = run_explain(specs, scenes, resolve_data_dir(data), samples, seed, shapley,
                       progress=lambda line: typer.echo(line, err=True))
