@@ -39,6 +39,9 @@ run comparison avgcn eval --model cv,sgan,avgcn --sgan-dir "$sgan" --scene all -
 # (Trajectron++ twice: leak-free, and as trained, which uses 2 future positions)
 TABLE_PROTOCOL=both run fair_comparison avgcn eval --model cv,sgan,stgcnn,tpp,tpp:gradient,avgcn --scene all \
   --protocol both --metrics all --sgan-dir "$sgan" --stgcnn-dir "$stgcnn" --tpp-dir "$tpp" --data "$data"
+# counterfactual influence: each neighbour deleted, and all of them, paired by noise draw (docs/model.md)
+run influence avgcn explain --model cv,sgan,stgcnn,avgcn:gcn,avgcn:agcn,avgcn:vgcn,avgcn --scene all \
+  --samples 20 --seed 0 --sgan-dir "$sgan" --stgcnn-dir "$stgcnn" --data "$data"
 if want stgcnn_reproduction; then python scripts/reproduce_stgcnn.py --stgcnn-dir "$stgcnn" --data "$data"; fi
 # Trajectron++ on its own protocol, both derivative modes (univ: 2 seeds, about 8 min a run on 2 shared cores)
 if want tpp_reproduction; then
