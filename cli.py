@@ -290,6 +290,35 @@ def data_use(
     typer.echo("\n".join(f"kept {line} in {path}" for line in lines))
 
 
+@data_app.command("add")
+@user_errors
+def data_add(
+    name: Annotated[str, typer.Argument(help="The scene's name, for --scene NAME in every command.", show_default=False)],
+    folder: Annotated[Path, typer.Argument(
+        metavar="DIR", show_default=False, help="Folder with test/ (and, to train, train/ and val/) of .txt files "
+        "(Social-GAN format: frame pedestrian x y, metres) or .csv files (header frame,pedestrian,x,y).")],
+    homography: Annotated[Optional[Path], typer.Option(
+        show_default=False, help="3x3 pixel -> metre homography (text, row by row) for .csv files in pixels.")] = None,
+    fps: Annotated[Optional[float], typer.Option(
+        show_default=False, help="Frame ids per second (default: consecutive frames are 0.4 s apart); faster "
+        "tracks are subsampled to 2.5 Hz.")] = None,
+    replace: Annotated[bool, typer.Option("--replace", help="Overwrite your scene of that name.")] = False,
+    force_data: ForceDataOpt = False,
+) -> None:
+    """Check and register your own tracks as a scene (docs/usage.md, 'Your own data').
+
+    Every file is checked on the way in (numbers, no pedestrian twice in a frame, a regular frame step,
+    walking speeds in metres at 2.5 Hz: pixels or another frame rate are refused) and stored, converted
+    to the Social-GAN format, beside the user config. Then eval, export, viz scene and explain take
+    --scene NAME, with a fold's model chosen explicitly (-o fold=zara1, or --checkpoint FILE for AVGCN).
+    """
+    from avgcn.userscenes import add_scene, user_scenes_dir
+
+    for s in add_scene(name, folder, homography, fps, replace):
+        typer.echo(f"{name}/{s.split}: {s.files} file(s), {s.windows} windows, {s.pedestrians} pedestrians")
+    typer.echo(f"added scene {name} ({user_scenes_dir() / name}); e.g. avgcn eval --model cv,avgcn -o fold=zara1 --scene {name}")
+
+
 @data_app.command("clear-cache", help=f"""Delete the cached window arrays.
 
     The cache lies in ${CACHE_ENV} or the per-user cache; it is rebuilt from the text files on
@@ -821,12 +850,14 @@ def eval_cmd(
                                              list(range(seed, seed + seeds)), report.parse_seeds(train_seeds),
                                              progress=True)
         _warn_if_not_release(data, scenes)
+        result = report.labelled(result, protocol.value)  # the JSON's top-level figures are the table's protocol
         typer.echo(report.to_json(result) if fmt is Format.json else report.train_seeds_table(result, protocol.value))
         return
     result = report.run_eval(specs, scenes, resolve_data_dir(data), samples,
                              list(range(seed, seed + seeds)), progress=True, metrics=chosen,
                              kde_samples=kde_samples)
     _warn_if_not_release(data, scenes)
+    result = report.labelled(result, protocol.value)  # the JSON's top-level figures are the table's protocol
     typer.echo(report.to_json(result) if fmt is Format.json else report.eval_table(result, protocol.value))
 
 
@@ -841,6 +872,9 @@ def explain_cmd(
     shapley: Annotated[int, typer.Option(
         min=0, help=f"Also Shapley values over the neighbours by this many Monte-Carlo permutations per focal "
         f"pedestrian, for windows of at most {SHAPLEY_MAX_PEDS} pedestrians (0: none).")] = 0,
+    max_rows: Annotated[Optional[int], typer.Option(
+        min=1, show_default=False, help="Explain every s-th window of a scene, s the smallest stride that keeps its "
+        "copies (n^2 pedestrian rows a window of n) within this many (default: every window; univ has 723,596).")] = None,
     checkpoint: Annotated[Optional[Path], typer.Option(
         help="AVGCN checkpoint (file or folder) instead of the package's.", show_default=False)] = None,
     sgan_dir: SganDirOpt = None,
@@ -849,6 +883,9 @@ def explain_cmd(
     fmt: Annotated[Format, typer.Option(
         "--format", help="table: text table; json: one JSON document on stdout (results/<model>/<scene>).")] = Format.table,
     threads: ThreadsOpt = 1,
+    opt: Annotated[Optional[list[str]], typer.Option(
+        "--opt", "-o", show_default=False, help="Model option KEY=VALUE, to the models that take KEY (as in `avgcn "
+        "eval -o`: a plug-in's options, fold=FOLD for your own scene).")] = None,
 ) -> None:
     """Which neighbours the predictions depend on: each neighbour deleted in turn, and all of them.
 
@@ -868,9 +905,9 @@ def explain_cmd(
         raise ModelError("no model given; e.g. --model avgcn")
 
     specs = model_specs(models, {"checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir,
-                                 "tpp_dir": tpp_dir})
+                                 "tpp_dir": tpp_dir, **report.parse_options(opt or [])})
     scenes = report.parse_scenes(scene)
-    doc = run_explain(specs, scenes, resolve_data_dir(data), samples, seed, shapley,
+    doc = run_explain(specs, scenes, resolve_data_dir(data), samples, seed, shapley, max_rows,
                       progress=lambda line: typer.echo(line, err=True))
     _warn_if_not_release(data, scenes)
     typer.echo(report.to_json(doc) if fmt is Format.json else explain_table(doc))

@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from avgcn.checkpoint import PACKAGE_CHECKPOINTS, CheckpointError, load_checkpoint, save_checkpoint
+from avgcn.checkpoint import (PACKAGE_CHECKPOINTS, CheckpointError, attention_name, attention_reference, load_checkpoint,
+                              portable_gaze, save_checkpoint)
 from avgcn.config import (ALPHA, ATTENTION_RECIPES, ATTENTION_VARIANTS, BETA, EVAL_BATCH_WINDOWS, FIELD_ANGLE_DEG,  # noqa: F401
                           NUM_SAMPLES, RECIPES, VARIANTS, describe_recipe)
 from avgcn.data import (Batch, Windows, check_holdout, holdout_splits, iter_batches, load_split, resolve_data_dir,
@@ -120,14 +121,32 @@ def training_finished(out: str | Path) -> bool:
     return done >= tc["epochs"] or stops_early(tc.get("patience", 0), done, ck["best"].get("epoch", 0))
 
 
+def beta0_config(scene: str, recipe: str) -> AttentionTrainConfig:
+    """Table 1's beta = 0 network of ``scene``: no gaze, no attention loss, the recipe's schedule."""
+    settings = {k: v for k, v in ATTENTION_RECIPES[recipe].items() if k != "sigma"}  # sigma: unused without the loss
+    return AttentionTrainConfig(scene, gaze="none", beta=0.0, **settings)
+
+
+def needs_training(path: str | Path, cfg: AttentionTrainConfig) -> bool:
+    """Missing, trained on another schedule than ``cfg``'s (epochs, learning rate, early stopping), or a
+    training interrupted before its end (its .last file says so; the best checkpoint is written on the way)."""
+    if not Path(path).exists():
+        return True
+    tc = torch.load(path, map_location="cpu", weights_only=True)["meta"]["train_config"]
+    if any(tc.get(k) != getattr(cfg, k) for k in ("epochs", "lr", "patience")):
+        return True
+    return last_path(path).exists() and not training_finished(path)
+
+
 def _implausible(*splits: Windows) -> dict:
     """``{"implausible_data": [lines]}`` when a split holds files used although implausible (--force-data), else {}."""
     lines = list(dict.fromkeys(line for w in splits for line in w.implausible))
     return {"implausible_data": lines} if lines else {}
 
 
-def _resume_state(out: Path, kind: str, resume: bool, cfg):
-    """The ``.last`` state of ``out`` to continue from, checked to be a training of ``cfg``."""
+def _resume_state(out: Path, kind: str, resume: bool, cfg, recorded: dict | None = None):
+    """The ``.last`` state of ``out`` to continue from, checked to be a training of ``cfg`` (as its
+    checkpoints record it: ``recorded``, default ``asdict(cfg)``)."""
     last = last_path(out)
     if not resume:
         return None
@@ -136,7 +155,7 @@ def _resume_state(out: Path, kind: str, resume: bool, cfg):
     state = load_checkpoint(last, kind)
     # a setting added after the file was written counts as its default (what the old code did)
     defaults = {f.name: f.default for f in fields(cfg) if f.default is not MISSING}
-    saved, now = {**defaults, **state["meta"].get("train_config", {})}, asdict(cfg)
+    saved, now = {**defaults, **state["meta"].get("train_config", {})}, recorded or asdict(cfg)
     changed = [k for k in now if k not in RESUMABLE_CHANGES and saved.get(k) != now[k]]
     if changed:
         diff = ", ".join(f"{k} {saved.get(k)!r} -> {now[k]!r}" for k in changed)
@@ -220,13 +239,15 @@ def train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: str | 
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     rng = np.random.default_rng(cfg.seed)
     start, best = 0, {"val_loss": float("inf")}
-    state = _resume_state(out, "attention", resume, cfg)
+    gaze_name = portable_gaze(cfg.gaze, data_dir)  # a gaze file by its portable name, never this machine's path
+    train_config = {**asdict(cfg), "gaze": gaze_name}
+    state = _resume_state(out, "attention", resume, cfg, train_config)
     if state is not None:
         net.load_state_dict(state["state_dict"])
         opt.load_state_dict(state["optimizer"])
         rng.bit_generator.state = state["rng"]
         start, best = state["meta"]["epoch"], state["best"]
-    meta_base = {"gaze_source": cfg.gaze, "beta": beta, "sigma": cfg.sigma, "train_config": asdict(cfg),
+    meta_base = {"gaze_source": gaze_name, "beta": beta, "sigma": cfg.sigma, "train_config": train_config,
                  "data_sha256": train.data_sha256, "val_sha256": val.data_sha256, **_implausible(train, val)}
     n_batches = math.ceil(train.num_windows / cfg.batch_size)
     if cfg.max_batches:
@@ -335,11 +356,15 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
         rng.bit_generator.state = state["rng"]
         gen.set_state(state["torch_rng"])
         start, best = state["meta"]["epoch"], state["best"]
-    meta_base = {"variant": cfg.variant, "train_config": asdict(cfg), "frame": model.cfg.frame,
+    # no path of this machine in the file: the attention network by fold, seed, sha256 and a portable name
+    train_config = {**asdict(cfg), "attention_checkpoint": attention_name(cfg.attention_checkpoint, out)
+                    if cfg.attention_checkpoint else ""}
+    meta_base = {"variant": cfg.variant, "train_config": train_config, "frame": model.cfg.frame,
                  "data_sha256": train.data_sha256,
                  "val_sha256": val.data_sha256,
                  "gaze_source": att_meta["gaze_source"] if att_meta else "n/a (no attention network)",
-                 "attention_meta": att_meta or {}, **_implausible(train, val)}
+                 "attention_meta": att_meta or {}, **_implausible(train, val),
+                 **({"attention": attention_reference(cfg.attention_checkpoint, out, att_meta)} if att_meta else {})}
     n_batches = math.ceil(train.num_windows / cfg.batch_size)
     if cfg.max_batches:
         n_batches = min(n_batches, cfg.max_batches)
