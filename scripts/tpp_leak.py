@@ -8,7 +8,8 @@
    and both errors.
 2. The share: from results/tpp_reproduction.json (Trajectron++'s protocol) and
    results/fair_comparison.json (this project's windows, both best-of-20 protocols), the
-   published advantage of Trajectron++ over AVGCN (AVGCN minus Trajectron++ as trained) and the
+   published advantage of Trajectron++ over AVGCN (AVGCN minus Trajectron++ as trained; on this
+   project's windows AVGCN's headline row, the recipe selected on validation data) and the
    part of it the leak accounts for ((leak-free minus as trained) / advantage).
 
 Writes ``OUT.md`` and ``OUT.json`` (default results/tpp_leak).
@@ -88,10 +89,11 @@ def shares(reproduction: dict, fair: dict) -> dict:
         "as_trained": rep["gradient"], "leak_free": rep["backward"]}
     res = fair["results"]
     leaky, clean = res[_label(res, "tpp-gradient")]["average"], res[_label(res, "tpp")]["average"]
+    avgcn = res["avgcn (canonical)" if "avgcn (canonical)" in res else _label(res, "avgcn")]["average"]  # the headline
     for key, what in (("per_window", "minimum per window (Social-GAN, the AVGCN paper)"),
                       ("per_pedestrian", "minimum per pedestrian (Trajectron++, Social-STGCNN)")):
         out[key] = {"what": f"this project's windows, {what} (results/fair_comparison.json, mean of the scenes)",
-                    "avgcn": {k: res["avgcn"]["average"][key][k] for k in ("ade", "fde")},
+                    "avgcn": {k: avgcn[key][k] for k in ("ade", "fde")},
                     "as_trained": {k: leaky[key][k] for k in ("ade", "fde")},
                     "leak_free": {k: clean[key][k] for k in ("ade", "fde")}}
     for row in out.values():
