@@ -55,3 +55,7 @@ TPP_PAPER: dict[str, tuple[float, float]] = {
     "eth": (0.39, 0.83), "hotel": (0.12, 0.21), "univ": (0.20, 0.44), "zara1": (0.15, 0.33), "zara2": (0.11, 0.25),
     "average": (0.19, 0.41),
 }
+# the same official evaluation of the `_attention_radius_3` models, as trained (np.gradient), seed 0 (SOURCE.md; univ not run)
+TPP_OFFICIAL_ATTENTION_RADIUS_3: dict[str, tuple[float, float]] = {
+    "eth": (0.434, 0.862), "hotel": (0.121, 0.189), "zara1": (0.167, 0.316), "zara2": (0.124, 0.252),
+}

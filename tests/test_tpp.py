@@ -20,7 +20,7 @@ from avgcn.models.tpp.model import NOISE_DIM, TrajectronPP
 from avgcn.models.tpp.protocol import score, tpp_windows
 from avgcn.models.tpp.weights import LEGACY_MAGIC, read_registrar
 from avgcn.predictors import ModelError, ModelSpec, make_predictor
-from avgcn.reference import TPP_OFFICIAL
+from avgcn.reference import TPP_OFFICIAL, TPP_OFFICIAL_ATTENTION_RADIUS_3
 from tests.badfiles import assert_one_line, evil_file
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
@@ -264,6 +264,18 @@ def test_eth_reproduces_the_official_script_as_trained(data_dir):
     assert len(windows) == 364  # as the official script counts them
     s = score(predictor.model, windows, 20, seed=0)
     ade, fde = TPP_OFFICIAL["gradient"]["eth"]
+    tol_ade, tol_fde = TPP_REPRODUCTION_TOLERANCE
+    assert abs(s.best_ade.mean() - ade) <= tol_ade and abs(s.best_fde.mean() - fde) <= tol_fde
+
+
+@needs_weights
+def test_the_attention_radius_3_models_run_on_the_same_code(data_dir):
+    if not (TPP_DIR / "eth_attention_radius_3" / "model_registrar-100.pt").is_file():
+        pytest.skip("no eth_attention_radius_3")
+    predictor = tpp_predictor("eth", tpp_dir=TPP_DIR, tpp_derivatives="gradient", tpp_model="attention_radius_3")
+    assert predictor.meta["release"] == "eth_attention_radius_3"
+    s = score(predictor.model, tpp_windows(sorted((data_dir / "eth" / "test").glob("*.txt")), "gradient"), 20, seed=0)
+    ade, fde = TPP_OFFICIAL_ATTENTION_RADIUS_3["eth"]
     tol_ade, tol_fde = TPP_REPRODUCTION_TOLERANCE
     assert abs(s.best_ade.mean() - ade) <= tol_ade and abs(s.best_fde.mean() - fde) <= tol_fde
 
