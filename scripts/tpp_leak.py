@@ -83,16 +83,14 @@ def shares(reproduction: dict, fair: dict) -> dict:
     rep = reproduction["average"]
     paper_avgcn = dict(zip(("ade", "fde"), PAPER["avgcn"]["average"]))
     out["trajectron_protocol"] = {
-        "what": "Trajectron++'s windows; AVGCN: its paper's figure (Social-GAN windows, as published); Trajectron++: "
-                "as trained and leak-free, mean of the scenes (results/tpp_reproduction.json)",
+        "what": "Trajectron++'s windows (tpp_reproduction; AVGCN: its paper)",
         "avgcn": paper_avgcn, "tpp_paper": dict(zip(("ade", "fde"), TPP_PAPER["average"])),
         "as_trained": rep["gradient"], "leak_free": rep["backward"]}
     res = fair["results"]
     leaky, clean = res[_label(res, "tpp-gradient")]["average"], res[_label(res, "tpp")]["average"]
     avgcn = res["avgcn (canonical)" if "avgcn (canonical)" in res else _label(res, "avgcn")]["average"]  # the headline
-    for key, what in (("per_window", "minimum per window (Social-GAN, the AVGCN paper)"),
-                      ("per_pedestrian", "minimum per pedestrian (Trajectron++, Social-STGCNN)")):
-        out[key] = {"what": f"this project's windows, {what} (results/fair_comparison.json, mean of the scenes)",
+    for key, what in (("per_window", "best per window"), ("per_pedestrian", "best per pedestrian")):
+        out[key] = {"what": f"this project's windows (fair_comparison), {what}",
                     "avgcn": {k: avgcn[key][k] for k in ("ade", "fde")},
                     "as_trained": {k: leaky[key][k] for k in ("ade", "fde")},
                     "leak_free": {k: clean[key][k] for k in ("ade", "fde")}}
@@ -129,8 +127,9 @@ def to_markdown(doc: dict, command: str) -> str:
         f"The true velocity of the first predicted step, (x(t+1) - x(t)) / 0.4 s, is {_xy(ex['true_next_velocity'])}. "
         f"Scene mean best-of-20 ADE (per pedestrian): {ex['scene_mean_ade']['gradient']:.3f} as trained, "
         f"{ex['scene_mean_ade']['backward']:.3f} leak-free.", "",
-        "**Share of the published advantage** (ADE/FDE, m; advantage = AVGCN - Trajectron++ as trained; "
-        "leak = leak-free - as trained):", "",
+        "**Share of the published advantage** (ADE/FDE, m, mean of the scenes; advantage = AVGCN - Trajectron++ "
+        "as trained, AVGCN on this project's windows: the recipe selected on validation data; leak = leak-free - "
+        "as trained):", "",
         "| protocol | AVGCN | Trajectron++ as trained | leak-free | advantage | leak | leak / advantage |",
         "|---|---:|---:|---:|---:|---:|---:|",
     ]
