@@ -215,8 +215,28 @@ def eval_document(grid: GridReport, data_dir: str | Path, train_seed: int | None
             "seeds": list(grid.eval_seeds), "data": portable_folder(data_dir),
             "data_matches_release": not release_differences(data_dir, scenes, ("test",)),
             "implausible_data": [line for scene in scenes for line in grid.implausible.get(scene, ())],
+            "notes": [note for i in (grid.evaluated() if specs is None else specs) for scene in scenes
+                      if (note := frame_note(grid.label(i), scene, (grid.cell(i, scene, train_seed) or _NO_CELL).meta or {},
+                                             data_dir))],
             "scenes": list(scenes), "metrics": metrics,
             "kde_samples": grid.kde_samples or samples if "kde" in metrics else None, "results": results}
+
+
+class _NO_CELL:  # noqa: N801 -- a missing cell's meta
+    meta = None
+
+
+def frame_note(label: str, scene: str, meta: dict, data_dir: str | Path) -> str | None:
+    """A line when a world-frame model runs on test files of ``scene`` that are not its fold's (the
+    release's): its absolute directions were learned on its fold's training tracks."""
+    if meta.get("frame", "world") != "world" or "train_config" not in meta:
+        return None
+    other = release_differences(data_dir, [scene], ("test",))
+    if not other:
+        return None
+    return (f"{label} on {scene}: a world-frame checkpoint (directions learned on its fold's training tracks) on test "
+            f"files that are not its fold's ({', '.join(sorted(other))}): if they are another place or rotated, "
+            "its absolute directions do not transfer; --frame canonical runs it rotation-invariant")
 
 
 PAIRS = (("agcn", "gcn"), ("avgcn", "vgcn"))  # the paper's claims: attention helps, with and without the field
@@ -394,6 +414,7 @@ def eval_table(report: dict, protocol: str = "window") -> str:
     parts += _metric_tables(report, labels, table, pair)
     notes = [note for m in labels if (note := model_note(m, results[m]))] + list(report.get("notes", ()))
     notes += [f"IMPLAUSIBLE DATA used (--force-data): {line}" for line in report.get("implausible_data", ())]
+    notes += [f"note: {line}" for line in report.get("notes", ())]
     return "\n\n".join(parts) + ("\n" + "\n".join(notes) if notes else "")
 
 
@@ -441,7 +462,7 @@ def model_note(label: str, entry: dict) -> str:
     tc = first["train_config"]
     recipe = tc.get("extra", {}).get("recipe", "custom")
     opts = ", ".join(f"{k} {tc[k]}" for k in ("lr", "epochs", "variety_k", "rotate", "residual_decoder", "shared_noise")
-                     if k in tc)
+                     if k in tc).replace("epochs", "epochs planned", 1)
     frames: dict[str, list[str]] = {}  # the frame each checkpoint used (auto resolves per fold)
     for scene, meta in metas.items():
         frames.setdefault(meta.get("frame") or meta["train_config"].get("frame", "world"), []).append(scene)
@@ -450,7 +471,31 @@ def model_note(label: str, entry: dict) -> str:
     gaze = first.get("gaze_source", "")
     if gaze == "proxy":
         gaze = "proxy (computed from trajectories, NOT human gaze)"
-    return f"{label}: recipe {recipe} ({opts}, {frame}); gaze source {gaze}"
+    return f"{label}: recipe {recipe} ({opts}, {frame}); gaze source {gaze}" + _trained_by(metas)
+
+
+def _trained_by(metas: dict[str, dict]) -> str:
+    """``; training seed 0; checkpoints DIR; training finished (best epochs eth 54, ...)``: which training
+    made the checkpoints, where they are and whether it finished (the planned epochs above are a schedule)."""
+    seeds = sorted({str(m["train_config"].get("seed", "?")) for m in metas.values()})
+    folders = sorted({str(Path(str(m["checkpoint"])).parent) for m in metas.values() if m.get("checkpoint")})
+    text = f"; training seed {', '.join(seeds)}" + (f"; checkpoints in {', '.join(folders)}" if folders else "")
+    reframed = sorted({f"{m['frame']} (--frame; trained {m['trained_frame']})" for m in metas.values() if m.get("trained_frame")})
+    if reframed:
+        text += f"; run in frame {', '.join(reframed)}"
+    status = {scene: m["training_status"] for scene, m in metas.items() if m.get("training_status")}
+    if status:
+        done = [s for s, st in status.items() if st["state"] in ("finished", "stopped early")]
+        best = ", ".join(f"{s} {st['best_epoch']}" for s, st in status.items())
+        text += f"; best epochs {best}"
+        if len(done) == len(status):
+            text += " (trainings finished)"
+        for scene, st in status.items():
+            if scene not in done:
+                ran = "" if st["epochs_run"] is None else f", ran {st['epochs_run']}"
+                text += (f"; {scene}: training {st['state'].upper()} (epoch {st['best_epoch']} of {st['epochs_planned']}"
+                         f"{ran}; --allow-unfinished)")
+    return text
 
 
 def to_json(report: dict) -> str:

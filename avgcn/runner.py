@@ -26,7 +26,7 @@ import numpy as np
 
 from avgcn.checkpoint import PACKAGE_CHECKPOINTS, seed_root
 from avgcn.config import EVAL_BATCH_WINDOWS, NUM_SAMPLES
-from avgcn.data import Windows, load_split
+from avgcn.data import Windows, load_split, require_windows
 from avgcn.evaluate import SceneResult, evaluate
 from avgcn.predictors import ModelError, ModelSpec, Predictor, make_predictor
 from avgcn.progress import Progress
@@ -247,7 +247,7 @@ def evaluate_grid(specs: Sequence[ModelSpec], scenes: Sequence[str], data_dir: s
     ``avgcn.predictors.make_predictor``), ``load`` a scene's windows (default its test split in ``data_dir``).
     ``progress``: the label of a progress bar on stderr (None: no bar).
     """
-    load = load or (lambda scene: load_split(data_dir, scene, "test"))
+    load = load or (lambda scene: require_windows(load_split(data_dir, scene, "test"), scene, "test"))
     plan: list[tuple[int, ModelSpec, str, int | None]] = []  # (index, spec of this training seed, scene, seed)
     roots: dict[int, Path] = {}
     for scene in scenes:

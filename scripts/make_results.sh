@@ -65,5 +65,7 @@ fi
 # the leak's worked example and its share of the published advantage (reads tpp_reproduction and fair_comparison)
 if want tpp_leak; then python scripts/tpp_leak.py --tpp-dir "$tpp" --data "$data"; fi
 if want table1; then python scripts/table1.py --data "$data"; fi
+# plausibility figures of the data, the refused cases, a world-frame checkpoint on rotated tracks (docs/usage.md)
+if want plausibility; then python scripts/plausibility.py --data "$data"; fi
 if want field_angle_sweep; then python scripts/sweep_field_angle.py --data "$data"; fi
 avgcn results render  # the figures of README.md and docs/*.md from the results just written
