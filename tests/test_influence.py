@@ -34,7 +34,9 @@ def model(name: str, scene: str = "zara1"):
         pytest.skip(f"Social-GAN checkpoints not in {SGAN_DIR}")
     if name == "stgcnn" and not (SGAN_DIR / "social-stgcnn").is_dir():
         pytest.skip(f"Social-STGCNN weights not in {SGAN_DIR}/social-stgcnn")
-    return make_predictor(model_specs([name], {"sgan_dir": SGAN_DIR if name.startswith(("sgan", "stgcnn")) else None})[0], scene)
+    if name == "tpp" and not (SGAN_DIR / "trajectron-pp").is_dir():
+        pytest.skip(f"Trajectron++ models not in {SGAN_DIR}/trajectron-pp")
+    return make_predictor(model_specs([name], {"sgan_dir": SGAN_DIR if name.startswith(("sgan", "stgcnn", "tpp")) else None})[0], scene)
 
 
 # ----------------------------------------------------------------------------- the protocol
@@ -153,7 +155,7 @@ def delete(windows: Windows, w: int, j: int) -> Windows:
                    np.array([0, len(rows)]), windows.source[[w]], list(windows.files))
 
 
-@pytest.mark.parametrize("name", ["sgan-p-models", "stgcnn", "avgcn:agcn", "avgcn"])
+@pytest.mark.parametrize("name", ["sgan-p-models", "stgcnn", "tpp", "avgcn:agcn", "avgcn"])
 def test_leave_one_out_equals_predicting_the_edited_window_with_the_same_noise(name, data_dir):
     predictor = model(name)
     windows = load_split(data_dir, "zara1", "test")
