@@ -55,16 +55,18 @@ def summary(values: np.ndarray) -> dict:
 
 
 def ranks(x: np.ndarray) -> np.ndarray:
-    """Ranks along the last axis, ties given their average rank (as scipy.stats.rankdata)."""
+    """Ranks (0-based) along the last axis, ties given their average rank (as scipy.stats.rankdata)."""
+    n = x.shape[-1]
     order = np.argsort(x, axis=-1, kind="stable")
-    r = np.empty_like(x, dtype=np.float64)
-    np.put_along_axis(r, order, np.arange(x.shape[-1], dtype=np.float64) * np.ones(x.shape[:-1] + (1,)), axis=-1)
-    flat_x, flat_r = x.reshape(-1, x.shape[-1]), r.reshape(-1, x.shape[-1])
-    for row in range(len(flat_x)):  # average the ranks of ties
-        values, inverse, counts = np.unique(flat_x[row], return_inverse=True, return_counts=True)
-        if (counts > 1).any():
-            flat_r[row] = (np.bincount(inverse, flat_r[row]) / counts)[inverse]
-    return flat_r.reshape(x.shape)
+    s = np.take_along_axis(x, order, axis=-1)
+    pos = np.broadcast_to(np.arange(n), x.shape)
+    differs = s[..., 1:] != s[..., :-1]
+    first = np.maximum.accumulate(np.where(np.concatenate([np.ones_like(differs[..., :1]), differs], -1), pos, 0), -1)
+    is_last = np.concatenate([differs, np.ones_like(differs[..., :1])], -1)
+    last = np.flip(np.minimum.accumulate(np.flip(np.where(is_last, pos, n - 1), -1), -1), -1)
+    r = np.empty(x.shape, dtype=np.float64)
+    np.put_along_axis(r, order, (first + last) / 2.0, axis=-1)
+    return r
 
 
 def spearman(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -40,6 +40,8 @@ TABLE_PROTOCOL=both run fair_comparison avgcn eval --model cv,sgan,stgcnn,avgcn 
 # --max-rows 20000: every window of eth, hotel, zara1, every 3rd of zara2, every 37th of univ
 run influence avgcn explain --model cv,sgan,stgcnn,avgcn:gcn,avgcn:agcn,avgcn:vgcn,avgcn --scene all \
   --samples 20 --seed 0 --max-rows 20000 --sgan-dir "$sgan" --stgcnn-dir "$stgcnn" --data "$data"
+# AVGCN on every window of every scene (and its time: docs/performance.md)
+run influence_avgcn avgcn explain --model avgcn --scene all --samples 20 --seed 0 --data "$data"
 if want stgcnn_reproduction; then python scripts/reproduce_stgcnn.py --stgcnn-dir "$stgcnn" --data "$data"; fi
 if want table1; then python scripts/table1.py --data "$data"; fi
 if want field_angle_sweep; then python scripts/sweep_field_angle.py --data "$data"; fi
