@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import torch
 
-from avgcn.config import EVAL_BATCH_WINDOWS, EXTRA_OPTIONS, SCENES, VARIANTS
+from avgcn.config import EVAL_BATCH_WINDOWS, EXTRA_OPTIONS, LARGEST_WINDOW, MAX_SAMPLES, PRED_LEN, SCENES, VARIANTS
 from avgcn.data import Batch, Windows, iter_batches
 from avgcn.models.base import ModelError, Prediction, Predictor
 from avgcn.models.baseline import ConstantVelocity
@@ -46,7 +46,7 @@ BUILTIN_OPTIONS: dict[str, tuple[str, ...]] = {
     "sgan": ("sgan_dir", "sgan_set", "sgan_checkpoint", "fold"),
     "stgcnn": ("stgcnn_dir", "stgcnn_checkpoint", "sgan_dir", "fold"),  # sgan_dir: social-stgcnn/ beside the Social-GAN sets
     "tpp": ("tpp_dir", "tpp_derivatives", "tpp_model", "sgan_dir", "fold"),  # sgan_dir: trajectron-pp/ beside the sets
-    "avgcn": ("variant", "checkpoint", "allow_other_fold", "fold"),
+    "avgcn": ("variant", "checkpoint", "allow_other_fold", "allow_unfinished", "frame", "fold"),
 }
 # fold: whose model (the fold's committed AVGCN checkpoint, released generator) runs on the scene; for a user's
 # own scene (`avgcn data add`) it must be chosen (an AVGCN --checkpoint FILE also does)
@@ -177,7 +177,9 @@ def make_predictor(spec: ModelSpec | str, scene: str) -> Predictor:
         raise ModelError("variant 'all' stands for several models: expand the spec with avgcn.predictors.expand_specs")
     checkpoint = options.get("checkpoint")
     return AvgcnPredictor.from_checkpoint(build, variant, str(checkpoint) if checkpoint else None,
-                                          other_fold=bool(options.get("allow_other_fold")) or own)
+                                          other_fold=bool(options.get("allow_other_fold")) or own,
+                                          allow_unfinished=bool(options.get("allow_unfinished")),
+                                          frame=options.get("frame"))
 
 
 def _plugin(spec: ModelSpec, scene: str) -> Predictor:
@@ -202,6 +204,22 @@ def model_specs(models: Sequence[str], options: Mapping[str, object]) -> list[Mo
             listed = "; ".join(f"{m}: {', '.join(v) if v else 'none'}" for m, v in takes.items())
             raise ModelError(f"option {key!r} is taken by none of the models {', '.join(models)} (their options: {listed})")
     return [ModelSpec(m, {k: v for k, v in given.items() if takes[m] is None or k in takes[m]}) for m in models]
+
+
+def samples_bytes(num_samples: int, pedestrians: int = EVAL_BATCH_WINDOWS * LARGEST_WINDOW) -> int:
+    """Bytes of the predicted positions alone (float32) of ``num_samples`` samples for ``pedestrians``: by
+    default one batch of the run over windows (``EVAL_BATCH_WINDOWS`` windows of the largest size)."""
+    return num_samples * pedestrians * PRED_LEN * 2 * 4
+
+
+def check_samples(num_samples: int, option: str = "--samples") -> int:
+    """``num_samples`` if at most ``MAX_SAMPLES``, else one line with the memory it would need."""
+    if num_samples > MAX_SAMPLES:
+        raise ModelError(f"{option} {num_samples} is above the limit of {MAX_SAMPLES}: its samples alone would take "
+                         f"{samples_bytes(num_samples) / 2**30:.1f} GiB per batch ({EVAL_BATCH_WINDOWS} windows of up to "
+                         f"{LARGEST_WINDOW} pedestrians x {PRED_LEN} steps x 2 coordinates x 4 bytes x {num_samples}) before the "
+                         f"model's own; {MAX_SAMPLES} is the most the Trajectron++ KDE-NLL protocol draws")
+    return num_samples
 
 
 def expand_specs(specs: Sequence[ModelSpec]) -> list[ModelSpec]:

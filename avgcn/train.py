@@ -15,17 +15,20 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from avgcn.checkpoint import PACKAGE_CHECKPOINTS, CheckpointError, load_checkpoint, save_checkpoint
+from avgcn.checkpoint import (PACKAGE_CHECKPOINTS, TRAINING_KEY, CheckpointError, atomic_save, attention_name,
+                              attention_reference, last_path, load_checkpoint, portable_gaze, save_checkpoint, status_meta,
+                              stops_early)
 from avgcn.config import (ALPHA, ATTENTION_RECIPES, ATTENTION_VARIANTS, BETA, EVAL_BATCH_WINDOWS, FIELD_ANGLE_DEG,  # noqa: F401
-                          NUM_SAMPLES, RECIPES, VARIANTS, describe_recipe)
-from avgcn.data import (Batch, Windows, check_holdout, holdout_splits, iter_batches, load_split, resolve_data_dir,
-                        seen_test_location, split_dir)
+                          NUM_SAMPLES, RECIPES, SETTING_RANGES, VARIANTS, describe_recipe)
+from avgcn.data import (Batch, Windows, check_holdout, holdout_splits, iter_batches, load_split, require_windows,
+                        resolve_data_dir, seen_test_location, split_dir)
 from avgcn.gaze import Sigma, gaze_coverage, gaze_source, gt_log_attention, kl_attention, parse_sigma
 from avgcn.health import RowStats, collapse_warning, health_line, predictor_health
 from avgcn.metrics import Totals, best_of_k_window, single
 from avgcn.models.attention import AttentionConfig, AttentionNet, load_attention, next_motion_target
 from avgcn.models.predictor import AvgcnPredictor, GCNPredictor, PredictorConfig, kl_standard_normal
 from avgcn.predictors import ModelError, predict_windows
+from avgcn.outlock import output_lock
 from avgcn.progress import Progress
 
 
@@ -89,8 +92,10 @@ def resolve_frame(frame: str, data_dir: str | Path, scene: str) -> str:
 
 def _load_splits(data_dir: str | Path, scene: str, holdout: str = "") -> tuple[Windows, Windows]:
     if holdout:
-        return holdout_splits(data_dir, scene, holdout)
-    return load_split(data_dir, scene, "train"), load_split(data_dir, scene, "val")
+        train, val = holdout_splits(data_dir, scene, holdout)
+    else:
+        train, val = load_split(data_dir, scene, "train"), load_split(data_dir, scene, "val")
+    return require_windows(train, scene, "train"), require_windows(val, scene, "val" if not holdout else f"held-out {holdout}")
 
 
 # called after each epoch with its metadata and whether it is the new best (OUT rewritten)
@@ -98,16 +103,6 @@ EpochHook = Callable[[dict, bool], None]
 
 # settings a resumed training may change: the length of the schedule and where files are
 RESUMABLE_CHANGES = ("epochs", "max_batches", "attention_checkpoint", "extra", "patience")
-
-
-def stops_early(patience: int, epochs_done: int, best_epoch: int) -> bool:
-    """Early stopping: ``patience`` epochs (0: never) without a better validation score than ``best_epoch``'s."""
-    return bool(patience) and epochs_done - best_epoch >= patience
-
-
-def last_path(out: str | Path) -> Path:
-    """``OUT.last``: the latest epoch of the training writing ``OUT``, what ``--resume`` reads."""
-    return Path(out).with_name(Path(out).name + ".last")
 
 
 def training_finished(out: str | Path) -> bool:
@@ -120,14 +115,52 @@ def training_finished(out: str | Path) -> bool:
     return done >= tc["epochs"] or stops_early(tc.get("patience", 0), done, ck["best"].get("epoch", 0))
 
 
+def interrupted_message(outs: list[Path], command: list[str]) -> str:
+    """What an interrupted training saved (the latest epoch of each unfinished file of ``outs``) and the
+    command that resumes it (``command`` with ``--resume``, without ``--force``)."""
+    saved = []
+    for out in outs:
+        last = last_path(out)
+        if not last.is_file():
+            continue
+        ck = load_checkpoint(last)
+        done, planned = ck["meta"].get("epoch", 0), ck["meta"].get("train_config", {}).get("epochs", 0)
+        if (ck["meta"].get(TRAINING_KEY) or {}).get("finished"):
+            continue
+        best = (ck.get("best") or {}).get("epoch")
+        saved.append(f"epoch {done} of {planned} in {last}" + (f" (best so far: epoch {best}, in {out})" if best else ""))
+    if not saved:
+        return "interrupted before the end of the first epoch: nothing saved"
+    resume = [a for a in command if a != "--force"] + ([] if "--resume" in command else ["--resume"])
+    return f"interrupted: saved {'; '.join(saved)}; continue with: {' '.join(resume)}"
+
+
+def beta0_config(scene: str, recipe: str) -> AttentionTrainConfig:
+    """Table 1's beta = 0 network of ``scene``: no gaze, no attention loss, the recipe's schedule."""
+    settings = {k: v for k, v in ATTENTION_RECIPES[recipe].items() if k != "sigma"}  # sigma: unused without the loss
+    return AttentionTrainConfig(scene, gaze="none", beta=0.0, **settings)
+
+
+def needs_training(path: str | Path, cfg: AttentionTrainConfig) -> bool:
+    """Missing, trained on another schedule than ``cfg``'s (epochs, learning rate, early stopping), or a
+    training interrupted before its end (its .last file says so; the best checkpoint is written on the way)."""
+    if not Path(path).exists():
+        return True
+    tc = torch.load(path, map_location="cpu", weights_only=True)["meta"]["train_config"]
+    if any(tc.get(k) != getattr(cfg, k) for k in ("epochs", "lr", "patience")):
+        return True
+    return last_path(path).exists() and not training_finished(path)
+
+
 def _implausible(*splits: Windows) -> dict:
     """``{"implausible_data": [lines]}`` when a split holds files used although implausible (--force-data), else {}."""
     lines = list(dict.fromkeys(line for w in splits for line in w.implausible))
     return {"implausible_data": lines} if lines else {}
 
 
-def _resume_state(out: Path, kind: str, resume: bool, cfg):
-    """The ``.last`` state of ``out`` to continue from, checked to be a training of ``cfg``."""
+def _resume_state(out: Path, kind: str, resume: bool, cfg, recorded: dict | None = None):
+    """The ``.last`` state of ``out`` to continue from, checked to be a training of ``cfg`` (as its
+    checkpoints record it: ``recorded``, default ``asdict(cfg)``)."""
     last = last_path(out)
     if not resume:
         return None
@@ -136,7 +169,7 @@ def _resume_state(out: Path, kind: str, resume: bool, cfg):
     state = load_checkpoint(last, kind)
     # a setting added after the file was written counts as its default (what the old code did)
     defaults = {f.name: f.default for f in fields(cfg) if f.default is not MISSING}
-    saved, now = {**defaults, **state["meta"].get("train_config", {})}, asdict(cfg)
+    saved, now = {**defaults, **state["meta"].get("train_config", {})}, recorded or asdict(cfg)
     changed = [k for k in now if k not in RESUMABLE_CHANGES and saved.get(k) != now[k]]
     if changed:
         diff = ", ".join(f"{k} {saved.get(k)!r} -> {now[k]!r}" for k in changed)
@@ -211,6 +244,12 @@ def train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: str | 
     """Train the attention network of fold ``cfg.scene``; returns the best checkpoint's metadata.
     ``on_epoch(meta, improved)`` is called after each epoch's files are written."""
     out = Path(out)
+    with output_lock(out, "checkpoint"):
+        return _train_attention(cfg, data_dir, out, resume, quiet, on_epoch)
+
+
+def _train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: Path, resume: bool, quiet: bool,
+                     on_epoch: EpochHook | None) -> dict:
     gaze = gaze_source(cfg.gaze, cfg.seed)
     sigma = parse_sigma(cfg.sigma)
     train, val = _load_splits(data_dir, cfg.scene)
@@ -220,13 +259,15 @@ def train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: str | 
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     rng = np.random.default_rng(cfg.seed)
     start, best = 0, {"val_loss": float("inf")}
-    state = _resume_state(out, "attention", resume, cfg)
+    gaze_name = portable_gaze(cfg.gaze, data_dir)  # a gaze file by its portable name, never this machine's path
+    train_config = {**asdict(cfg), "gaze": gaze_name}
+    state = _resume_state(out, "attention", resume, cfg, train_config)
     if state is not None:
         net.load_state_dict(state["state_dict"])
         opt.load_state_dict(state["optimizer"])
         rng.bit_generator.state = state["rng"]
         start, best = state["meta"]["epoch"], state["best"]
-    meta_base = {"gaze_source": cfg.gaze, "beta": beta, "sigma": cfg.sigma, "train_config": asdict(cfg),
+    meta_base = {"gaze_source": gaze_name, "beta": beta, "sigma": cfg.sigma, "train_config": train_config,
                  "data_sha256": train.data_sha256, "val_sha256": val.data_sha256, **_implausible(train, val)}
     n_batches = math.ceil(train.num_windows / cfg.batch_size)
     if cfg.max_batches:
@@ -249,7 +290,8 @@ def train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: str | 
             net.eval()
             v = attention_validation(net, val, gaze, beta, sigma)
             val_loss = v["val_loss"]
-            meta = {**meta_base, "epoch": epoch + 1, **v, "seconds_per_epoch": t_train}
+            meta = {**meta_base, "epoch": epoch + 1, **v, "seconds_per_epoch": t_train,
+                    TRAINING_KEY: status_meta(epoch + 1, cfg.epochs, False, False)}
             bar.update(0, val_loss=val_loss, val_tv=v["val_health"]["tv_uniform"])
             if val_loss < best["val_loss"]:
                 best = meta
@@ -258,7 +300,7 @@ def train_attention(cfg: AttentionTrainConfig, data_dir: str | Path, out: str | 
                             optimizer=opt.state_dict(), rng=rng.bit_generator.state, best=best)
             if on_epoch is not None:
                 on_epoch(meta, best is meta)
-    return best
+    return finish_training(out, best, cfg.patience)
 
 
 # ----------------------------------------------------------------------------- predictor
@@ -315,6 +357,12 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
     """Train the predictor of fold ``cfg.scene`` and variant ``cfg.variant``; best on validation ADE.
     ``on_epoch(meta, improved)`` is called after each epoch's files are written."""
     out = Path(out)
+    with output_lock(out, "checkpoint"):
+        return _train_predictor(cfg, data_dir, out, resume, quiet, on_epoch)
+
+
+def _train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: Path, resume: bool, quiet: bool,
+                     on_epoch: EpochHook | None) -> dict:
     train, val = _load_splits(data_dir, cfg.scene, cfg.holdout)
     att_meta = None
     att = None
@@ -335,11 +383,15 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
         rng.bit_generator.state = state["rng"]
         gen.set_state(state["torch_rng"])
         start, best = state["meta"]["epoch"], state["best"]
-    meta_base = {"variant": cfg.variant, "train_config": asdict(cfg), "frame": model.cfg.frame,
+    # no path of this machine in the file: the attention network by fold, seed, sha256 and a portable name
+    train_config = {**asdict(cfg), "attention_checkpoint": attention_name(cfg.attention_checkpoint, out)
+                    if cfg.attention_checkpoint else ""}
+    meta_base = {"variant": cfg.variant, "train_config": train_config, "frame": model.cfg.frame,
                  "data_sha256": train.data_sha256,
                  "val_sha256": val.data_sha256,
                  "gaze_source": att_meta["gaze_source"] if att_meta else "n/a (no attention network)",
-                 "attention_meta": att_meta or {}, **_implausible(train, val)}
+                 "attention_meta": att_meta or {}, **_implausible(train, val),
+                 **({"attention": attention_reference(cfg.attention_checkpoint, out, att_meta)} if att_meta else {})}
     n_batches = math.ceil(train.num_windows / cfg.batch_size)
     if cfg.max_batches:
         n_batches = min(n_batches, cfg.max_batches)
@@ -361,7 +413,7 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
             model.eval()
             v = validate(model, val, cfg.val_samples)
             meta = {**meta_base, "epoch": epoch + 1, **{f"val_{k}": x for k, x in v.items()},
-                    "seconds_per_epoch": t_train}
+                    "seconds_per_epoch": t_train, TRAINING_KEY: status_meta(epoch + 1, cfg.epochs, False, False)}
             bar.update(0, val_ade=v["ade"], val_fde=v["fde"])
             if v["ade"] < best["val_ade"]:
                 if att is not None:
@@ -373,7 +425,24 @@ def train_predictor(cfg: PredictorTrainConfig, data_dir: str | Path, out: str | 
                             best=best)
             if on_epoch is not None:
                 on_epoch(meta, best is meta)
-    return best
+    return finish_training(out, best)
+
+
+def finish_training(out: Path, best: dict, patience: int = 0) -> dict:
+    """Mark ``OUT`` and ``OUT.last`` as the files of a training that ended (all epochs, or stopped early):
+    their ``meta["training"]`` said "unfinished" while it ran. Returns ``best`` with the status."""
+    last = last_path(out)
+    if "epoch" not in best or not last.is_file():
+        return best
+    done = int(torch.load(last, map_location="cpu", weights_only=True)["meta"]["epoch"])
+    planned = best["train_config"]["epochs"]
+    status = status_meta(done, planned, done < planned and stops_early(patience, done, best["epoch"]), True)
+    for path in (out, last):
+        ck = load_checkpoint(path)
+        if ck["meta"].get(TRAINING_KEY) != status:
+            ck["meta"][TRAINING_KEY] = status
+            atomic_save(ck, path)
+    return {**best, TRAINING_KEY: status}
 
 
 class _Null:
@@ -426,8 +495,87 @@ def train_fold(scene: str, data_dir: str | Path, out_dir: str | Path, recipe: st
     return results
 
 
+ESTIMATE_BATCHES = 2  # training batches timed per training for the estimate of `train fold`
+ESTIMATE_VAL_WINDOWS = 64  # validation windows timed per training for it
+
+
+def _timed(fn: Callable[[], object], repeat: int) -> float:
+    t0 = time.perf_counter()
+    for _ in range(repeat):
+        fn()
+    return (time.perf_counter() - t0) / repeat
+
+
+def estimate_fold(scene: str, data_dir: str | Path, recipe: str = "fast", variants: tuple[str, ...] = VARIANTS,
+                  epochs: int | None = None, max_batches: int | None = None, gaze: str = "proxy",
+                  sigma: str | None = None) -> tuple[float, str]:
+    """(seconds, one line) that ``train_fold`` will take here, measured now: ``ESTIMATE_BATCHES`` training
+    batches and ``ESTIMATE_VAL_WINDOWS`` validation windows of each of its trainings (untrained weights),
+    extrapolated to its epochs (the attention network's are an upper bound: early stopping ends it sooner)."""
+    train_w, val_w = _load_splits(data_dir, scene)
+    rng = np.random.default_rng(0)
+    batches = list(iter_batches(train_w, 64, shuffle=True, generator=rng, by_size=True))[:ESTIMATE_BATCHES]
+    n_val = min(ESTIMATE_VAL_WINDOWS, val_w.num_windows)
+    val_part = val_w.subset(np.arange(n_val))
+    schedule = {"epochs": epochs, "max_batches": max_batches}
+    parts: list[tuple[str, int, float]] = []  # (training, epochs, seconds per epoch)
+    n_train = math.ceil(train_w.num_windows / 64)
+    att = None
+    if any(v in ATTENTION_VARIANTS for v in variants):
+        acfg = AttentionTrainConfig(scene, gaze=gaze, **recipe_settings(recipe, ATTENTION_RECIPES, **schedule, sigma=sigma))
+        torch.manual_seed(0)
+        att = AttentionNet(AttentionConfig())
+        g, sg = gaze_source(acfg.gaze, 0), parse_sigma(acfg.sigma)
+        opt = torch.optim.Adam(att.parameters(), lr=acfg.lr)
+
+        def att_step(batch=batches[0]):
+            loss, _, _ = attention_losses(att, batch, train_w, g, acfg.beta if g is not None else 0.0, sg)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+
+        per_batch = _timed(att_step, len(batches))
+        val = _timed(lambda: attention_validation(att, val_part, g, acfg.beta, sg), 1) * val_w.num_windows / n_val
+        nb = min(n_train, acfg.max_batches or n_train)
+        parts.append(("attention", acfg.epochs, per_batch * nb + val))
+    for v in variants:
+        pcfg = PredictorTrainConfig(scene, variant=v, extra={"recipe": recipe}, **recipe_settings(recipe, RECIPES, **schedule))
+        model = new_predictor(pcfg, att, data_dir)
+        params = [p for p in model.parameters() if p.requires_grad]
+        opt = torch.optim.Adam(params, lr=pcfg.lr)
+        gen = torch.Generator().manual_seed(0)
+
+        def pred_step(batch=batches[0]):
+            loss, _, _ = predictor_loss(model, batch, pcfg.alpha, pcfg.variety_k, gen)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+
+        per_batch = _timed(pred_step, len(batches))
+        model.eval()
+        val = _timed(lambda: validate(model, val_part, pcfg.val_samples), 1) * val_w.num_windows / n_val
+        nb = min(n_train, pcfg.max_batches or n_train)
+        parts.append((v, pcfg.epochs, per_batch * nb + val))
+    total = sum(e * t for _, e, t in parts)
+    each = ", ".join(f"{name} {e} x {t:.1f} s" for name, e, t in parts)
+    return total, (f"fold {scene}: about {total / 60:.0f} min ({each}; epochs measured now on {len(batches)} training "
+                   f"batches and {n_val} validation windows each; early stopping can end the attention network sooner)")
+
+
 # ----------------------------------------------------------------------------- rules of the train commands
 # checked before any output is written: the CLI calls these, then the trainings above
+
+
+def check_setting(key: str, value: object, flag: str | None = None) -> object:
+    """``value`` if it lies within ``SETTING_RANGES[key]`` (the rule of the CLI flag), else a one-line ModelError."""
+    lo, hi = SETTING_RANGES.get(key, (None, None))
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        name = flag or "--" + key.replace("_", "-")
+        if lo is not None and value < lo:
+            raise ModelError(f"{name}: {value:g} is below its minimum {lo:g} (as for --{key.replace('_', '-')})")
+        if hi is not None and value > hi:
+            raise ModelError(f"{name}: {value:g} is above its maximum {hi:g} (as for --{key.replace('_', '-')})")
+    return value
 
 
 def choose_recipe(recipe: str | None, as_written: bool) -> str:
@@ -488,13 +636,21 @@ def check_output(out: Path, resume: bool, force: bool = False) -> str | None:
         f"resuming from {last}" if resume else None)
 
 
-def check_fold_outputs(scene: str, out_dir: Path, variants: tuple[str, ...], resume: bool, force: bool) -> None:
-    """:func:`check_output` for every file ``train_fold`` writes (a file with a ``.last`` is resumed
-    with ``resume``; one without is then kept as finished)."""
+def fold_outputs(scene: str, out_dir: Path, variants: tuple[str, ...]) -> list[Path]:
+    """The files ``train_fold`` writes: the attention network (if a variant needs it), then each variant."""
     names = ([f"{scene}-attention.pt"] if any(v in ATTENTION_VARIANTS for v in variants) else [])
-    for name in names + [f"{scene}-{v}.pt" for v in variants]:
-        out = out_dir / name
-        check_output(out, resume and last_path(out).exists(), force or (resume and out.exists()))
+    return [out_dir / name for name in names + [f"{scene}-{v}.pt" for v in variants]]
+
+
+def check_fold_outputs(scene: str, out_dir: Path, variants: tuple[str, ...], resume: bool, force: bool) -> list[str]:
+    """:func:`check_output` for every file ``train_fold`` writes (a file with a ``.last`` is resumed
+    with ``resume``; one without is then kept as finished); returns the lines saying where each resumes."""
+    lines = []
+    for out in fold_outputs(scene, out_dir, variants):
+        line = check_output(out, resume and last_path(out).exists(), force or (resume and out.exists()))
+        if line:
+            lines.append(f"{out.name}: {line}")
+    return lines
 
 
 def default_attention(variant: str, scene: str, out: Path, attention: str | Path | None) -> Path | None:
@@ -517,6 +673,7 @@ def trained_summary(kind: str, out: Path, best: dict) -> str:
     scores = " ".join(f"{k} {v:.4f}" for k, v in best.items() if k.startswith("val_") and isinstance(v, float))
     total = best["train_config"]["epochs"]
     lines = [f"{kind}: best epoch {best['epoch']}/{total}: {scores}; wrote {out} and {last_path(out)} (--resume)"]
+    lines += [f"{kind}: trained on IMPLAUSIBLE DATA (--force-data): {line}" for line in best.get("implausible_data", ())]
     health = best.get("val_health", {})  # an attention network's, or a predictor's {adjacency, attention}
     for name, h in ([("attention", health)] if "tv_uniform" in health else list(health.items())):
         lines.append(f"{kind}: val {name} health: {health_line(h)}")

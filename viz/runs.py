@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-import avgcn
+from avgcn.checkpoint import portable_gaze, portable_name
 from avgcn.config import FIELD_VARIANTS, OBS_LEN, PRED_LEN, SEQ_LEN
 from avgcn.data import Windows
 from avgcn.metrics import best_of_k_window, single
@@ -25,9 +25,8 @@ from viz.options import DEFAULT_RULE, DEFAULT_WINDOWS, VizError, parse_window_li
 class SceneWindows:
     """The windows of one scene's test split that a recording shows, in recording order.
 
-    Window ``k`` occupies the steps ``frame_start[k] .. frame_start[k] + steps[k] - 1`` of the
-    ``frame`` timeline: its 20 frames, then (in crowded windows) extra steps that hold the last
-    frame until every pedestrian has been the focal one of the attention circles.
+    Window ``k`` occupies the steps ``frame_start[k] .. frame_start[k] + 19`` of the ``frame``
+    timeline: its 20 frames.
     """
 
     scene: str
@@ -36,6 +35,7 @@ class SceneWindows:
     total: int  # windows in the split
     data_dir: str = ""
     extent: np.ndarray | None = None  # (2, 2) [min, max] of every track of the split (m): the photo's crop
+    _colours: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     @property
     def num_windows(self) -> int:
@@ -43,14 +43,23 @@ class SceneWindows:
 
     @property
     def steps(self) -> np.ndarray:
-        """(W,) steps per window: 20, or more in crowded windows so that from t_obs on each pedestrian is
-        the focal one of the attention circles for one step."""
-        return np.maximum(SEQ_LEN, OBS_LEN - 1 + self.windows.sizes)
+        """(W,) steps per window: its 20 frames."""
+        return np.full(self.num_windows, SEQ_LEN, np.int64)
 
     @property
     def frame_start(self) -> np.ndarray:
         """(W,) first step of each window on the ``frame`` timeline."""
         return np.concatenate([[0], np.cumsum(self.steps)[:-1]]).astype(np.int64)
+
+    @property
+    def colours(self) -> np.ndarray:
+        """(P,) each pedestrian row's palette slot (``viz.style.window_colours``, computed once)."""
+        if self._colours is None:
+            from viz.style import window_colours
+
+            tracks = np.concatenate([self.windows.obs, self.windows.fut], axis=1)
+            self._colours = window_colours(self.windows.ped_ids, self.windows.start, tracks)
+        return self._colours
 
     def subset(self, positions: np.ndarray | list[int]) -> SceneWindows:
         """The windows at ``positions`` (indices into this set)."""
@@ -170,27 +179,6 @@ class ModelRun:
                         self.ade_sum[positions], self.fde_sum[positions], pick(self.mean_ade_sum),
                         pick(self.mean_fde_sum), self.sizes[positions],
                         None if self.network is None else [self.network[p] for p in positions])
-
-
-def portable_name(path: str | Path, data_dir: str | Path | None = None) -> str:
-    """A file's name that means the same on another machine (recordings never carry absolute paths):
-    relative to the package (``avgcn/checkpoints/zara1-avgcn.pt``) or to the data folder, named by the
-    folder (``eth_ucy/zara1/test/crowds_zara01.txt``); otherwise its folder and name
-    (``sgan-models/zara1_12_model.pt``). The sha256 beside it identifies the content."""
-    path = Path(path)
-    resolved = path.resolve()  # a relative path too: '../shared/datasets/eth_ucy/...' is under the data folder
-    roots = [Path(avgcn.__file__).resolve().parent] + ([Path(data_dir).resolve()] if data_dir else [])
-    for root in roots:
-        if resolved.is_relative_to(root):
-            return (Path(root.name) / resolved.relative_to(root)).as_posix()
-    if not path.is_absolute() and ".." not in path.parts:
-        return path.as_posix()
-    return (Path(resolved.parent.name) / resolved.name).as_posix()
-
-
-def portable_gaze(source: str, data_dir: str | Path | None = None) -> str:
-    """The gaze source with a gaze file's path made portable (``file:PATH``)."""
-    return f"file:{portable_name(source[5:], data_dir)}" if source.startswith("file:") else source
 
 
 def describe(predictor, data_dir: str | Path | None = None) -> dict:
