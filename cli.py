@@ -951,6 +951,7 @@ def explain_cmd(
     allow_unfinished: UnfinishedOpt = False,
     sgan_dir: SganDirOpt = None,
     stgcnn_dir: StgcnnDirOpt = None,
+    tpp_dir: TppDirOpt = None,
     fmt: Annotated[Format, typer.Option(
         "--format", help="table: text table; json: one JSON document on stdout (results/<model>/<scene>).")] = Format.table,
     threads: ThreadsOpt = 1,
@@ -976,7 +977,8 @@ def explain_cmd(
         raise ModelError("no model given; e.g. --model avgcn")
 
     specs = model_specs(models, {"checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir,
-                                 "allow_unfinished": allow_unfinished or None, **report.parse_options(opt or [])})
+                                 "tpp_dir": tpp_dir, "allow_unfinished": allow_unfinished or None,
+                                 **report.parse_options(opt or [])})
     scenes = report.parse_scenes(scene)
     doc = run_explain(specs, scenes, resolve_data_dir(data), samples, seed, shapley, max_rows,
                       progress=lambda line: typer.echo(line, err=True))
