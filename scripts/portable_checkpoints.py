@@ -8,7 +8,9 @@ A predictor trained with an attention network named it by the path it had on the
 the committed ones (its weights are inside the predictor, ``attention_net.*``): it is found by name
 (same seed folder and fold), proved the same by its weights and metadata, and named instead by its
 portable name (``avgcn/checkpoints/seed1/eth-attention.pt``) and ``meta.attention``: fold, training
-seed, sha256 and that name. ``--check`` writes nothing and exits 1 if a file would change.
+seed, sha256 and that name. The committed checkpoints outside the package (results/checkpoints-canonical/)
+also get the training status the package's have by where they are (``meta["training"]``: finished,
+epochs run not recorded). ``--check`` writes nothing and exits 1 if a file would change.
 Idempotent: a file already rewritten is left as it is.
 """
 from __future__ import annotations
@@ -20,7 +22,8 @@ from pathlib import Path
 
 import torch
 
-from avgcn.checkpoint import PACKAGE_CHECKPOINTS, atomic_save, attention_reference, load_checkpoint, portable_name
+from avgcn.checkpoint import (PACKAGE_CHECKPOINTS, TRAINING_KEY, atomic_save, attention_reference, load_checkpoint,
+                              portable_name, status_meta)
 from avgcn.machine_paths import machine_paths
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -48,13 +51,31 @@ def same_network(ck: dict, att_path: Path) -> None:
         raise SystemExit(f"error: {att_path}: its metadata are not the predictor's attention_meta")
 
 
-def portable(path: Path) -> dict | None:
-    """The checkpoint at ``path`` with portable metadata, or None if it has nothing to change."""
+# committed checkpoints outside the package: their training status is written into them (the package's
+# own are known to be finished by where they are, avgcn.checkpoint.training_status)
+STATUS_FOLDERS = ("results/checkpoints-canonical/",)
+
+
+def with_status(ck: dict, rel: str) -> bool:
+    """Record in ``ck`` that its training finished, where it is a committed checkpoint outside the package
+    without a status: committed once its training ended, like the package's; epochs run not recorded."""
+    if not rel.startswith(STATUS_FOLDERS) or TRAINING_KEY in ck["meta"]:
+        return False
+    planned = ck["meta"]["train_config"]["epochs"]
+    ck["meta"][TRAINING_KEY] = {**status_meta(None, planned, False, True),
+                                "note": "committed once its training ended; epochs run not recorded"}
+    return True
+
+
+def portable(path: Path, rel: str = "") -> dict | None:
+    """The checkpoint at ``path`` with portable metadata (and its status, :func:`with_status`), or None if
+    it has nothing to change."""
     ck = torch.load(path, map_location="cpu", weights_only=True)
+    status = with_status(ck, rel)
     tc = ck["meta"].get("train_config", {})
     recorded = tc.get("attention_checkpoint", "")
     if ck["kind"] != "predictor" or not recorded or "attention" in ck["meta"]:
-        return None
+        return ck if status else None
     att = committed_attention(recorded)
     same_network(ck, att)
     name = portable_name(att)
@@ -70,10 +91,11 @@ def main(argv: list[str] | None = None) -> int:
     files = subprocess.run(["git", "ls-files", "*.pt"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
     changed = 0
     for rel in files:
-        ck = portable(ROOT / rel)
+        ck = portable(ROOT / rel, rel)
         if ck is not None:
             changed += 1
-            print(f"{rel}: attention {ck['meta']['attention']['file']} (sha256 {ck['meta']['attention']['sha256'][:12]})")
+            print(f"{rel}: attention {ck['meta']['attention']['file']} (sha256 {ck['meta']['attention']['sha256'][:12]})"
+                  + (", training status recorded" if TRAINING_KEY in ck["meta"] else ""))
             if not args.check:
                 atomic_save(ck, ROOT / rel)
         meta = {k: v for k, v in (ck or torch.load(ROOT / rel, map_location="cpu", weights_only=True)).items()

@@ -102,7 +102,8 @@ def test_rewritten_checkpoints_keep_their_weights_bitwise(tmp_path):
         # only the attention network's name changed; everything else of the metadata is as it was
         assert old["meta"]["train_config"]["attention_checkpoint"] != new["meta"]["train_config"]["attention_checkpoint"] or \
             "/" in old["meta"]["train_config"]["attention_checkpoint"], rel
-        strip = lambda m: {**{k: v for k, v in m.items() if k != "attention"},  # noqa: E731
+        # (and the training status, recorded in the committed checkpoints outside the package)
+        strip = lambda m: {**{k: v for k, v in m.items() if k not in ("attention", "training")},  # noqa: E731
                            "train_config": {**m["train_config"], "attention_checkpoint": None}}
         assert strip(old["meta"]) == strip(new["meta"]), rel
 
@@ -117,7 +118,7 @@ def test_a_rewritten_checkpoint_evaluates_bitwise_as_before(data_dir, tmp_path, 
     windows = load_split(data_dir, scene, "test")
     outs = []
     for path in (tmp_path / "old.pt", ROOT / rel):
-        predictor = AvgcnPredictor.from_checkpoint(scene, "avgcn", str(path))
+        predictor = AvgcnPredictor.from_checkpoint(scene, "avgcn", str(path), allow_unfinished=True)  # a copy: no status
         with torch.no_grad():
             outs.append([(p.samples.numpy().tobytes(), p.mean.numpy().tobytes())
                          for _, p in predict_windows(predictor, windows, 20, seed=0, batch_size=16)])
