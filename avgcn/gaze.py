@@ -50,7 +50,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import torch
 
 from avgcn.config import DT, OBS_LEN, PRED_LEN
@@ -212,6 +211,8 @@ class GazeFile:
     """Recorded gaze points in the CSV format of the module doc."""
 
     def __init__(self, path: str | Path) -> None:
+        import pandas as pd  # here: pandas (with pyarrow, ~70 MB) only where a gaze file is read
+
         self.path = Path(path)
         try:
             # blank lines are kept (then dropped) so that the row index gives the file's line

@@ -277,13 +277,16 @@ def predictor_loss(model: GCNPredictor, batch: Batch, alpha: float, k: int, gen:
 
     Only the best of a window's k samples receives gradient, so with k > 1 the k samples are
     decoded without autograd and the best one once more with it: the loss and gradients of
-    backpropagating through all k, at about half the cost of a training step.
+    backpropagating through all k, at about half the cost of a training step. The k rollouts that
+    only choose the best use the decoder's fused form (``roll_out_fused``: equal up to float
+    rounding; where it picks the same sample, and it does on every window measured in
+    docs/performance.md, loss and gradients are the same bit for bit).
     """
     enc = model.encode(batch)
     z = model.sample_z(enc, k, gen)  # (K, B, N, z)
     if k > 1:
         with torch.no_grad():
-            best = window_se(model.decode(z, enc, batch), batch).min(0).indices  # (B,) best sample per window
+            best = window_se(model.decode(z, enc, batch, fused=True), batch).min(0).indices  # (B,) best sample per window
         z = z[best, torch.arange(len(best))][None]  # (1, B, N, z)
     l2 = window_se(model.decode(z, enc, batch), batch).min(0).values.sum() / batch.mask.sum()
     kl = (kl_standard_normal(enc.mu_z, enc.logvar_z) * batch.mask).sum() / batch.mask.sum()

@@ -167,3 +167,33 @@ def test_decode_without_autograd_does_not_depend_on_its_chunks(monkeypatch, batc
         assert predictor.decode_chunks(660) == 2 * ([43] * 6 + [42]) + [60]
     assert predictor.decode_chunks(660) == [300, 300, 60]
     assert all(torch.equal(o, outs[0]) for o in outs)
+
+
+@pytest.mark.parametrize("residual", [False, True])
+def test_fused_roll_out_is_the_decoder_up_to_rounding(batch, residual):
+    """roll_out_fused (training's choice of the best of k) computes roll_out's recurrence."""
+    torch.manual_seed(3)
+    m = GCNPredictor(PredictorConfig(variant="gcn", residual_decoder=residual, frame="canonical")).eval()
+    with torch.no_grad():
+        enc = m.encode(batch)
+        z = m.sample_z(enc, 20, gen(2))
+        plain, fused = m.decode(z, enc, batch), m.decode(z, enc, batch, fused=True)
+    assert fused.shape == plain.shape
+    assert torch.allclose(fused, plain, rtol=0, atol=1e-5), (fused - plain).abs().max()
+
+
+def test_variety_loss_picks_the_same_sample_with_the_fused_roll_out(data_dir):
+    """On real windows the fused rollout chooses the same best sample as the plain one, so the
+    training step's loss and gradients are unchanged bit for bit."""
+    from avgcn.data import iter_batches
+    from avgcn.train import window_se
+
+    torch.manual_seed(0)
+    m = GCNPredictor(PredictorConfig(variant="gcn", residual_decoder=True, shared_noise=True, frame="canonical"))
+    win = load_split(data_dir, "zara1", "val")
+    with torch.no_grad():
+        for b in iter_batches(win, 64):
+            enc = m.encode(b)
+            z = m.sample_z(enc, 20, gen(0))
+            assert torch.equal(window_se(m.decode(z, enc, b, fused=True), b).min(0).indices,
+                               window_se(m.decode(z, enc, b), b).min(0).indices)

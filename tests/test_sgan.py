@@ -233,3 +233,21 @@ def test_bad_settings(tmp_path, edit, match):
     path = tmp_path / "edited.pt"
     torch.save(ck, path)
     one_line_error(path, match)
+
+
+@needs_ckpt
+def test_decoding_in_chunks_changes_no_bit(predictor, data_dir, monkeypatch):
+    """DECODE_ROWS and POOL_CHUNK bound the memory only: univ's most crowded windows decoded in
+    chunks give the same samples, bit for bit, as all their pairs and (sample, pedestrian) rows at once."""
+    import avgcn.models.sgan as sgan
+
+    assert sgan.even_chunks(4097, 2048) == [1366, 1366, 1365] and sgan.even_chunks(2048, 2048) == [2048]
+    win = load_split(data_dir, "univ", "test")
+    batch = make_batch(win, np.argsort(win.sizes)[-8:])  # 8 windows, ~400 pedestrians
+    noise = draw_noise(20, 8, 8, torch.Generator().manual_seed(0))
+    with torch.no_grad():
+        chunked = predictor.generator(batch.obs, batch.mask, noise)
+        monkeypatch.setattr(sgan, "DECODE_ROWS", 1 << 30)
+        monkeypatch.setattr(sgan, "POOL_CHUNK", 1 << 30)
+        whole = predictor.generator(batch.obs, batch.mask, noise)
+    assert torch.equal(chunked, whole)

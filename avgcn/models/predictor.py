@@ -159,8 +159,10 @@ class GCNPredictor(nn.Module):
         v = gcn_layer(adj, torch.relu(gcn_layer(adj, c, self.gcn_si1)), self.gcn_si2)  # (B, N, 8)
         return Encoded(e, self.mlp_mean(v), self.mlp_var(v), adj, att, vis, m, rot)
 
-    def decode(self, z: torch.Tensor, enc: Encoded, batch: Batch, pred_len: int = PRED_LEN) -> torch.Tensor:
-        """z (K, B, N, z) -> absolute future positions (K, B, N, pred_len, 2)."""
+    def decode(self, z: torch.Tensor, enc: Encoded, batch: Batch, pred_len: int = PRED_LEN,
+               fused: bool = False) -> torch.Tensor:
+        """z (K, B, N, z) -> absolute future positions (K, B, N, pred_len, 2); ``fused``: with
+        :meth:`roll_out_fused` (no autograd; training's choice of the best of k samples only)."""
         m = batch.mask
         k, p = z.shape[0], int(m.sum())
         zf = z[:, m].reshape(k * p, -1)  # (K*P, z) real pedestrians only
@@ -172,7 +174,8 @@ class GCNPredictor(nn.Module):
         # rows are independent: roll them out a chunk at a time, so the LSTM state stays in cache
         sizes = decode_chunks(k * p)
         chunks = zip(zf.split(sizes), x_last.split(sizes), h0.split(sizes))
-        out = torch.cat([self.roll_out(*rows, pred_len) for rows in chunks])  # (K*P, pred_len, 2)
+        roll_out = self.roll_out_fused if fused else self.roll_out
+        out = torch.cat([roll_out(*rows, pred_len) for rows in chunks])  # (K*P, pred_len, 2)
         if rot is not None:
             out = from_frame(rot, out)  # back to the world frame
         rel = z.new_zeros(k, *m.shape, pred_len, 2)
@@ -188,6 +191,35 @@ class GCNPredictor(nn.Module):
             x_prev = x_prev + self.mlp_dec(h) if self.cfg.residual_decoder else self.mlp_dec(h)
             steps.append(x_prev)
         return torch.stack(steps, dim=1)
+
+    @torch.no_grad()
+    def roll_out_fused(self, z: torch.Tensor, x_prev: torch.Tensor, h: torch.Tensor, pred_len: int) -> torch.Tensor:
+        """:meth:`roll_out` computed faster, for training's choice of the best of k samples (no autograd).
+
+        The same recurrence, rearranged: z's share of the LSTM gates is computed once instead of
+        every step, the gates come from two in-place matrix products (no concatenation, no bias
+        copies), and tanh(x) = 2 sigmoid(2x) - 1 (torch's tanh costs several sigmoids on this CPU),
+        so that one sigmoid covers all four gates. Equal up to float rounding (about 1e-6 m):
+        docs/performance.md gives how often the chosen sample differs.
+        """
+        cell, zd = self.lstm_de, z.shape[-1]
+        order = torch.tensor([1.0, 1.0, 2.0, 1.0]).repeat_interleave(cell.hidden_size)  # gates i, f, 2g, o
+        w_z = cell.weight_ih[:, :zd].t() * order  # (z, 4H)
+        w_x = cell.weight_ih[:, zd:].t() * order  # (mlp_enc, 4H)
+        w_h = cell.weight_hh.t() * order  # (H, 4H)
+        gz = torch.addmm((cell.bias_ih + cell.bias_hh) * order, z, w_z)  # (R, 4H): constant over the steps
+        w_enc, b_enc = self.mlp_enc.weight.t(), self.mlp_enc.bias
+        w_dec, b_dec = self.mlp_dec.weight.t(), self.mlp_dec.bias
+        c = torch.zeros_like(h)
+        out = x_prev.new_empty(x_prev.shape[0], pred_len, 2)
+        for t in range(pred_len):
+            gates = torch.addmm(gz, torch.addmm(b_enc, x_prev, w_enc).relu_(), w_x).addmm_(h, w_h).sigmoid_()
+            i, f, g, o = gates.chunk(4, 1)
+            c = (c * f).sub_(i).addcmul_(i, g, value=2.0)  # f c + i tanh(g) = f c + i (2 sigmoid(2g) - 1)
+            h = torch.sigmoid(c * 2.0).mul_(o).mul_(2.0).sub_(o)  # o tanh(c)
+            x_prev = torch.addmm(b_dec, h, w_dec).add_(x_prev) if self.cfg.residual_decoder else torch.addmm(b_dec, h, w_dec)
+            out[:, t] = x_prev
+        return out
 
     def draw_eps(self, mask: torch.Tensor, num_samples: int, generator: torch.Generator | None = None) -> torch.Tensor:
         """eps ~ N(0, I) of z for the pedestrians ``mask`` (B, N): (K, B, N, z).

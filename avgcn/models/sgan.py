@@ -38,7 +38,8 @@ DOWNLOAD_HINT = (
 )
 MODEL_ZOO = {k: PAPER[k] for k in ("sgan-models", "sgan-p-models")}  # published with the release
 POOL_MLP_DIM = 512  # hidden width of the pre-pool MLP (fixed in the release, not an arg)
-POOL_CHUNK = 1 << 15  # pairs per pre-pool MLP call (bounds memory on crowded windows)
+POOL_CHUNK = 1 << 12  # at most this many pairs per pre-pool MLP call (its 512-wide hidden layer: 8 MB; see even_chunks)
+DECODE_ROWS = 2048  # at most this many (sample, pedestrian) rows decoded together (see even_chunks)
 
 # Settings this implementation covers; a checkpoint with any other value is refused.
 FIXED_ARGS = {
@@ -78,14 +79,28 @@ class PoolNet(nn.Module):
     def forward(self, h: torch.Tensor, last_pos: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         """h (B, N, H), last_pos (B, N, 2), mask (B, N) -> (B, N, D); padded slots never pooled (output 0)."""
         b, n = mask.shape
-        win, i, j = (mask[:, :, None] & mask[:, None, :]).nonzero(as_tuple=True)  # (M,) real pairs, j = i included
-        rel = last_pos[win, j] - last_pos[win, i]  # (M, 2) position of j relative to i
-        x = torch.cat([self.spatial_embedding(rel), h[win, j]], dim=-1)  # (M, E + H)
-        feats = torch.cat([self.mlp_pre_pool(part) for part in x.split(POOL_CHUNK)])  # (M, D)
-        pooled = feats.new_zeros(b * n, feats.shape[-1])
-        slot = (win * n + i)[:, None].expand_as(feats)  # (M, D) output row of each pair
-        pooled.scatter_reduce_(0, slot, feats, "amax", include_self=False)  # max over j
+        pairs = (mask[:, :, None] & mask[:, None, :]).view(-1).nonzero()[:, 0]  # (M,) real pairs (win, i, j), j = i included
+        dim = [m for m in self.mlp_pre_pool.modules() if isinstance(m, nn.Linear)][-1].out_features
+        pooled = h.new_full((b * n, dim), -torch.inf)
+        for chunk in pairs.split(even_chunks(len(pairs), POOL_CHUNK)):  # a chunk of pairs at a time: bounded memory
+            win, i, j = chunk // (n * n), chunk // n % n, chunk % n
+            rel = last_pos[win, j] - last_pos[win, i]  # (C, 2) position of j relative to i
+            feats = self.mlp_pre_pool(torch.cat([self.spatial_embedding(rel), h[win, j]], dim=-1))  # (C, D)
+            slot = (win * n + i)[:, None].expand_as(feats)  # (C, D) output row of each pair
+            pooled.scatter_reduce_(0, slot, feats, "amax")  # max over j (exact: the chunks' order does not matter)
+        pooled[~mask.view(-1)] = 0  # padded slots: never pooled
         return pooled.view(b, n, -1)
+
+
+def even_chunks(rows: int, most: int) -> list[int]:
+    """Sizes of the even chunks of at most ``most`` rows in which ``rows`` independent rows are
+    computed (pairs of the pre-pool MLP, (sample, pedestrian) rows of the decoder). Every chunk
+    but a lone one has at least most / 2 rows (the matrix products of a handful of rows take other
+    kernels, which round differently), so the results are the same bit for bit as all rows at
+    once, while a decoder step's LSTM gates stay 2048 x 128 floats (1 MB) instead of up to
+    97 k x 128 (50 MB) on univ, and the pre-pool MLP's hidden layer 4096 x 512 (8 MB)."""
+    n = max(1, -(-rows // most))
+    return [rows // n + (i < rows % n) for i in range(n)]
 
 
 class Decoder(nn.Module):
@@ -147,11 +162,18 @@ class SganGenerator(nn.Module):
             h = torch.cat([h, self.pool_net(h_pad, last_pos, mask)[mask]], dim=-1)  # (P, He + D)
         context = self.mlp_decoder_context(h)  # (P, Hd - Z)
         z = noise[:, mask.nonzero()[:, 0]] if noise.dim() == 3 else noise[:, mask]  # (K, P, Z)
-        h0 = torch.cat([context.expand(k, -1, -1), z], dim=-1)  # (K, P, Hd)
-        rel = self.decoder(obs_rel[:, -1].repeat(k, 1), h0.reshape(k * p, -1), self.pred_len)  # (K*P, T, 2)
-        pred = last_pos[mask][:, None] + rel.view(k, p, self.pred_len, 2).cumsum(dim=2)  # (K, P, T, 2)
+        win, slot = mask.nonzero(as_tuple=True)  # (P,) window and slot of each real pedestrian
         out = obs.new_zeros(k, *mask.shape, self.pred_len, 2)
-        out[:, mask] = pred
+        # rows (sample, pedestrian) are independent: decoded a chunk at a time, each chunk written
+        # into ``out`` at once, so that no (K*P)-row intermediate is ever held (see even_chunks)
+        start = 0
+        for size in even_chunks(k * p, DECODE_ROWS):
+            row = torch.arange(start, start + size)
+            s, i = row // p, row % p  # sample and pedestrian of each row
+            h0 = torch.cat([context[i], z[s, i]], dim=-1)  # (R, Hd)
+            rel = self.decoder(obs_rel[i, -1], h0, self.pred_len)  # (R, T, 2) displacements
+            out[s, win[i], slot[i]] = last_pos[win[i], slot[i]][:, None] + rel.cumsum(dim=1)
+            start += size
         return out
 
 
