@@ -24,10 +24,15 @@ EVAL_BATCH_WINDOWS = 128  # windows per batch when a model runs over windows (so
 DATA_ENV = "AVGCN_DATA"  # the ETH/UCY folder (beats the user config, loses to --data)
 SGAN_DIR_ENV = "AVGCN_SGAN_DIR"  # the Social-GAN checkpoints folder (beats the user config, loses to --sgan-dir)
 STGCNN_DIR_ENV = "AVGCN_STGCNN_DIR"  # the Social-STGCNN weights folder (loses to --stgcnn-dir)
+TPP_DIR_ENV = "AVGCN_TPP_DIR"  # the Trajectron++ models folder (<scene>_vel/...; loses to --tpp-dir)
+# Trajectron++'s input derivatives: backward differences (leak-free, the default) or np.gradient (as its
+# released weights were trained: the last observed velocity and acceleration use 2 future positions)
+TPP_DERIVATIVES = ("backward", "gradient")
 CACHE_ENV = "AVGCN_CACHE"  # the window cache folder
 CONFIG_ENV = "AVGCN_CONFIG"  # the user config file that `avgcn data use` writes (tests point it at a temp file)
 FORCE_DATA_ENV = "AVGCN_FORCE_DATA"  # "1": implausible data is used anyway (set by --force-data), and said so
 REPRODUCTION_TOLERANCE = (0.03, 0.05)  # ADE, FDE (m): allowed |mean over seeds - published| for released models
+TPP_REPRODUCTION_TOLERANCE = (0.02, 0.04)  # ADE, FDE (m): the same for Trajectron++ (per scene, both derivative modes)
 
 # Metrics beyond ADE/FDE (docs/fair_comparison.md)
 COLLISION_DISTANCE = 0.2  # m: two pedestrians closer than this collide (TrajNet++: two 0.1 m discs)
@@ -37,7 +42,7 @@ KDE_LOG_PDF_MIN = -20.0  # Trajectron++ clips each step's KDE log-density here
 # What the command line offers (plain Python here, so that --help needs no torch)
 PROTOCOLS = ("window", "pedestrian", "both")  # best-of-K tables of `avgcn eval`; the JSON always holds both
 METRICS = ("mean", "miss", "collision", "kde")  # figures `avgcn eval --metrics` adds to ADE/FDE (avgcn.evaluate)
-EXTRA_OPTIONS = ("sgan_set", "sgan_checkpoint", "stgcnn_checkpoint")  # `avgcn eval --opt KEY=VALUE` keys
+EXTRA_OPTIONS = ("sgan_set", "sgan_checkpoint", "stgcnn_checkpoint", "tpp_model")  # `avgcn eval --opt KEY=VALUE` keys
 FRAMES = ("world", "canonical")  # coordinate frames a predictor uses (avgcn.models.frame)
 FRAME_RULES = (*FRAMES, "auto")  # what a training may ask for; auto: see avgcn.train.resolve_frame
 
@@ -91,3 +96,20 @@ PLAUSIBLE_MEDIAN_SPEED = (0.25, 3.5)  # m/s: median over all steps (standing peo
 PLAUSIBLE_P90_SPEED = (0.8, 4.0)  # m/s: 90th percentile (the walkers)
 PLAUSIBILITY_MIN_STEPS = 50  # fewer measured steps: the speeds are not judged (said so)
 REGULAR_FRAME_SHARE = 0.95  # at least this share of frame-id steps are multiples of the most common one
+
+# Valid ranges (inclusive; None: unbounded) of the training settings: the CLI flags (--epochs, --field-angle,
+# ...) and `avgcn sweep train --set KEY=...` both check these, before any training starts.
+SETTING_RANGES: dict[str, tuple[float | None, float | None]] = {
+    "epochs": (1, None), "lr": (0.0, None), "batch_size": (1, None), "alpha": (0.0, None), "beta": (0.0, None),
+    "field_angle": (0.0, 360.0), "variety_k": (1, None), "patience": (0, None), "val_samples": (1, None),
+    "max_batches": (1, None),
+}
+MAX_SAMPLES = 2000  # --samples (and --kde-samples) above this are refused with the memory they would need
+LARGEST_WINDOW = 57  # pedestrians in the release's largest window (univ); sizes the memory figure of --samples
+
+# Counterfactual influence (avgcn/influence.py, `avgcn explain`; docs/model.md)
+INFLUENCE_BANDS = (1.0, 2.0, 4.0)  # m: distance bands at t_obs (0-1, 1-2, 2-4, > 4 m)
+RELIANCE_THRESHOLD = 0.1  # m: a pedestrian "relies" on its neighbours when removing them all moves it more
+SPEARMAN_MIN_NEIGHBOURS = 3  # focal pedestrians with fewer neighbours get no attention-influence correlation
+SPEARMAN_PERMUTATIONS = 100  # rounds of permuted weights for the chance level
+SHAPLEY_MAX_PEDS = 8  # Shapley values only for windows of at most this many pedestrians (2^n coalitions)
