@@ -54,18 +54,28 @@ from avgcn.models.predictor import AvgcnPredictor, GCNPredictor, PredictorConfig
 from avgcn.predictors import ModelError, ModelSpec
 from avgcn.models.sgan import SGAN_SETS, sgan_predictor
 
-PARTS = ("parameters", "inference", "table2", "training", "recording", "memory")
+PARTS = ("parameters", "inference", "latency", "table2", "training", "recording", "memory")
 INFERENCE_SCENES = ("eth", "univ")
 MODELS = ("avgcn", *SGAN_SETS)
 TRAIN_SCENE = "zara1"
 QUICK_TRAIN_SHARE = 0.25  # --quick: a training epoch's first batches that make this share of its work
 QUICK_TABLE2_EVERY = 4  # --quick: Table 2 on every 4th test window of each fold (time extrapolated)
 MIN_RUN_S = 0.5  # a timed inference run repeats the pass over a small scene until it lasts this long
+LATENCY_SCENE = "univ"  # the crowded scene: it has windows of ~10 and of ~50 pedestrians
+LATENCY_SIZES = (10, 50)  # pedestrians of the windows whose single-window latency is timed
+LATENCY_REPEATS = 100  # timed predictions per model and window, after a warm-up (20 with --quick)
+INFLUENCE_REPEATS = 5  # timed counterfactual (influence) computations per window (1 with --quick)
+LATENCY_MODELS = ("cv", *SGAN_SETS, "stgcnn", "avgcn")
+EVAL_MODELS = ("cv", *SGAN_SETS, "stgcnn", "avgcn")  # whose whole `avgcn eval --scene all` peak memory is measured
 Recording = Callable[[Path, int], dict]  # (data folder, repeat) -> the recording part's figures
 TARGETS = {  # on the 2-core development machine
     "table2_s": 30.0,  # full Table 2 evaluation of AVGCN, seconds
     "avgcn_over_sgan_p": 2.0,  # AVGCN inference time per window / Social-GAN with pooling
     "epoch_s": 3.0,  # one training epoch (attention network, predictor), seconds on one core (a 5 x 4 x 3 sweep in 3 hours)
+    "fast_over_as_written": 1.5,  # predictor epoch of the fast recipe / the as-written one, same run
+    # peak resident memory of `avgcn eval --model M --scene all`, MiB: the official Social-GAN script's on the
+    # same work (its evaluate_model.py, measured with /usr/bin/time -v, issue #26); AVGCN held to Social-GAN's
+    "eval_peak_mib": {"sgan-models": 318.0, "sgan-p-models": 348.0, "avgcn": 318.0},
 }
 
 
@@ -306,12 +316,81 @@ def bench_training(data_dir: Path, repeat: int = 3, share: float = 1.0) -> dict:
     return {"scene": TRAIN_SCENE, "extrapolated": timed < full, "rows": rows}
 
 
+# ----------------------------------------------------------------------------- single-window latency
+
+
+def latency_windows(windows) -> dict[int, int]:
+    """{target size: index of the first window whose pedestrian count is closest to it}."""
+    return {n: int(np.argmin(np.abs(windows.sizes - n))) for n in LATENCY_SIZES}
+
+
+def latency_predictor(model: str, scene: str, sgan_dir: str | Path | None):
+    """The predictor of ``model`` for ``scene`` as `avgcn eval` builds it, and where it came from."""
+    from avgcn.predictors import ModelSpec, make_predictor
+
+    if model == "avgcn":
+        return avgcn_predictor(scene)
+    options = {"sgan_dir": sgan_dir} if sgan_dir and model != "cv" else {}
+    predictor = make_predictor(ModelSpec(model, options), scene)
+    checkpoint = getattr(predictor, "meta", {}).get("checkpoint")
+    return predictor, f"checkpoint {Path(checkpoint).name}" if checkpoint else "no weights"
+
+
+def median_ms(fn: Callable[[], object], repeats: int) -> float:
+    """Median wall-clock milliseconds of ``repeats`` calls of ``fn`` after one warm-up call."""
+    fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return 1e3 * statistics.median(times)
+
+
+def bench_latency(data_dir: Path, sgan_dir: str | Path | None, repeats: int = LATENCY_REPEATS,
+                  influence_repeats: int = INFLUENCE_REPEATS) -> dict:
+    """In-process time to predict NUM_SAMPLES samples for one window of each LATENCY_SIZES size
+    (LATENCY_SCENE's test split; a batch of that one window, as an online user would call it), per
+    model: median of ``repeats`` after a warm-up. For the models that give their noise, the
+    counterfactual influence of every neighbour of the window too (``avgcn.influence``: the window
+    predicted once with everyone and once without each neighbour, and each pedestrian alone)."""
+    from avgcn.data import make_batch
+    from avgcn.influence import window_influence
+    from avgcn.models.base import has_paired_noise
+
+    windows = load_split(data_dir, LATENCY_SCENE, "test")
+    chosen = latency_windows(windows)
+    rows, notes = [], []
+    for model in LATENCY_MODELS:
+        try:
+            predictor, source = latency_predictor(model, LATENCY_SCENE, sgan_dir)
+        except ModelError as e:
+            notes.append(f"{model}: not timed ({e})")
+            continue
+        row = {"model": model, "source": source}
+        for size, w in chosen.items():
+            batch = make_batch(windows, [w])
+
+            def predict() -> None:
+                with torch.no_grad():
+                    predictor.predict(batch, NUM_SAMPLES, torch.Generator().manual_seed(0))
+
+            row[f"ms_{size}"] = median_ms(predict, repeats)
+            if has_paired_noise(predictor):
+                row[f"influence_ms_{size}"] = median_ms(
+                    lambda: window_influence(predictor, windows, [w], NUM_SAMPLES, seed=0), influence_repeats)
+        rows.append(row)
+    return {"scene": LATENCY_SCENE, "samples": NUM_SAMPLES, "repeats": repeats, "influence_repeats": influence_repeats,
+            "windows": {str(size): {"window": w, "pedestrians": int(windows.sizes[w])} for size, w in chosen.items()},
+            "rows": rows, "notes": notes}
+
+
 # ----------------------------------------------------------------------------- memory
 
 
 def memory_items(quick: bool, recording: bool = True) -> list[str]:
     scenes = INFERENCE_SCENES[:1] if quick else INFERENCE_SCENES
-    return ([f"inference:{s}:{m}" for s in scenes for m in MODELS] + ["table2"]
+    return ([f"inference:{s}:{m}" for s in scenes for m in MODELS] + ["table2"] + [f"eval:{m}" for m in EVAL_MODELS]
             + [f"training:{k}" for k in ("attention", "fast", "as-written")] + (["recording"] if recording else []))
 
 
@@ -349,6 +428,13 @@ def measure_memory(item: str, data_dir: Path, sgan_dir: str | Path | None, quick
             batches = list(iter_batches(load_split(data_dir, scene, "test"), EVAL_BATCH_WINDOWS, by_size=True))
             predictor = avgcn_predictor(scene)[0] if model == "avgcn" else sgan_predictor(model, scene, sgan_dir=sgan_dir)
             run = lambda: infer(predictor, batches)  # noqa: E731
+        elif kind == "eval":  # what `avgcn eval --model MODEL --scene all` runs, data cache warm
+            from avgcn.report import run_eval
+
+            options = {"sgan_dir": sgan_dir} if sgan_dir and rest != "cv" else {}
+            for scene in SCENES:
+                load_split(data_dir, scene, "test")
+            run = lambda: run_eval([rest], SCENES, data_dir, NUM_SAMPLES, [0], options)  # noqa: E731
         elif kind == "table2":
             for scene in SCENES:
                 load_split(data_dir, scene, "test")
@@ -404,6 +490,21 @@ def targets(result: dict) -> list[dict]:
         m, name = row["median_s"], "attention" if row["model"] == "attention" else f"predictor ({row['recipe']})"
         out.append({"target": f"{name} epoch <= {TARGETS['epoch_s']:g} s", "measured": f"{m:.1f} s",
                     "met": m <= TARGETS["epoch_s"]})
+    epochs = {row["recipe"]: row["median_s"] for row in result.get("training", {}).get("rows", [])}
+    if {"fast", "as-written"} <= set(epochs):
+        x = epochs["fast"] / epochs["as-written"]
+        out.append({"target": f"predictor epoch fast <= {TARGETS['fast_over_as_written']:g}x as-written (same run)",
+                    "measured": f"{x:.2f}x", "met": x <= TARGETS["fast_over_as_written"]})
+    latency = {r["model"]: r for r in result.get("latency", {}).get("rows", [])}
+    for size in LATENCY_SIZES if {"avgcn", "sgan-models"} <= set(latency) else ():
+        a, s = latency["avgcn"][f"ms_{size}"], latency["sgan-models"][f"ms_{size}"]
+        out.append({"target": f"AVGCN one-window latency <= Social-GAN's (~{size} pedestrians)",
+                    "measured": f"{a:.2f} ms vs {s:.2f} ms", "met": a <= s})
+    for model, limit in TARGETS["eval_peak_mib"].items():
+        m = result.get("memory", {}).get(f"eval:{model}", {})
+        if "peak_mib" in m:
+            out.append({"target": f"eval --model {model} --scene all peak <= {limit:g} MiB",
+                        "measured": f"{m['peak_mib']:.0f} MiB", "met": m["peak_mib"] <= limit})
     return out
 
 
@@ -433,6 +534,9 @@ def run_bench(data_dir: str | Path, sgan_dir: str | Path | None = None, quick: b
             result["parameters"] = bench_parameters(sgan_dir)
         if "inference" in parts:
             result["inference"] = bench_inference(data_dir, sgan_dir, scenes, repeat)
+        if "latency" in parts:
+            result["latency"] = bench_latency(data_dir, sgan_dir, 20 if quick else LATENCY_REPEATS,
+                                              1 if quick else INFLUENCE_REPEATS)
         if "table2" in parts:
             result["table2"] = bench_table2(data_dir, repeat, every=QUICK_TABLE2_EVERY if quick else 1)
         if "training" in parts:
@@ -489,6 +593,19 @@ def bench_table(result: dict) -> str:
                 text_table(["scene", "model", "windows", "peds", "s", "windows/s", "ms/window", "cpu s"], rows, left=2)]
         out += [f"   {scene}: AVGCN / " + ", AVGCN / ".join(f"{k.split('/')[1]} {v:.2f}x" for k, v in r.items())
                 for scene, r in inf["ratios"].items()]
+    if "latency" in result:
+        lat = result["latency"]
+        sizes = list(lat["windows"])
+        rows = [[r["model"], *(f"{r[f'ms_{s}']:.2f}" for s in sizes),
+                 *(f"{r[f'influence_ms_{s}']:.1f}" if f"influence_ms_{s}" in r else "-" for s in sizes), r["source"]]
+                for r in lat["rows"]]
+        heads = [f"{lat['windows'][s]['pedestrians']} peds ms" for s in sizes]
+        out += ["", f"1b. Latency: {lat['samples']} samples for one window of {lat['scene']} (windows "
+                    + ", ".join(f"{v['window']}" for v in lat["windows"].values())
+                    + f"), median of {lat['repeats']} after a warm-up; influence (every neighbour removed in turn, "
+                    f"median of {lat['influence_repeats']})",
+                text_table(["model", *heads, *(f"influence {h}" for h in heads), "weights"], rows)]
+        out += [f"   {n}" for n in lat["notes"]]
     if "table2" in result:
         t = result["table2"]
         part = f", extrapolated from every {t['every']}th window" if t["every"] > 1 else ""

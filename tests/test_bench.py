@@ -52,3 +52,27 @@ def test_cli_help():
     result = CliRunner().invoke(app, ["bench", "--help"])
     assert result.exit_code == 0
     assert all(opt in result.stdout for opt in ("--quick", "--format", "--data", "--sgan-dir", "--repeat"))
+
+
+def test_latency_part(data_dir, sgan_dir, monkeypatch):
+    import avgcn.bench as bench
+
+    monkeypatch.setattr(bench, "LATENCY_SIZES", (10,))  # the ~50-pedestrian window's influence takes seconds
+    result = {"latency": bench.bench_latency(data_dir, sgan_dir, repeats=2, influence_repeats=1), "training": {}}
+    json.dumps(result)
+    lat = result["latency"]
+    assert lat["windows"]["10"]["pedestrians"] == 10 and lat["samples"] == 20
+    rows = {r["model"]: r for r in lat["rows"]}
+    assert set(rows) | {n.split(":")[0] for n in lat["notes"]} == set(bench.LATENCY_MODELS)
+    assert all(r["ms_10"] > 0 for r in rows.values())
+    assert "influence_ms_10" in rows["avgcn"] and "influence_ms_10" in rows["sgan-models"]
+    assert [t["target"] for t in bench.targets(result)] == ["AVGCN one-window latency <= Social-GAN's (~10 pedestrians)"]
+
+
+def test_eval_memory_item(data_dir):
+    """`eval:MODEL` measures what `avgcn eval --model MODEL --scene all` holds at its peak."""
+    from avgcn.bench import EVAL_MODELS, measure_memory, memory_items
+
+    assert {f"eval:{m}" for m in EVAL_MODELS} <= set(memory_items(quick=False))
+    m = measure_memory("eval:cv", data_dir, None)
+    assert m["peak_mib"] >= m["setup_mib"] > 0

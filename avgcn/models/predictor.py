@@ -340,8 +340,11 @@ class AvgcnPredictor:
     def predict(self, batch: Batch, num_samples: int, generator: torch.Generator,
                 noise: torch.Tensor | None = None) -> Prediction:
         enc = self.model.encode(batch)
-        samples = self.model.decode(self.model.sample_z(enc, num_samples, generator, noise), enc, batch)
-        mean = self.model.decode(enc.mu_z[None], enc, batch)[0]
+        z = self.model.sample_z(enc, num_samples, generator, noise)  # (K, B, N, z)
+        # the K samples and the mean (z = mu_z) in one rollout: rows are independent, and one call
+        # instead of two halves the small operations of a single window (online use)
+        out = self.model.decode(torch.cat([z, enc.mu_z[None]]), enc, batch)
+        samples, mean = out[:-1], out[-1]
         extras = {"adjacency": enc.adjacency}
         if enc.attention is not None:
             extras["attention"] = enc.attention
