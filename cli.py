@@ -21,8 +21,8 @@ import typer
 from typer.core import TyperGroup
 
 from avgcn import __version__
-from avgcn.config import (ALPHA, BETA, CACHE_ENV, DATA_ENV, EXTRA_OPTIONS, FIELD_ANGLE_DEG, FORCE_DATA_ENV, FRAME_RULES,
-                          LOCATIONS, MAX_SAMPLES, METRICS, NUM_SAMPLES, PROTOCOLS, SCENES, SETTING_RANGES, SGAN_DIR_ENV,
+from avgcn.config import (ALPHA, BENCH_PARTS, BETA, CACHE_ENV, DATA_ENV, EXTRA_OPTIONS, FIELD_ANGLE_DEG, FORCE_DATA_ENV,
+                          FRAME_RULES, LOCATIONS, MAX_SAMPLES, METRICS, NUM_SAMPLES, PROTOCOLS, SCENES, SETTING_RANGES, SGAN_DIR_ENV,
                           SHAPLEY_MAX_PEDS, STGCNN_DIR_ENV, TPP_DERIVATIVES, TPP_DIR_ENV, VARIANTS, describe_recipe)
 from avgcn.errors import EXPECTED_ERRORS, DataError, ModelError
 from avgcn.userconfig import ConfigError, keep
@@ -997,6 +997,8 @@ def bench_cmd(
     repeat: Annotated[Optional[int], typer.Option(
         min=1, show_default=False, help="Runs per measurement (default 3, 1 with --quick); medians and min-max are shown.")] = None,
     threads: ThreadsOpt = 1,
+    part: Annotated[Optional[str], typer.Option(
+        "--part", show_default=False, help=f"Only these parts, comma-separated: {', '.join(BENCH_PARTS)} (default: all).")] = None,
 ) -> None:
     """Measure speed and memory of AVGCN beside Social-GAN, in one process.
 
@@ -1005,12 +1007,16 @@ def bench_cmd(
     scene for the dashboard, peak memory of each (a fresh subprocess per item) and parameter
     counts. Folds without a trained AVGCN checkpoint are timed with untrained weights (said so).
     """
+    parts = [p.strip() for p in (part or ",".join(BENCH_PARTS)).split(",") if p.strip()]
+    unknown = [p for p in parts if p not in BENCH_PARTS]
+    if unknown or not parts:
+        raise ModelError(f"--part {part!r}: valid parts: {', '.join(BENCH_PARTS)}")
     from avgcn import bench, report
     from avgcn.data import resolve_data_dir
     from viz.bench import bench_recording
 
     result = bench.run_bench(resolve_data_dir(data), sgan_dir, quick=quick, repeat=repeat, threads=threads,
-                             recording=bench_recording)
+                             recording=bench_recording, parts=parts)
     typer.echo(report.to_json(result) if fmt is Format.json else bench.bench_table(result))
 
 

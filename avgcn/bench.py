@@ -46,7 +46,7 @@ import numpy as np
 import torch
 
 from avgcn.checkpoint import save_checkpoint
-from avgcn.config import ATTENTION_VARIANTS, EVAL_BATCH_WINDOWS, NUM_SAMPLES, SCENES, VARIANTS
+from avgcn.config import ATTENTION_VARIANTS, BENCH_PARTS, EVAL_BATCH_WINDOWS, NUM_SAMPLES, SCENES, VARIANTS
 from avgcn.data import iter_batches, load_split
 from avgcn.runner import evaluate_grid
 from avgcn.models.attention import AttentionNet
@@ -54,7 +54,7 @@ from avgcn.models.predictor import AvgcnPredictor, GCNPredictor, PredictorConfig
 from avgcn.predictors import ModelError, ModelSpec
 from avgcn.models.sgan import SGAN_SETS, sgan_predictor
 
-PARTS = ("parameters", "inference", "latency", "table2", "training", "recording", "memory")
+PARTS = BENCH_PARTS
 INFERENCE_SCENES = ("eth", "univ")
 MODELS = ("avgcn", *SGAN_SETS)
 TRAIN_SCENE = "zara1"

@@ -43,6 +43,7 @@ KDE_LOG_PDF_MIN = -20.0  # Trajectron++ clips each step's KDE log-density here
 PROTOCOLS = ("window", "pedestrian", "both")  # best-of-K tables of `avgcn eval`; the JSON always holds both
 METRICS = ("mean", "miss", "collision", "kde")  # figures `avgcn eval --metrics` adds to ADE/FDE (avgcn.evaluate)
 EXTRA_OPTIONS = ("sgan_set", "sgan_checkpoint", "stgcnn_checkpoint", "tpp_model")  # `avgcn eval --opt KEY=VALUE` keys
+BENCH_PARTS = ("parameters", "inference", "latency", "table2", "training", "recording", "memory")  # `avgcn bench --part`
 FRAMES = ("world", "canonical")  # coordinate frames a predictor uses (avgcn.models.frame)
 FRAME_RULES = (*FRAMES, "auto")  # what a training may ask for; auto: see avgcn.train.resolve_frame
 
