@@ -951,6 +951,7 @@ def explain_cmd(
     allow_unfinished: UnfinishedOpt = False,
     sgan_dir: SganDirOpt = None,
     stgcnn_dir: StgcnnDirOpt = None,
+    tpp_dir: TppDirOpt = None,
     fmt: Annotated[Format, typer.Option(
         "--format", help="table: text table; json: one JSON document on stdout (results/<model>/<scene>).")] = Format.table,
     threads: ThreadsOpt = 1,
@@ -976,7 +977,8 @@ def explain_cmd(
         raise ModelError("no model given; e.g. --model avgcn")
 
     specs = model_specs(models, {"checkpoint": checkpoint, "sgan_dir": sgan_dir, "stgcnn_dir": stgcnn_dir,
-                                 "allow_unfinished": allow_unfinished or None, **report.parse_options(opt or [])})
+                                 "tpp_dir": tpp_dir, "allow_unfinished": allow_unfinished or None,
+                                 **report.parse_options(opt or [])})
     scenes = report.parse_scenes(scene)
     doc = run_explain(specs, scenes, resolve_data_dir(data), samples, seed, shapley, max_rows,
                       progress=lambda line: typer.echo(line, err=True))
@@ -1122,14 +1124,18 @@ VizModelOpt = Annotated[str, typer.Option(
     "name (docs/usage.md, 'Your own model'), with its options as -o KEY=VALUE.")]
 VizOptionOpt = Annotated[Optional[list[str]], typer.Option(
     "--opt", "-o", show_default=False, help="A plug-in's option KEY=VALUE (repeatable), as in `avgcn eval -o`.")]
+InfluenceOpt = Annotated[Optional[bool], typer.Option(
+    "--influence/--no-influence", show_default=False,
+    help="Measure and draw each neighbour's counterfactual influence and the focal pedestrian's 'alone' "
+    "prediction (avgcn.influence; default: on for at most 60 windows, off above, e.g. with --all).")]
 ConnectOpt = Annotated[bool, typer.Option(
     "--connect", help=f"Stream live to a running viewer: --connect [URL] (default {DEFAULT_VIEWER_URL}).")]
 
 
-def _drawing(cones, samples_for, relative, scenes):
+def _drawing(cones, samples_for, relative, scenes, influence=None):
     from viz.commands import Drawing
 
-    return Drawing(cones=cones, samples_for=samples_for, relative=relative, scenes=scenes)
+    return Drawing(cones=cones, samples_for=samples_for, relative=relative, scenes=scenes, influence=influence)
 
 
 def _selection(window, frames, all_, focal):
@@ -1152,6 +1158,7 @@ def viz_scene_cmd(
     seed: SeedOpt = 0, focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
     force_data: ForceDataOpt = False,
     cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
+    influence: InfluenceOpt = None,
     allow_other_fold: OtherFoldOpt = False, model: VizModelOpt = "avgcn", opt: VizOptionOpt = None,
     predictions: PredictionsOpt = None, name: PredictionsNameOpt = None, allow_unfinished: UnfinishedOpt = False,
 ) -> None:
@@ -1174,7 +1181,7 @@ def viz_scene_cmd(
     elif name is not None:
         raise ModelError("--name labels the --predictions file's view: give --predictions FILE")
     result = commands.viz_scene(scene, _selection(window, frames, all_, focal), variant, checkpoint, samples, seed,
-                                out, viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold,
+                                out, viewer, data, _drawing(cones, samples_for, relative, scenes, influence), allow_other_fold,
                                 model, options, allow_unfinished)
     typer.echo(result.message())
 
@@ -1203,6 +1210,7 @@ def compare_cmd(
     focal: FocalOpt = None, out: OutOpt = None, connect: ConnectOpt = False, data: DataOpt = None,
     force_data: ForceDataOpt = False,
     cones: ConesOpt = "focal", samples_for: SamplesForOpt = "all", relative: RelativeOpt = False, scenes: ScenesOpt = None,
+    influence: InfluenceOpt = None,
     allow_other_fold: OtherFoldOpt = False, opt: VizOptionOpt = None,
     predictions: PredictionsOpt = None, name: PredictionsNameOpt = None, allow_unfinished: UnfinishedOpt = False,
 ) -> None:
@@ -1232,7 +1240,7 @@ def compare_cmd(
         raise ModelError("--name labels the --predictions file's view: give --predictions FILE")
     result = commands.compare_models(scene, names, _selection(window, frames, all_, focal), variant,
                                      checkpoint, sgan_set, sgan_dir, sgan_checkpoint, stgcnn_dir, samples, seed, out,
-                                     viewer, data, _drawing(cones, samples_for, relative, scenes), allow_other_fold,
+                                     viewer, data, _drawing(cones, samples_for, relative, scenes, influence), allow_other_fold,
                                      options, tpp_dir=tpp_dir, tpp_derivatives=tpp_derivatives,
                                      allow_unfinished=allow_unfinished)
     typer.echo(result.message())

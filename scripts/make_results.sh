@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
 # Regenerate the committed results/ tables from the committed checkpoints.
-#   bash scripts/make_results.sh DATA_DIR SGAN_DIR [STGCNN_DIR]   (STGCNN_DIR default: SGAN_DIR/social-stgcnn)
+#   bash scripts/make_results.sh DATA_DIR SGAN_DIR [STGCNN_DIR [TPP_DIR]]   (defaults: SGAN_DIR/social-stgcnn,
+#   SGAN_DIR/trajectron-pp)
 #   ONLY="table2_3 table1" bash scripts/make_results.sh ...       (only those results, by file name)
 set -euo pipefail
 data=${1:?usage: make_results.sh DATA_DIR SGAN_DIR [STGCNN_DIR]}
 sgan=${2:?usage: make_results.sh DATA_DIR SGAN_DIR [STGCNN_DIR]}
 stgcnn=${3:-$sgan/social-stgcnn}
+tpp=${4:-$sgan/trajectron-pp}
 mkdir -p results
 want() {  # want NAME: whether to make results/NAME (all unless $ONLY names some)
   [[ -z "${ONLY:-}" || " $ONLY " == *" $1 "* ]]
@@ -35,10 +37,11 @@ run comparison avgcn eval --model cv,sgan,avgcn --sgan-dir "$sgan" --scene all -
 # the fair table: every released model and ours on the same windows, both best-of-20 protocols, the
 # deterministic prediction, miss rate, collisions, KDE-NLL (docs/fair_comparison.md). AVGCN twice: the
 # committed checkpoints (--frame auto, a rule formed after seeing test numbers) and the recipe selected
-# on validation data (canonical frame on every fold, results/checkpoints-canonical: the headline)
+# on validation data (canonical frame on every fold, results/checkpoints-canonical: the headline).
+# Trajectron++ twice: leak-free (tpp), and as trained (tpp:gradient), which uses 2 future positions
 if want fair_comparison; then
-  fair=(avgcn eval --model cv,sgan,stgcnn,avgcn --scene all --protocol both --metrics all --sgan-dir "$sgan"
-        --stgcnn-dir "$stgcnn" --data "$data")
+  fair=(avgcn eval --model cv,sgan,stgcnn,tpp,tpp:gradient,avgcn --scene all --protocol both --metrics all
+        --sgan-dir "$sgan" --stgcnn-dir "$stgcnn" --tpp-dir "$tpp" --data "$data")
   fair_canonical=(avgcn eval --model avgcn --checkpoint results/checkpoints-canonical --scene all --protocol both
                   --metrics all --data "$data")
   "${fair[@]}" --format json > results/.fair_auto.json.tmp
@@ -54,7 +57,17 @@ fi
 # --max-rows 20000: every window of eth, hotel, zara1, every 3rd of zara2, every 37th of univ
 run influence avgcn explain --model cv,sgan,stgcnn,avgcn:gcn,avgcn:agcn,avgcn:vgcn,avgcn --scene all \
   --samples 20 --seed 0 --max-rows 20000 --sgan-dir "$sgan" --stgcnn-dir "$stgcnn" --data "$data"
+# AVGCN on every window of every scene (and its time: docs/performance.md)
+run influence_avgcn avgcn explain --model avgcn --scene all --samples 20 --seed 0 --data "$data"
 if want stgcnn_reproduction; then python scripts/reproduce_stgcnn.py --stgcnn-dir "$stgcnn" --data "$data"; fi
+# Trajectron++ on its own protocol, both derivative modes (univ: 2 seeds, about 8 min a run on 2 shared cores)
+if want tpp_reproduction; then
+  python scripts/reproduce_tpp.py --tpp-dir "$tpp" --data "$data" --scene-seeds univ=2
+fi
+# the leak's worked example and its share of the published advantage (reads tpp_reproduction and fair_comparison)
+if want tpp_leak; then python scripts/tpp_leak.py --tpp-dir "$tpp" --data "$data"; fi
 if want table1; then python scripts/table1.py --data "$data"; fi
+# plausibility figures of the data, the refused cases, a world-frame checkpoint on rotated tracks (docs/usage.md)
+if want plausibility; then python scripts/plausibility.py --data "$data"; fi
 if want field_angle_sweep; then python scripts/sweep_field_angle.py --data "$data"; fi
 avgcn results render  # the figures of README.md and docs/*.md from the results just written
