@@ -482,6 +482,34 @@ def test_framing_fits_every_window(rrd, windows):
     assert texts[1].startswith("**window 3**: PREDICTED") and "+0.4 to +4.8 s" in texts[1]
 
 
+def test_status_says_loading_then_loaded(rrd):
+    """The status line is the recording's first row ('LOADING') and is replaced by its last ('Loaded')."""
+    chunks = [c for c in RrdReader(str(rrd)).stream().to_chunks() if c.entity_path == "/notes/status"]
+    found = sorted((row["rerun.controls.RowId"], row["TextDocument:text"][0])
+                   for c in chunks for row in c.to_record_batch().to_pylist())  # row ids grow with logging time
+    assert len(found) == 2, found
+    assert found[0][1].startswith("**LOADING") and found[1][1].startswith("**Loaded**: all 3 windows")
+    in_file = [c.to_record_batch().column("TextDocument:text").to_pylist()[0][0] for c in chunks]
+    assert in_file[0].startswith("**LOADING")  # and first in the file: a viewer reading it sees that first
+
+
+def test_id_labels_never_overlap(rrd, windows):
+    from viz import labels as placement
+
+    transforms = world_transforms(rrd)
+    ped = rows(rrd, f"{DATA}/pedestrians").to_pylist()
+    positions = {r["frame"]: r["Points2D:positions"] for r in ped if r.get("Points2D:positions")}
+    checked = 0
+    for r in ped:
+        if r.get("Points2D:labels"):
+            t, s_ = transforms[r["window"]]
+            view = np.array(positions[r["frame"]]) * s_ + t + np.array([0.0, placement.GAP + placement.LINE / 2])
+            shown = [(c, text) for c, text in zip(view, r["Points2D:labels"]) if text]
+            assert placement.overlapping_pairs(np.array([c for c, _ in shown]), [x for _, x in shown]) == 0
+            checked += 1
+    assert checked > 0
+
+
 def test_metrics_and_notes(rrd, windows):
     ade = rows(rrd, "/metrics/ade/avgcn/best_of_20")
     assert ade.column("window").to_pylist() == [3, 10, 44]

@@ -1364,6 +1364,7 @@ def log_everything(rec: rr.RecordingStream, sw: SceneWindows, runs: list[ModelRu
     influence = influence or {}
     models = [r.label for r in runs]
     log_status(rec, sw, loaded=False)
+    rec.flush()  # out of the batcher: the status line is the first thing a viewer reads
     log_properties(rec, sw, runs, settings)
     log_world(rec, settings.photo, sw.extent)
     log_clears(rec, sw, models)  # first: a window's own rows must come after its clear
