@@ -76,3 +76,8 @@ def test_eval_memory_item(data_dir):
     assert {f"eval:{m}" for m in EVAL_MODELS} <= set(memory_items(quick=False))
     m = measure_memory("eval:cv", data_dir, None)
     assert m["peak_mib"] >= m["setup_mib"] > 0
+
+
+def test_cli_refuses_an_unknown_part():
+    result = CliRunner().invoke(app, ["bench", "--part", "latency,speed"])
+    assert result.exit_code == 1 and result.stderr.startswith("error: --part") and "latency" in result.stderr
