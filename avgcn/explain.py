@@ -34,7 +34,7 @@ import torch
 from avgcn.config import (INFLUENCE_BANDS, NUM_SAMPLES, PRED_LEN, RELIANCE_THRESHOLD, SHAPLEY_MAX_PEDS,
                           SPEARMAN_MIN_NEIGHBOURS, SPEARMAN_PERMUTATIONS)
 from avgcn.data import load_split
-from avgcn.influence import WindowInfluence, iter_window_influence, window_shapley
+from avgcn.influence import WindowInfluence, iter_window_influence, require_counterfactual, window_shapley
 from avgcn.metrics import Totals, best_of_k_pedestrian, best_of_k_window
 from avgcn.models.base import Predictor
 from avgcn.predictors import ModelSpec, make_predictor
@@ -234,6 +234,7 @@ def run_explain(models: Sequence[ModelSpec | str], scenes: Sequence[str], data_d
         stride = window_stride(windows, max_rows)
         for spec in specs:
             predictor = make_predictor(spec, scene)
+            require_counterfactual(predictor)
             label = getattr(predictor, "label", None) or predictor.name
             if progress:
                 progress(f"explain {label} {scene}")

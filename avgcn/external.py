@@ -208,6 +208,8 @@ class FilePredictions:
     batch's windows, found by their observed tracks (so any subset of the test windows, in any order,
     gets its own samples); the generator is unused: the samples are fixed."""
 
+    counterfactual = False  # the file holds predictions of the windows as observed only: no influence
+
     def __init__(self, predictions: PredictionFile, windows: Windows, name: str):
         self.name = name
         self.predictions = predictions

@@ -33,6 +33,7 @@ import torch
 
 from avgcn.config import EVAL_BATCH_WINDOWS, NUM_SAMPLES, OBS_LEN, PRED_LEN
 from avgcn.data import Batch, Windows, iter_batches
+from avgcn.errors import ModelError
 from avgcn.models.base import Predictor, has_paired_noise
 
 COPY_ROWS = 4096  # pedestrian rows (copies x their pedestrians) per model call
@@ -173,6 +174,7 @@ def window_groups(windows: Windows, indices: list[int]) -> Iterator[list[int]]:
 def iter_window_influence(predictor: Predictor, windows: Windows, indices: list[int] | np.ndarray,
                           num_samples: int = NUM_SAMPLES, seed: int = 0) -> Iterator[WindowInfluence]:
     """:class:`WindowInfluence` of each window of ``indices``, in that order (see the module)."""
+    require_counterfactual(predictor)
     indices = [int(w) for w in indices]
     noise = window_noise(predictor, windows, indices, num_samples, seed)
     paired = has_paired_noise(predictor)
@@ -213,6 +215,18 @@ def iter_window_influence(predictor: Predictor, windows: Windows, indices: list[
                 weights={k: v[b, :n, :n].numpy().copy() for k, v in extras.items()})
 
 
+def counterfactual(predictor: Predictor) -> bool:
+    """Whether ``predictor`` can predict an edited window (False for a file of fixed predictions)."""
+    return getattr(predictor, "counterfactual", True)
+
+
+def require_counterfactual(predictor: Predictor) -> None:
+    """Refuse (ModelError) a predictor that cannot predict an edited window."""
+    if not counterfactual(predictor):
+        raise ModelError(f"{predictor.name}: influence needs predictions of edited windows, and this predictor "
+                         "(a predictions file) holds only those of the windows as observed")
+
+
 def window_influence(predictor: Predictor, windows: Windows, indices: list[int] | np.ndarray,
                      num_samples: int = NUM_SAMPLES, seed: int = 0) -> list[WindowInfluence]:
     """Counterfactual influence of every neighbour in each window of ``indices`` (see the module)."""
@@ -251,6 +265,7 @@ def window_shapley(predictor: Predictor, windows: Windows, indices: list[int] | 
     """
     if permutations < 1:
         raise ValueError("permutations must be at least 1")
+    require_counterfactual(predictor)
     indices = [int(w) for w in indices]
     noise = window_noise(predictor, windows, indices, num_samples, seed)
     gen = torch.Generator().manual_seed(seed)

@@ -15,7 +15,7 @@ from tests.test_cli import assert_one_line_error
 from tests.test_stgcnn import STGCNN_DIR, needs_weights
 from tests.test_viz import entities, rows, sgan_dir  # noqa: F401 (sgan_dir: a fixture)
 from viz.commands import Selection, compare_models
-from viz.recording import T_OBS, collision_steps
+from viz.recording import SAMPLE_GRID, T_OBS, collision_steps
 from viz.runs import all_windows, run_model
 
 SCENE = "zara1"
@@ -61,17 +61,17 @@ def test_colliding_samples_marked_at_their_step(data_dir, crowded, tmp_path):
     marks = rows(out, "/scene/world/stgcnn/collisions")
     frames = marks.column("frame").to_pylist()
     points = [np.array(p, dtype=np.float32).reshape(-1, 2) for p in marks.column("Points2D:positions").to_pylist()]
-    assert len(frames) == int((sw.steps - T_OBS - 1).sum()) and any(len(p) for p in points)  # a row per step
+    assert frames == [int(sw.frame_start[w]) + T_OBS for w in range(3)]  # one row per window, from t_obs
+    assert any(len(p) for p in points)
     ped, sample = np.nonzero(steps >= 0)
     window_of = np.repeat(np.arange(3), sw.windows.sizes)[ped]
-    for w in range(3):
-        first = sw.frame_start[w]
-        for frame, pts in zip(frames, points):
-            if not first + T_OBS < frame < first + sw.steps[w]:
-                continue
-            due = (window_of == w) & (T_OBS + 1 + steps[ped, sample] <= frame - first)  # collided by this step
-            want = run.samples[ped[due], sample[due], steps[ped[due], sample[due]]]
-            assert sorted(map(tuple, pts.round(4))) == sorted(map(tuple, want.round(4)))
+    for w, pts in enumerate(points):  # every colliding sample of the window, at the step it collides
+        mine = window_of == w
+        want = run.samples[ped[mine], sample[mine], steps[ped[mine], sample[mine]]]
+        assert len(pts) == len(want)
+        if len(want):  # drawn on the samples' grid: each wanted point has a drawn one within half a cell
+            gap = np.abs(want[:, None] - pts[None]).max(-1).min(1)
+            assert gap.max() <= SAMPLE_GRID / 2 + 1e-6
 
 
 def test_compare_cli_lists_and_refuses(data_dir, tmp_path):

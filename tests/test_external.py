@@ -110,3 +110,11 @@ def test_predictions_in_the_dashboard(tmp_path, data_dir, eth_files):
     result = run("compare", "tests.plugin_examples:constant_velocity_k", "eth", "--predictions", str(eth_files), "--name", "ext", "-w", "2",
                  "--data", str(data_dir), "--out", str(tmp_path / "c.rrd"))
     assert result.exit_code == 0, result.output
+
+
+def test_a_predictions_file_has_no_influence(tmp_path, data_dir, eth_files):
+    """A file holds predictions of the windows as observed only: explain refuses it in one line, and the
+    dashboard records it with its influence 'not measured' said in the notes."""
+    assert_one_line_error(run("explain", "--model", "avgcn.external:predictions", "-o", f"path={eth_files}",
+                              "-o", f"data={data_dir}", "-s", "eth", "--data", str(data_dir)),
+                          "holds only those of the windows as observed")

@@ -156,9 +156,15 @@ def _record(scene: str, models: list[tuple[str, object]], sel: Selection, sample
     else:
         runs = [run_model(label, p, sw, samples, seed) for label, p in models]
     measure = drawing.influence if drawing.influence is not None else sw.num_windows <= INFLUENCE_WINDOWS
-    influence = {label: measure_influence(p, sw, samples, seed) for label, p in models} if measure else {}
+    from avgcn.influence import counterfactual
+
+    influence = {label: measure_influence(p, sw, samples, seed) for label, p in models
+                 if counterfactual(p)} if measure else {}
     influence_note = ("measured (avgcn.influence: each neighbour removed in turn, and all of them, with the same noise "
                       "draws)" if measure else f"not measured ({sw.num_windows} windows; add --influence)")
+    if measure and len(influence) < len(models):
+        influence_note += "; not for " + ", ".join(label for label, p in models if not counterfactual(p)) + \
+            " (a predictions file holds no predictions of edited windows)"
     settings = Settings(samples=samples, seed=seed, focal=sel.focal, selection=describe_selection(sel, sw),
                         cones=drawing.cones, samples_for=drawing.samples_for, relative=drawing.relative, photo=photo,
                         photo_note=photo_note if photo is not None else "none found; drawn without a photo",
