@@ -33,8 +33,10 @@ run table2_3_canonical avgcn eval --model avgcn --variant avgcn --scene all --sa
 # every model side by side: constant velocity, both Social-GAN sets, AVGCN
 run comparison avgcn eval --model cv,sgan,avgcn --sgan-dir "$sgan" --scene all --samples 20 --seed 0 --data "$data"
 # the fair table: every released model and ours on the same windows, both best-of-20 protocols, the
-# deterministic prediction, miss rate, collisions, KDE-NLL (docs/fair_comparison.md)
-TABLE_PROTOCOL=both run fair_comparison avgcn eval --model cv,sgan,stgcnn,avgcn --scene all --protocol both \
+# deterministic prediction, miss rate, collisions, KDE-NLL (docs/fair_comparison.md); Social Force
+# (Helbing & Molnar 1995) through the plug-in path (avgcn/models/social_force.py, docs/usage.md)
+TABLE_PROTOCOL=both run fair_comparison avgcn eval --model cv,avgcn.models.social_force:social_force,sgan,stgcnn,avgcn \
+  --scene all --protocol both \
   --metrics all --sgan-dir "$sgan" --stgcnn-dir "$stgcnn" --data "$data"
 # counterfactual influence: each neighbour deleted, and all of them, paired by noise draw (docs/model.md)
 run influence avgcn explain --model cv,sgan,stgcnn,avgcn:gcn,avgcn:agcn,avgcn:vgcn,avgcn --scene all \
