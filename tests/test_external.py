@@ -110,3 +110,22 @@ def test_predictions_in_the_dashboard(tmp_path, data_dir, eth_files):
     result = run("compare", "tests.plugin_examples:constant_velocity_k", "eth", "--predictions", str(eth_files), "--name", "ext", "-w", "2",
                  "--data", str(data_dir), "--out", str(tmp_path / "c.rrd"))
     assert result.exit_code == 0, result.output
+
+
+def test_parquet_round_trip(tmp_path, data_dir, eth_files):
+    pytest.importorskip("pyarrow")
+    out = tmp_path / "w.parquet"
+    assert run("export", "windows", "--scene", "eth", "--out", str(out), "--data", str(data_dir)).exit_code == 0
+    pd.testing.assert_frame_equal(pd.read_parquet(out), pd.read_csv(exported(tmp_path, data_dir, "eth")),
+                                  check_dtype=False)  # Parquet keeps float32, the CSV reads back float64
+    preds = tmp_path / "p.parquet"
+    table = pd.read_csv(eth_files)
+    table.to_parquet(preds, index=False)
+    a = json.loads(run("eval", "--predictions", str(preds), "-s", "eth", "--data", str(data_dir), "--format", "json").stdout)
+    b = json.loads(run("eval", "--predictions", str(eth_files), "-s", "eth", "--data", str(data_dir), "--format", "json").stdout)
+    a, b = a["results"]["p"]["eth"], b["results"]["eth-cv"]["eth"]
+    assert a.pop("meta")["predictions"] == "p.parquet" and {**a, "meta": b["meta"]} == b
+    table.drop(index=3).to_parquet(preds, index=False)
+    assert_one_line_error(run("eval", "--predictions", str(preds), "-s", "eth", "--data", str(data_dir)), "missing row")
+    table.assign(step=table.step.where(table.index != 2, 13)).to_parquet(preds, index=False)
+    assert_one_line_error(run("eval", "--predictions", str(preds), "-s", "eth", "--data", str(data_dir)), "row 3: step 13")
