@@ -27,6 +27,7 @@ import torch
 
 from avgcn.config import EVAL_BATCH_WINDOWS, EXTRA_OPTIONS, SCENES, VARIANTS
 from avgcn.data import Batch, Windows, iter_batches
+from avgcn.errors import EXPECTED_ERRORS
 from avgcn.models.base import ModelError, Prediction, Predictor
 from avgcn.models.baseline import ConstantVelocity
 from avgcn.models.predictor import AvgcnPredictor
@@ -184,7 +185,12 @@ def _plugin(spec: ModelSpec, scene: str) -> Predictor:
     """``factory(scene, **options)`` of a plug-in, checked to give a Predictor."""
     factory = _plugin_factory(spec.name)
     _check_options(spec, _factory_options(factory))
-    predictor = factory(scene, **spec.options)
+    try:
+        predictor = factory(scene, **spec.options)
+    except EXPECTED_ERRORS:
+        raise
+    except Exception as e:  # e.g. a bad option value: one line naming the plug-in
+        raise ModelError(f"model {spec.name!r}: its factory raised {type(e).__name__}: {' '.join(str(e).split())}") from None
     if not callable(getattr(predictor, "predict", None)) or not isinstance(getattr(predictor, "name", None), str):
         raise ModelError(f"model {spec.name!r}: its factory returned a {type(predictor).__name__}, not a predictor "
                          "(an object with a str attribute name and a method predict(batch, num_samples, generator); "

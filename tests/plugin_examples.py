@@ -29,5 +29,11 @@ def scaled_velocity(scene: str, factor: float = 1.0, **options) -> ConstantVeloc
     return ConstantVelocityK(scene)
 
 
+def picky(scene: str, mode: str = "a") -> ConstantVelocityK:
+    if mode != "a":
+        raise ValueError(f"mode must be 'a', not {mode!r}")
+    return ConstantVelocityK(scene)
+
+
 def not_a_predictor(scene: str) -> dict:
     return {"scene": scene}

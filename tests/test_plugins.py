@@ -55,9 +55,10 @@ def test_options_a_model_does_not_take_are_refused_for_every_model():
     ("tests.plugin_examples:nope", ["has no attribute 'nope'"]),
     ("tests.plugin_examples:not_a_predictor", ["returned a dict, not a predictor"]),
     ("nosuchmodel", ["unknown model 'nosuchmodel'", "package.module:factory"]),
+    ("tests.plugin_examples:picky -o mode=b", ["its factory raised ValueError: mode must be 'a', not 'b'"]),
 ])
 def test_bad_plugins_are_one_line_errors(data_dir, model, words):
-    assert_one_line_error(run("eval", "-m", model, "-s", "eth", "--data", str(data_dir)), *words)
+    assert_one_line_error(run("eval", "-m", *model.split(" "), "-s", "eth", "--data", str(data_dir)), *words)
 
 
 def test_cli_refuses_an_option_no_model_takes(data_dir):
