@@ -1,26 +1,27 @@
-"""What the CLI prints: evaluation reports (table and JSON document) and data-check tables.
+"""What the CLI prints: evaluation reports (table and JSON document).
 
 The CLI only parses options and prints; everything here takes plain values, so a new model
-plugs in through :func:`avgcn.predictors.make_predictor` without CLI changes.
+plugs in through :func:`avgcn.predictors.make_predictor` without CLI changes. The evaluations
+themselves and their statistics over seeds and scenes are :func:`avgcn.runner.evaluate_grid`'s;
+this module checks the inputs, turns a :class:`avgcn.runner.GridReport` into the JSON document
+and formats the tables.
 """
 from __future__ import annotations
 
+import copy
 import json
 from collections.abc import Iterable, Sequence
-from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
 
-from avgcn.checkpoint import PACKAGE_CHECKPOINTS, seed_root
+from avgcn.checkpoint import portable_folder, portable_gaze, portable_name, seed_root
 from avgcn.config import (COLLISION_DISTANCE, DATA_ENV, KDE_LOG_PDF_MIN, MISS_DISTANCE, PRED_LEN, PROTOCOLS,  # noqa: F401
                           SCENES)
-from avgcn.data import DataError, check_scene, load_split, missing_splits
-from avgcn.evaluate import evaluate
+from avgcn.data import DataError, check_scene, missing_splits
 from avgcn.predictors import ModelError, ModelSpec, expand_specs, make_predictor
-from avgcn.progress import Progress
 from avgcn.reference import PAPER, STGCNN_OFFICIAL
-from avgcn.seedstats import paired_difference, seed_stats
+from avgcn.runner import AVERAGE, GridReport, check_train_seeds, checkpoint_root, evaluate_grid, is_trained_model
 from avgcn.tables import text_table  # noqa: F401 (re-exported)
 from avgcn.release import release_differences
 
@@ -82,22 +83,6 @@ def parse_options(items: Iterable[str], valid: Sequence[str] | None = None) -> d
 # ----------------------------------------------------------------------------- evaluation
 
 
-def _mean_std(runs: list[dict]) -> dict:
-    """Merge per-seed result dicts: floats -> mean plus ``<key>_std`` (over seeds, ddof=0);
-    other values (counts, labels, nested dicts recursively) are taken from the first run."""
-    out: dict = {}
-    for key, first in runs[0].items():
-        values = [r[key] for r in runs]
-        if isinstance(first, dict):
-            out[key] = _mean_std(values)
-        elif isinstance(first, float):
-            out[key] = float(np.mean(values))
-            out[f"{key}_std"] = float(np.std(values))
-        else:
-            out[key] = first
-    return out
-
-
 def check_inputs(specs: Sequence[ModelSpec], scenes: Sequence[str], data_dir: str | Path) -> list[ModelSpec]:
     """The model list expanded (see ``expand_specs``), once every input is there: the test splits
     of ``scenes`` and each model's checkpoints (of the first scene's fold). What is missing is
@@ -127,9 +112,69 @@ def check_inputs(specs: Sequence[ModelSpec], scenes: Sequence[str], data_dir: st
     return expanded
 
 
+def portable_meta(meta: dict, data_dir: str | Path) -> dict:
+    """A predictor's metadata as a results document records it: its files by portable names
+    (relative to the package or the data folder, :func:`avgcn.checkpoint.portable_name`), never a
+    path of this machine."""
+    meta = dict(meta)
+    if meta.get("checkpoint"):
+        meta["checkpoint"] = portable_name(meta["checkpoint"], data_dir)
+    if isinstance(meta.get("gaze_source"), str):
+        meta["gaze_source"] = portable_gaze(meta["gaze_source"], data_dir)
+    tc = meta.get("train_config")
+    if isinstance(tc, dict) and tc.get("attention_checkpoint") and Path(tc["attention_checkpoint"]).is_absolute():
+        meta["train_config"] = {**tc, "attention_checkpoint": portable_name(tc["attention_checkpoint"], data_dir)}
+    return meta
+
+
+def labelled(doc: dict, protocol: str) -> dict:
+    """The eval document with its unlabelled top-level figures under ``protocol``'s best-of-K: with
+    ``pedestrian`` each entry's ``ade``/``fde`` (and their std) are the per-pedestrian ones (the
+    paired differences of a train-seeds document too) and ``protocol`` names that protocol; the
+    labelled ``per_window``/``per_pedestrian`` figures stay. Window and both: unchanged (per window,
+    the headline)."""
+    if protocol not in PROTOCOLS:
+        raise ModelError(f"unknown protocol {protocol!r}; valid: {', '.join(PROTOCOLS)}")
+    if protocol != "pedestrian":
+        return doc
+    doc = copy.deepcopy(doc)
+
+    def entries(results: dict):
+        for by_scene in results.values():
+            for entry in by_scene.values():
+                if isinstance(entry, dict) and isinstance(entry.get("per_pedestrian"), dict):
+                    yield entry
+
+    for entry in entries(doc.get("results", {})):
+        for k in ("ade", "fde", "ade_std", "fde_std"):
+            if k in entry["per_pedestrian"]:
+                entry[k] = entry["per_pedestrian"][k]
+    if "train_seeds" in doc:
+        doc["paired"] = doc.get("paired_per_pedestrian", {})
+        doc["baselines"] = labelled({"results": doc.get("baselines", {})}, protocol)["results"]
+        doc["per_seed"] = {s: labelled(d, protocol) for s, d in doc.get("per_seed", {}).items()}
+    doc["protocol"] = PEDESTRIAN_PROTOCOL
+    return doc
+
+
+def _build(spec: ModelSpec, scene: str):
+    return make_predictor(spec, scene)  # looked up at call time: tests put another registry in its place
+
+
 def run_eval(models: Sequence[ModelSpec | str], scenes: Sequence[str], data_dir: str | Path,
-             samples: int, seeds: Sequence[int], progress: bool = False, metrics: Sequence[str] = (), kde_samples: int | None = None) -> dict:
-    """Evaluate every model on the test split of every scene; returns the JSON document.
+             samples: int, seeds: Sequence[int], progress: bool = False, metrics: Sequence[str] = (),
+             kde_samples: int | None = None) -> dict:
+    """Evaluate every model on the test split of every scene (``avgcn.runner.evaluate_grid``);
+    returns the JSON document of :func:`eval_document`."""
+    specs = check_inputs([ModelSpec(m) if isinstance(m, str) else m for m in models], scenes, data_dir)  # sgan: each set
+    grid = evaluate_grid(specs, scenes, data_dir, seeds, samples=samples, metrics=metrics, kde_samples=kde_samples,
+                         build=_build, progress="eval" if progress else None)
+    return eval_document(grid, data_dir)
+
+
+def eval_document(grid: GridReport, data_dir: str | Path, train_seed: int | None = None,
+                  specs: Sequence[int] | None = None) -> dict:
+    """The JSON document of an evaluation (of the ``specs`` of ``grid`` with one training seed).
 
     ``{"protocol", "per_pedestrian_protocol", "samples", "seeds", "data", "scenes", "metrics",
     "results": {label: {scene: {...}, "average": {...}}}}``; a scene entry holds ``ade``/``fde``
@@ -139,69 +184,39 @@ def run_eval(models: Sequence[ModelSpec | str], scenes: Sequence[str], data_dir:
     ``metrics`` asked for (``miss_rate``, ``collision``, ``kde_nll``: see avgcn.evaluate) and
     ``meta`` when the predictor exposes one; ``average`` is the unweighted mean over the scenes of
     every figure. The label is the predictor's ``label`` attribute if it has one, else its
-    ``name``. ``progress`` draws a bar on stderr.
+    ``name``.
     """
-    specs = [ModelSpec(m) if isinstance(m, str) else m for m in models]
-    models = check_inputs(specs, scenes, data_dir)  # 'sgan' -> each checkpoint set
-    total = len(models) * len(scenes) * len(seeds)
-    per_seed: dict[str, dict[str, list[dict]]] = {}  # label -> scene -> one dict per seed
-    labels: dict[str, str] = {}  # model name -> label
-    metas: dict[tuple[str, str], dict] = {}
-    healths: dict[tuple[str, str], dict] = {}  # test-split attention health (the first seed's: it has no noise)
-    implausible: list[str] = []  # test files used although implausible (--force-data)
-    with Progress(total, "eval") if progress else nullcontext() as bar:
-        for scene in scenes:
-            windows = load_split(data_dir, scene, "test")
-            implausible.extend(windows.implausible)
-            for model in models:
-                predictor = make_predictor(model, scene)
-                label = labels.setdefault(model.name, getattr(predictor, "label", None) or predictor.name)
-                if getattr(predictor, "meta", None) is not None:
-                    metas[(label, scene)] = dict(predictor.meta)
-                for seed in seeds:
-                    res = evaluate(predictor, windows, scene, num_samples=samples, seed=seed, metrics=metrics,
-                                   kde_samples=kde_samples)
-                    per_seed.setdefault(label, {}).setdefault(scene, []).append(res.as_dict())
-                    if res.health is not None:
-                        healths.setdefault((label, scene), res.health)
-                    if bar is not None:
-                        bar.update(1, model=label, scene=scene, seed=seed, ade=res.best.ade)
     results = {}
-    for label, by_scene in per_seed.items():
-        entry = {scene: _mean_std(runs) for scene, runs in by_scene.items()}
-        for scene in entry:
-            if (label, scene) in metas:
-                entry[scene]["meta"] = metas[(label, scene)]
-            if (label, scene) in healths:  # test split here; the val split's is in the checkpoint (meta)
-                val = metas.get((label, scene), {}).get("val_health")
-                entry[scene]["health"] = {"test": healths[(label, scene)], **({"val": val} if val else {})}
-        # the average over scenes of each seed, then mean/std over seeds
-        avg_runs = [_scene_mean([by_scene[s][i] for s in by_scene]) for i in range(len(seeds))]
-        entry["average"] = _mean_std(avg_runs)
+    scenes = grid.scenes
+    for i in grid.evaluated() if specs is None else specs:
+        label = grid.label(i)
+        entry = {scene: grid.figures(i, scene, train_seed) for scene in scenes}
+        for scene in scenes:
+            cell = grid.cell(i, scene, train_seed)
+            if cell.meta is not None:
+                entry[scene]["meta"] = portable_meta(cell.meta, data_dir)
+            if (health := grid.health(i, scene, train_seed)) is not None:
+                entry[scene]["health"] = health
+        entry[AVERAGE] = grid.figures(i, AVERAGE, train_seed)
         paper = PAPER.get(label, {})
-        for scene in by_scene:
+        for scene in scenes:
             if scene in paper:
                 entry[scene]["paper"] = dict(zip(("ade", "fde"), paper[scene]))
-        if paper and all(scene in paper for scene in by_scene):  # the paper's mean over the same scenes
-            entry["average"]["paper"] = {k: float(np.mean([paper[s][i] for s in by_scene])) for i, k in enumerate(("ade", "fde"))}
+        if paper and all(scene in paper for scene in scenes):  # the paper's mean over the same scenes
+            entry[AVERAGE]["paper"] = {k: float(np.mean([paper[s][j] for s in scenes])) for j, k in enumerate(("ade", "fde"))}
         if label in PEDESTRIAN_REFERENCE:
             source, figures = PEDESTRIAN_REFERENCE[label]
-            for scene in [*by_scene, "average"]:
-                if scene in figures and (scene != "average" or len(by_scene) == len(SCENES)):
+            for scene in [*scenes, AVERAGE]:
+                if scene in figures and (scene != AVERAGE or len(scenes) == len(SCENES)):
                     entry[scene]["per_pedestrian"]["reference"] = {"source": source, **dict(zip(("ade", "fde"), figures[scene]))}
         results[label] = entry
+    metrics, samples = list(grid.metrics), grid.samples
     return {"protocol": PROTOCOL, "per_pedestrian_protocol": PEDESTRIAN_PROTOCOL, "samples": samples,
-            "seeds": list(seeds), "data": str(data_dir),
+            "seeds": list(grid.eval_seeds), "data": portable_folder(data_dir),
             "data_matches_release": not release_differences(data_dir, scenes, ("test",)),
-            "implausible_data": implausible,
-            "scenes": list(scenes), "metrics": list(metrics),
-            "kde_samples": kde_samples or samples if "kde" in metrics else None, "results": results}
-
-
-def is_trained_model(model: ModelSpec | str) -> bool:
-    """Whether ``model`` names trained AVGCN checkpoints (those that have training seeds)."""
-    name = model if isinstance(model, str) else model.name
-    return name == "avgcn" or name.startswith("avgcn:")
+            "implausible_data": [line for scene in scenes for line in grid.implausible.get(scene, ())],
+            "scenes": list(scenes), "metrics": metrics,
+            "kde_samples": grid.kde_samples or samples if "kde" in metrics else None, "results": results}
 
 
 PAIRS = (("agcn", "gcn"), ("avgcn", "vgcn"))  # the paper's claims: attention helps, with and without the field
@@ -215,80 +230,58 @@ def run_train_seeds_eval(models: Sequence[ModelSpec], scenes: Sequence[str], dat
     Returns ``{"protocol", "samples", "seeds", "train_seeds", "checkpoints", "scenes", "results":
     {label: {scene | "average": {"ade": stats, "fde": stats}}}, "paired": {"agcn-gcn" | "avgcn-vgcn":
     {scene | "average": {"ade": diff, "fde": diff}}}, "baselines": {label: run_eval entry},
-    "per_seed": {seed: run_eval document}}``: stats as :func:`avgcn.seedstats.seed_stats` over the
+    "per_seed": {seed: run_eval document}}``: stats as :class:`avgcn.seedstats.SeedStats` over the
     training seeds (each seed's value: the mean over the evaluation ``seeds``), the average over
-    scenes taken per training seed first; diffs as :func:`avgcn.seedstats.paired_difference` (a - b per
+    scenes taken per training seed first; diffs as :class:`avgcn.seedstats.PairedDifference` (a - b per
     seed). Other models (cv, sgan) have no training seed and are evaluated once into ``baselines``.
     """
     trained = [m for m in models if is_trained_model(m)]
     if not trained:
         raise ModelError("--train-seeds needs a trained model (avgcn); cv and sgan have no training seeds")
-    roots = {str(m.options.get("checkpoint") or PACKAGE_CHECKPOINTS) for m in trained}
+    roots = {str(checkpoint_root(m)) for m in trained}
     if len(roots) > 1:
         raise ModelError(f"--train-seeds: one checkpoint folder for every avgcn model, not {', '.join(sorted(roots))}")
-    root = Path(roots.pop())
-    if not root.is_dir():
-        raise ModelError(f"{root}: --train-seeds needs a checkpoint folder (ROOT/SCENE-VARIANT.pt, ROOT/seedN/...)")
-    for s in train_seeds:  # every folder is checked before any evaluation
-        if not seed_root(root, s).is_dir():
-            raise ModelError(f"{seed_root(root, s)}: no checkpoints of training seed {s}")
-    per_seed = {s: run_eval([m.with_options(checkpoint=seed_root(root, s)) for m in trained], scenes, data_dir, samples,
-                            seeds, progress) for s in train_seeds}
+    root = check_train_seeds(trained[0], train_seeds)  # every folder before any evaluation
+    for s in train_seeds:
+        trained = check_inputs([m.with_options(checkpoint=seed_root(root, s)) for m in models if is_trained_model(m)],
+                               scenes, data_dir)
+    trained = [m.with_options(checkpoint=root) for m in trained]  # the runner puts each seed's folder in its place
     others = [m for m in models if not is_trained_model(m)]
-    baselines = run_eval(others, scenes, data_dir, samples, seeds, progress)["results"] if others else {}
-    labels = list(per_seed[train_seeds[0]]["results"])
+    others = check_inputs(others, scenes, data_dir) if others else []
+    specs = [*trained, *others]
+    grid = evaluate_grid(specs, scenes, data_dir, seeds, train_seeds, samples=samples, build=_build,
+                         progress="eval" if progress else None)
+    trained_ix, other_ix = list(range(len(trained))), list(range(len(trained), len(specs)))
+    per_seed = {s: eval_document(grid, data_dir, s, trained_ix) for s in train_seeds}
+    baselines = eval_document(grid, data_dir, None, other_ix)["results"] if others else {}
+    index = {grid.label(i): i for i in trained_ix}
+    places = [*scenes, AVERAGE]
     results: dict = {}
-    for label in labels:
+    for label, i in index.items():
         entry = {}
-        for scene in [*scenes, "average"]:
-            docs = {s: d["results"][label][scene] for s, d in per_seed.items()}
-            entry[scene] = {k: seed_stats({s: e[k] for s, e in docs.items()}) for k in ("ade", "fde")}
-            entry[scene]["per_pedestrian"] = {k: seed_stats({s: e["per_pedestrian"][k] for s, e in docs.items()})
+        for place in places:
+            entry[place] = {k: grid.over_train_seeds(i, place, k).as_dict() for k in ("ade", "fde")}
+            entry[place]["per_pedestrian"] = {k: grid.over_train_seeds(i, place, f"per_pedestrian.{k}").as_dict()
                                               for k in ("ade", "fde")}
-        if health := _health_stats({s: d["results"][label] for s, d in per_seed.items()}, scenes):
-            for scene, h in health.items():
-                entry[scene]["health"] = h
+        for place, figures in grid.health_over_train_seeds(i).items():
+            entry[place]["health"] = {name: st.as_dict() for name, st in figures.items()}
         results[label] = entry
+
+    def diff(a: int, b: int, place: str, figure: str) -> dict | None:
+        d = grid.paired(a, b, place, figure)
+        return None if d is None else d.as_dict()
+
     paired, paired_ped = {}, {}
     for a, b in PAIRS:
-        if a in results and b in results:
-            paired[f"{a}-{b}"] = {scene: {k: paired_difference(results[a][scene][k]["seeds"], results[b][scene][k]["seeds"])
-                                          for k in ("ade", "fde")} for scene in [*scenes, "average"]}
-            paired_ped[f"{a}-{b}"] = {scene: {k: paired_difference(results[a][scene]["per_pedestrian"][k]["seeds"],
-                                                                   results[b][scene]["per_pedestrian"][k]["seeds"])
-                                              for k in ("ade", "fde")} for scene in [*scenes, "average"]}
+        if a in index and b in index:
+            ia, ib = index[a], index[b]
+            paired[f"{a}-{b}"] = {place: {k: diff(ia, ib, place, k) for k in ("ade", "fde")} for place in places}
+            paired_ped[f"{a}-{b}"] = {place: {k: diff(ia, ib, place, f"per_pedestrian.{k}") for k in ("ade", "fde")}
+                                      for place in places}
     return {"protocol": PROTOCOL, "per_pedestrian_protocol": PEDESTRIAN_PROTOCOL, "samples": samples,
             "seeds": list(seeds), "train_seeds": list(train_seeds),
-            "checkpoints": str(root), "data": str(data_dir), "scenes": list(scenes), "results": results,
+            "checkpoints": portable_folder(root), "data": portable_folder(data_dir), "scenes": list(scenes), "results": results,
             "paired": paired, "paired_per_pedestrian": paired_ped, "baselines": baselines, "per_seed": per_seed}
-
-
-HEALTH_FIGURES = {  # name in the train-seeds report -> (split, part of the network, figure) in an eval entry's health
-    "test_attention_tv": ("test", "attention", "tv_uniform"),
-    "test_attention_max_other": ("test", "attention", "max_other"),
-    "test_adjacency_tv": ("test", "adjacency", "tv_uniform"),
-    "val_attention_tv": ("val", "attention", "tv_uniform"),
-}
-
-
-def _health_stats(by_seed: dict[int, dict], scenes: Sequence[str]) -> dict:
-    """Attention health over training seeds, per scene and on average (the mean over scenes per seed):
-    ``{scene | "average": {figure: seed_stats}}`` for the figures of HEALTH_FIGURES that every seed has
-    (GCN and VGCN: only their adjacency's; empty for a model with no health figures)."""
-    out: dict = {}
-    for scene in scenes:
-        figures = {}
-        for name, (split, part, key) in HEALTH_FIGURES.items():
-            values = {s: e[scene]["health"][split][part][key] for s, e in by_seed.items()
-                      if part in e[scene].get("health", {}).get(split, {})}
-            if len(values) == len(by_seed):
-                figures[name] = seed_stats(values)
-        if not figures:
-            return {}
-        out[scene] = figures
-    out["average"] = {name: seed_stats({s: sum(out[sc][name]["seeds"][s] for sc in scenes) / len(scenes) for s in by_seed})
-                      for name in out[scenes[0]] if all(name in out[sc] for sc in scenes)}
-    return out
 
 
 def train_seeds_table(report: dict, protocol: str = "window") -> str:
@@ -358,20 +351,6 @@ def _diff(d: dict | None) -> str:
     return f"{d['mean']:+.3f}{spread} ({d['wins']}/{d['n']})"
 
 
-def _scene_mean(entries: list[dict]) -> dict:
-    """The unweighted mean over scenes of every float figure present in all of them (nested dicts too)."""
-    out: dict = {}
-    for key, first in entries[0].items():
-        if key in ("meta", "paper") or not all(key in e for e in entries):
-            continue
-        if isinstance(first, dict):
-            if sub := _scene_mean([e[key] for e in entries]):
-                out[key] = sub
-        elif isinstance(first, float):
-            out[key] = float(np.mean([e[key] for e in entries]))
-    return out
-
-
 def eval_table(report: dict, protocol: str = "window") -> str:
     """The text report: ADE/FDE under the ``protocol`` asked for (window, pedestrian or both; rows
     scenes and AVG, columns windows, pedestrians, then each model), then one table per other
@@ -413,7 +392,7 @@ def eval_table(report: dict, protocol: str = "window") -> str:
         parts.append(table(f"ADE/FDE (m) on the test split, best-of-{k}, minimum per pedestrian "
                            f"(Social-STGCNN / Trajectron++ protocol), {seed_txt}", columns))
     parts += _metric_tables(report, labels, table, pair)
-    notes = [note for m in labels if (note := model_note(m, results[m]))]
+    notes = [note for m in labels if (note := model_note(m, results[m]))] + list(report.get("notes", ()))
     notes += [f"IMPLAUSIBLE DATA used (--force-data): {line}" for line in report.get("implausible_data", ())]
     return "\n\n".join(parts) + ("\n" + "\n".join(notes) if notes else "")
 
