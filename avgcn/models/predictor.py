@@ -21,7 +21,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from avgcn.checkpoint import CheckpointError, default_checkpoint, first_line, load_checkpoint
+from avgcn.checkpoint import CheckpointError, check_finished, default_checkpoint, first_line, load_checkpoint
 from avgcn.config import ATTENTION_VARIANTS, FIELD_ANGLE_DEG, FIELD_VARIANTS, PRED_LEN, VARIANTS
 from avgcn.data import Batch
 from avgcn.models.attention import AttentionNet
@@ -261,11 +261,16 @@ class AvgcnPredictor:
 
     @classmethod
     def from_checkpoint(cls, scene: str, variant: str | None = None, checkpoint: str | None = None,
-                        other_fold: bool = False) -> AvgcnPredictor:
+                        other_fold: bool = False, allow_unfinished: bool = False,
+                        frame: str | None = None) -> AvgcnPredictor:
         """The committed checkpoint of the fold (or ``checkpoint``, a file or a folder laid out as the
         package's) of ``variant`` (None: avgcn, or whichever variant the named file holds); one-line
         ModelError if unusable. A checkpoint trained for another fold is refused unless ``other_fold``:
-        its training data hold the test scene."""
+        its training data hold the test scene; one whose training did not finish (the best-so-far file of a
+        running or interrupted training, :func:`avgcn.checkpoint.training_status`) unless ``allow_unfinished``.
+        ``meta["training_status"]`` says which it is. ``frame`` (world | canonical) runs the predictor in
+        that coordinate frame instead of its training's (the frame is a rotation of its input and output:
+        every variant allows it); ``meta["frame"]`` is then the one used, ``meta["trained_frame"]`` its own."""
         if variant is not None and variant not in VARIANTS:
             raise ModelError(f"unknown variant {variant!r}; valid variants: {', '.join(VARIANTS)}, all")
         path = Path(checkpoint) if checkpoint else default_checkpoint(scene, variant or "avgcn")
@@ -284,7 +289,17 @@ class AvgcnPredictor:
             raise ModelError(f"{path}: checkpoint of the {trained_for} fold (trained on the other scenes, {scene} "
                              f"among them); evaluating it on {scene} would test on its training data "
                              "(--allow-other-fold to do it anyway)")
-        return cls(model, meta, str(path))
+        try:
+            status = check_finished(path, meta, allow_unfinished)
+        except CheckpointError as e:
+            raise ModelError(str(e)) from None
+        extra = {"training_status": status.as_dict()}
+        if frame is not None and frame != model.cfg.frame:
+            if frame not in FRAMES:
+                raise ModelError(f"unknown frame {frame!r}; valid frames: {', '.join(FRAMES)}")
+            extra.update(trained_frame=model.cfg.frame, frame=frame)
+            model.cfg.frame = frame
+        return cls(model, {**meta, **extra}, str(path))
 
     def draw_noise(self, batch: Batch, num_samples: int, generator: torch.Generator) -> torch.Tensor:
         """eps of z, (K, B, N, z): what ``predict`` would draw."""
