@@ -206,7 +206,10 @@ def read_predictions(path: str | Path, windows: Windows, scene: str) -> Predicti
 class FilePredictions:
     """An external model's predictions file as a predictor: ``predict`` serves the file's samples of the
     batch's windows, found by their observed tracks (so any subset of the test windows, in any order,
-    gets its own samples); the generator is unused: the samples are fixed."""
+    gets its own samples); the generator is unused: the samples are fixed. ``windows_only``: it has no
+    prediction for a window changed from the test split's (influence's copies with a neighbour removed)."""
+
+    windows_only = True
 
     def __init__(self, predictions: PredictionFile, windows: Windows, name: str):
         self.name = name
@@ -227,8 +230,8 @@ class FilePredictions:
         for b, n in enumerate(batch.mask.sum(1).tolist()):
             w = self._by_obs.get(batch.obs[b, :n].numpy().tobytes())
             if w is None:
-                raise DataError(f"{self.predictions.path}: a window that is not a test window of "
-                                f"{self.predictions.scene} was asked for")
+                raise DataError(f"{self.predictions.path} has predictions for the test windows of {self.predictions.scene} "
+                                "as they are, not for a window changed from them (e.g. with a neighbour removed)")
             rows.append(np.arange(win.start[w], win.start[w + 1]))
         out = torch.zeros((k, *batch.mask.shape, PRED_LEN, 2))
         out.permute(1, 2, 0, 3, 4)[batch.mask] = torch.from_numpy(self.predictions.samples[np.concatenate(rows)])

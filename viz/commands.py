@@ -156,7 +156,8 @@ def _record(scene: str, models: list[tuple[str, object]], sel: Selection, sample
     else:
         runs = [run_model(label, p, sw, samples, seed) for label, p in models]
     measure = drawing.influence if drawing.influence is not None else sw.num_windows <= INFLUENCE_WINDOWS
-    influence = {label: measure_influence(p, sw, samples, seed) for label, p in models} if measure else {}
+    influence = {label: measure_influence(p, sw, samples, seed) for label, p in models  # a predictions file has
+                 if not getattr(p, "windows_only", False)} if measure else {}  # no window with someone removed
     influence_note = ("measured (avgcn.influence: each neighbour removed in turn, and all of them, with the same noise "
                       "draws)" if measure else f"not measured ({sw.num_windows} windows; add --influence)")
     settings = Settings(samples=samples, seed=seed, focal=sel.focal, selection=describe_selection(sel, sw),
