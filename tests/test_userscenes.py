@@ -46,8 +46,7 @@ def test_moved_zara1_cv_identical_avgcn_canonical_within_1cm(tmp_path, data_dir)
     result = add("zmoved", user_dir(tmp_path, moved(zara1(data_dir))))
     assert result.exit_code == 0, result.output
     assert "zmoved/test: 1 file(s), 602 windows, 2253 pedestrians" in result.stdout
-    cmd = ["eval", "-m", "cv,avgcn", "--checkpoint", str(CANONICAL), "--allow-unfinished", "--data", str(data_dir),
-           "--format", "json"]  # the canonical checkpoints carry no training status (results/checkpoints-canonical)
+    cmd = ["eval", "-m", "cv,avgcn", "--checkpoint", str(CANONICAL), "--data", str(data_dir), "--format", "json"]
     mine = json.loads(run(*cmd, "-s", "zmoved").stdout)
     ref = json.loads(run(*cmd, "-s", "zara1").stdout)
     assert mine["results"]["avgcn"]["zmoved"]["meta"]["frame"] == "canonical"
