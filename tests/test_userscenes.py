@@ -158,3 +158,21 @@ def test_explain_on_a_users_scene_and_with_a_plugin(tmp_path, data_dir):
                  "-s", "zmoved", "-k", "3", "--data", str(data_dir), "--format", "json")
     assert result.exit_code == 0, result.output
     assert {"socialforce", "avgcn"} <= set(json.loads(result.stdout)["results"])
+
+
+def test_released_models_on_a_users_scene_take_a_fold(tmp_path, data_dir):
+    import os
+
+    sgan = Path(os.environ.get("AVGCN_SGAN_DIR") or ROOT.parent / "shared" / "external")
+    if not (sgan / "sgan-models").is_dir() or not (sgan / "social-stgcnn").is_dir():
+        pytest.skip(f"no Social-GAN / Social-STGCNN weights in {sgan}")
+    traj = zara1(data_dir)
+    assert add("small", user_dir(tmp_path, traj[traj[:, 0] <= 600])).exit_code == 0
+    result = run("eval", "-m", "sgan-models,stgcnn", "-o", "fold=zara1", "-s", "small", "--sgan-dir", str(sgan),
+                 "--stgcnn-dir", str(sgan / "social-stgcnn"), "--data", str(data_dir), "--format", "json")
+    assert result.exit_code == 0, result.output
+    assert set(json.loads(result.stdout)["results"]) == {"sgan-models", "stgcnn"}
+    assert_one_line_error(run("eval", "-m", "sgan-models", "-s", "small", "--sgan-dir", str(sgan), "--data", str(data_dir)),
+                          "small is your own scene", "-o fold=FOLD")
+    assert_one_line_error(run("eval", "-m", "avgcn", "-o", "fold=eth", "-s", "zara1", "--data", str(data_dir)),
+                          "the eth fold's avgcn was trained on zara1's files", "--allow-other-fold")
