@@ -216,8 +216,8 @@ def iter_window_influence(predictor: Predictor, windows: Windows, indices: list[
 
 
 def counterfactual(predictor: Predictor) -> bool:
-    """Whether ``predictor`` can predict an edited window (False for a file of fixed predictions)."""
-    return getattr(predictor, "counterfactual", True)
+    """Whether ``predictor`` can predict an edited window (not one that is ``windows_only``: a predictions file)."""
+    return not getattr(predictor, "windows_only", False)
 
 
 def require_counterfactual(predictor: Predictor) -> None:

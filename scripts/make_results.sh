@@ -38,20 +38,25 @@ run comparison avgcn eval --model cv,sgan,avgcn --sgan-dir "$sgan" --scene all -
 # deterministic prediction, miss rate, collisions, KDE-NLL (docs/fair_comparison.md). AVGCN twice: the
 # committed checkpoints (--frame auto, a rule formed after seeing test numbers) and the recipe selected
 # on validation data (canonical frame on every fold, results/checkpoints-canonical: the headline).
-# Trajectron++ twice: leak-free (tpp), and as trained (tpp:gradient), which uses 2 future positions
+# Trajectron++ twice: leak-free (tpp), and as trained (tpp:gradient), which uses 2 future positions. Social
+# Force (Helbing & Molnar 1995) through the plug-in path (avgcn/models/social_force.py, docs/usage.md)
 if want fair_comparison; then
   fair=(avgcn eval --model cv,sgan,stgcnn,tpp,tpp:gradient,avgcn --scene all --protocol both --metrics all
         --sgan-dir "$sgan" --stgcnn-dir "$stgcnn" --tpp-dir "$tpp" --data "$data")
   fair_canonical=(avgcn eval --model avgcn --checkpoint results/checkpoints-canonical --scene all --protocol both
                   --metrics all --data "$data")
+  fair_socialforce=(avgcn eval --model avgcn.models.social_force:social_force --scene all --protocol both
+                    --metrics all --data "$data")
   "${fair[@]}" --format json > results/.fair_auto.json.tmp
   "${fair_canonical[@]}" --format json > results/.fair_canonical.json.tmp
+  "${fair_socialforce[@]}" --format json > results/.fair_socialforce.json.tmp
   python -m avgcn.results merge results/fair_comparison both \
     --part results/.fair_auto.json.tmp "avgcn=avgcn (frame auto)" --part results/.fair_canonical.json.tmp "avgcn=avgcn (canonical)" \
-    --command "${fair[*]}" --command "${fair_canonical[*]}" \
+    --part results/.fair_socialforce.json.tmp --command "${fair[*]}" --command "${fair_canonical[*]}" \
+    --command "${fair_socialforce[*]}" \
     --note "avgcn (frame auto): the committed checkpoints, frame rule --frame auto (canonical for a new place, world for a known one), formed AFTER seeing test numbers" \
     --note "avgcn (canonical): the recipe selected on validation data (canonical frame on every fold, results/checkpoints-canonical), the headline"
-  rm -f results/.fair_auto.json.tmp results/.fair_canonical.json.tmp
+  rm -f results/.fair_auto.json.tmp results/.fair_canonical.json.tmp results/.fair_socialforce.json.tmp
 fi
 # counterfactual influence: each neighbour deleted, and all of them, paired by noise draw (docs/model.md);
 # --max-rows 20000: every window of eth, hotel, zara1, every 3rd of zara2, every 37th of univ
