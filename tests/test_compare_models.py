@@ -83,3 +83,12 @@ def test_compare_cli_lists_and_refuses(data_dir, tmp_path):
                                  "--data", str(data_dir), "--stgcnn-dir", str(tmp_path / "none")])
     assert_one_line_error(result, "does not exist")
     assert not (tmp_path / "x.rrd").exists() and not (tmp_path / "y.rrd").exists()
+
+
+
+def test_compare_a_deterministic_model(data_dir, tmp_path):
+    """Constant velocity gives one future: the dashboard draws it as all K samples, as eval scores it."""
+    out = tmp_path / "cv.rrd"
+    result = runner.invoke(app, ["compare", "cv", SCENE, "-w", "3", "--out", str(out), "--data", str(data_dir)])
+    assert result.exit_code == 0, result.output
+    assert any(e.startswith("/scene/world/cv/") for e in entities(out))

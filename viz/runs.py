@@ -227,6 +227,8 @@ def run_model(label: str, predictor, sw: SceneWindows, num_samples: int, seed: i
     has_mean = has_adj = has_net = True
     with one_thread():
         for batch, pred in predict_windows(predictor, win, num_samples, seed):
+            if pred.samples.shape[0] == 1 < num_samples:  # deterministic (constant velocity): its one future K times
+                pred.samples = pred.samples.expand(num_samples, *pred.samples.shape[1:])
             if pred.samples.shape[0] != num_samples:
                 raise VizError(f"{label} gave {pred.samples.shape[0]} samples, expected {num_samples}")
             w = batch.windows
