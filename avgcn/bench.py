@@ -410,12 +410,14 @@ def peak_memory(run: Callable[[], object]) -> dict:
     The peak is VmHWM, reset after setup through /proc/self/clear_refs. Not ``ru_maxrss``: Linux
     carries it over fork and exec, so a child started by a large process reports the parent's peak.
     """
-    before = proc_status_mib("VmRSS")
-    if before is None:
+    if proc_status_mib("VmRSS") is None:
         raise OSError("peak memory needs Linux /proc/self/status")
     Path("/proc/self/clear_refs").write_text("5")  # VmHWM := VmRSS
+    before = proc_status_mib("VmRSS")  # read after the reset: the peak is never below it
     run()
-    peak = proc_status_mib("VmHWM")
+    # the kernel's counters lag by up to 64 pages a thread: an item that frees memory (the evaluation
+    # hands freed pages back) may read a VmHWM a fraction of a MiB under the VmRSS read before it
+    peak = max(proc_status_mib("VmHWM"), before)
     return {"setup_mib": before, "peak_mib": peak, "item_mib": peak - before}
 
 

@@ -134,6 +134,7 @@ def evaluate(predictor: Predictor, windows: Windows, scene: str, num_samples: in
                 extras.collisions[key] = extras.collisions.get(key, 0) + n
         if reuse and k_drawn >= KDE_MIN_SAMPLES:
             _add_kde(extras, pred.samples, batch)
+        del batch, pred  # not held while the next batch is predicted (memory peak, issue #26)
     deterministic = k_drawn == 1 and num_samples > 1  # e.g. constant velocity: no density to estimate
     if "kde" in metrics and not deterministic:
         if reuse:

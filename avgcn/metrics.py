@@ -16,7 +16,7 @@ from avgcn.config import COLLISION_DISTANCE, KDE_LOG_PDF_MIN, MISS_DISTANCE
 
 def errors(pred: torch.Tensor, fut: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """(K, B, N, T) Euclidean errors, zero on padded pedestrians."""
-    return torch.linalg.vector_norm(pred - fut, dim=-1) * mask[..., None]
+    return torch.linalg.vector_norm(pred - fut, dim=-1).mul_(mask[..., None])  # in place: (K, B, N, T) is large
 
 
 def best_of_k_window(pred: torch.Tensor, fut: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

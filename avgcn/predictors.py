@@ -15,6 +15,8 @@ listed, for every model. docs/usage.md ("Your own model") shows a plug-in end to
 """
 from __future__ import annotations
 
+import ctypes
+
 import importlib
 import importlib.metadata
 import inspect
@@ -245,6 +247,24 @@ def expand_specs(specs: Sequence[ModelSpec]) -> list[ModelSpec]:
     return out
 
 
+def release_freed_memory() -> None:
+    """Hand the C heap's free pages back to the system (glibc's ``malloc_trim``; nothing elsewhere).
+
+    Without it the allocator keeps the pages of each batch's freed tensors, and an evaluation's
+    peak grows batch after batch (univ: 334 -> 325 MB, no measurable time; issue #26)."""
+    global _malloc_trim
+    if _malloc_trim is None:
+        try:
+            _malloc_trim = ctypes.CDLL("libc.so.6").malloc_trim
+        except (OSError, AttributeError):
+            _malloc_trim = False
+    if _malloc_trim:
+        _malloc_trim(0)
+
+
+_malloc_trim = None  # glibc's malloc_trim once looked up, False where there is none
+
+
 @torch.no_grad()
 def predict_windows(predictor: Predictor, windows: Windows, num_samples: int, seed: int = 0,
                     batch_size: int = EVAL_BATCH_WINDOWS) -> Iterator[tuple[Batch, Prediction]]:
@@ -253,3 +273,4 @@ def predict_windows(predictor: Predictor, windows: Windows, num_samples: int, se
     gen = torch.Generator().manual_seed(seed)
     for batch in iter_batches(windows, batch_size, by_size=True):
         yield batch, predictor.predict(batch, num_samples, gen)
+        release_freed_memory()

@@ -16,6 +16,7 @@ attention, ``vgcn`` the visual field only, ``avgcn`` the attention then the visu
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from itertools import accumulate
 from pathlib import Path
 
 import torch
@@ -29,6 +30,7 @@ from avgcn.models.base import ModelError, Prediction
 from avgcn.models.frame import FRAMES, canonical_rotation, from_frame, to_frame
 from avgcn.models.visual_field import apply_visual_field, uniform_rows, visual_field_mask
 
+CONTEXT_PAIRS = 16384  # (i, j) pairs of MLP_cont per pass (see GCNPredictor.social_context)
 DECODE_ROWS = 4096  # (sample, pedestrian) rows decoded together: 2x faster than all at once on univ
 DECODE_ROWS_NO_GRAD = 1024  # without autograd, each chunk again in pieces of at least this many rows
 
@@ -150,14 +152,26 @@ class GCNPredictor(nn.Module):
         e = h.new_zeros(*m.shape, h.shape[-1])
         e[m] = h[-1]  # (B, N, 32)
         adj, att, vis = self.adjacency(batch)
-        pos = batch.obs[..., -1, :]  # (B, N, 2)
-        p_rel = pos[:, None, :, :] - pos[:, :, None, :]  # (B, N_i, N_j, 2): x_j - x_i
-        if rot is not None:
-            p_rel = to_frame(rot, p_rel)
-        p = (torch.relu(self.mlp_cont(p_rel)) * adj[..., None]).sum(2)  # (B, N, 16)
+        p = self.social_context(batch.obs[..., -1, :], adj, rot)  # (B, N, 16)
         c = torch.cat([e, p], dim=-1)  # (B, N, 48)
         v = gcn_layer(adj, torch.relu(gcn_layer(adj, c, self.gcn_si1)), self.gcn_si2)  # (B, N, 8)
         return Encoded(e, self.mlp_mean(v), self.mlp_var(v), adj, att, vis, m, rot)
+
+    def social_context(self, pos: torch.Tensor, adj: torch.Tensor, rot: torch.Tensor | None) -> torch.Tensor:
+        """p_i = sum_j a_ij MLP_cont(x_j - x_i): pos (B, N, 2), adj (B, N, N) -> (B, N, 16).
+
+        Windows are independent: they pass about CONTEXT_PAIRS (i, j) pairs at a time, so that the
+        (B, N, N, 16) features of a whole batch (80 MB on univ) are never held at once.
+        """
+        per_pass = max(1, CONTEXT_PAIRS // max(1, pos.shape[1]) ** 2)  # windows
+        rots = [None] * len(range(0, pos.shape[0], per_pass)) if rot is None else rot.split(per_pass)
+        parts = []
+        for x, a, r in zip(pos.split(per_pass), adj.split(per_pass), rots):
+            x_ji = x[:, None, :, :] - x[:, :, None, :]  # (b, N_i, N_j, 2): x_j - x_i
+            if r is not None:
+                x_ji = to_frame(r, x_ji)
+            parts.append((torch.relu(self.mlp_cont(x_ji)) * a[..., None]).sum(2))  # (b, N, 16)
+        return parts[0] if len(parts) == 1 else torch.cat(parts)
 
     def decode(self, z: torch.Tensor, enc: Encoded, batch: Batch, pred_len: int = PRED_LEN,
                fused: bool = False) -> torch.Tensor:
@@ -165,22 +179,25 @@ class GCNPredictor(nn.Module):
         :meth:`roll_out_fused` (no autograd; training's choice of the best of k samples only)."""
         m = batch.mask
         k, p = z.shape[0], int(m.sum())
-        zf = z[:, m].reshape(k * p, -1)  # (K*P, z) real pedestrians only
-        x_last = batch.obs_rel[m][:, -1].repeat(k, 1)  # (K*P, 2) last observed displacement
-        rot = None if enc.rot is None else enc.rot[:, None].expand(*m.shape, 2, 2)[m].repeat(k, 1, 1)  # (K*P, 2, 2)
+        zf = z[:, m].reshape(k * p, -1)  # (K*P, z) real pedestrians only; row r: sample r // P of pedestrian r % P
+        x_last = batch.obs_rel[m][:, -1]  # (P, 2) last observed displacement
+        rot = None if enc.rot is None else enc.rot[:, None].expand(*m.shape, 2, 2)[m]  # (P, 2, 2)
         if rot is not None:
             x_last = to_frame(rot, x_last)
-        h0 = enc.e[m].repeat(k, 1)  # (K*P, 32) h_de starts from e_i
+        h0 = enc.e[m]  # (P, 32) h_de starts from e_i
         # rows are independent: roll them out a chunk at a time, so the LSTM state stays in cache
+        # (and the K copies of each pedestrian's x_last, e_i are made one chunk at a time)
         sizes = decode_chunks(k * p)
-        chunks = zip(zf.split(sizes), x_last.split(sizes), h0.split(sizes))
         roll_out = self.roll_out_fused if fused else self.roll_out
-        out = torch.cat([roll_out(*rows, pred_len) for rows in chunks])  # (K*P, pred_len, 2)
-        if rot is not None:
-            out = from_frame(rot, out)  # back to the world frame
+        out = zf.new_empty(k * p, pred_len, 2)  # (K*P, pred_len, 2), filled chunk after chunk
+        for start, zc, ped in zip(accumulate(sizes, initial=0), zf.split(sizes), (torch.arange(k * p) % p).split(sizes)):
+            x = roll_out(zc, x_last[ped], h0[ped], pred_len)  # (R, pred_len, 2)
+            out[start:start + len(zc)] = x if rot is None else from_frame(rot[ped], x)  # back to the world frame
         rel = z.new_zeros(k, *m.shape, pred_len, 2)
         rel[:, m] = out.reshape(k, p, pred_len, 2)
-        return batch.obs[..., -1:, :] + rel.cumsum(dim=-2)
+        del out
+        # in place: the (K, B, N, pred_len, 2) futures are the largest tensors of an evaluation
+        return rel.cumsum_(dim=-2).add_(batch.obs[..., -1:, :])  # x^t = x^{t_obs} + sum of x_rel
 
     def roll_out(self, z: torch.Tensor, x_prev: torch.Tensor, h: torch.Tensor, pred_len: int) -> torch.Tensor:
         """LSTM_de from state (h, 0), fed back its own displacements: z (R, z), x_prev (R, 2) -> (R, pred_len, 2)."""
