@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from avgcn.config import (INFLUENCE_BANDS, NUM_SAMPLES, PRED_LEN, RELIANCE_THRESHOLD, SHAPLEY_MAX_PEDS,
+from avgcn.config import (INFLUENCE_BANDS, NUM_SAMPLES, RELIANCE_THRESHOLD, SHAPLEY_MAX_PEDS,
                           SPEARMAN_MIN_NEIGHBOURS, SPEARMAN_PERMUTATIONS)
 from avgcn.data import load_split
 from avgcn.influence import WindowInfluence, iter_window_influence, require_counterfactual, window_shapley

@@ -83,8 +83,6 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     stem = Path(args.stem)
     if args.what == "merge":
-        from avgcn.report import eval_table
-
         parts = [(json.loads(Path(p[0]).read_text()), dict(x.split("=", 1) for x in p[1:])) for p in args.part]
         try:
             doc = merge_eval(parts, args.note)
