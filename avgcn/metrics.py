@@ -15,8 +15,17 @@ from avgcn.config import COLLISION_DISTANCE, KDE_LOG_PDF_MIN, MISS_DISTANCE
 
 
 def errors(pred: torch.Tensor, fut: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """(K, B, N, T) Euclidean errors, zero on padded pedestrians."""
-    return torch.linalg.vector_norm(pred - fut, dim=-1).mul_(mask[..., None])  # in place: (K, B, N, T) is large
+    """(K, B, N, T) Euclidean errors, zero on padded pedestrians.
+
+    A sample at a time (the same values), so that the (K, B, N, T, 2) differences are never held
+    at once (10 MB on univ's 128-window batches; issue #26); in one go where autograd needs the graph.
+    """
+    if (pred.requires_grad or fut.requires_grad) and torch.is_grad_enabled() or pred.dtype != fut.dtype:
+        return torch.linalg.vector_norm(pred - fut, dim=-1).mul_(mask[..., None])
+    out = pred.new_empty(pred.shape[:-1])
+    for k in range(len(pred)):
+        torch.linalg.vector_norm(pred[k] - fut, dim=-1, out=out[k])
+    return out.mul_(mask[..., None])  # in place: (K, B, N, T) is large
 
 
 def best_of_k_window(pred: torch.Tensor, fut: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -265,12 +265,19 @@ def release_freed_memory() -> None:
 _malloc_trim = None  # glibc's malloc_trim once looked up, False where there is none
 
 
-@torch.no_grad()
 def predict_windows(predictor: Predictor, windows: Windows, num_samples: int, seed: int = 0,
                     batch_size: int = EVAL_BATCH_WINDOWS) -> Iterator[tuple[Batch, Prediction]]:
     """(batch, prediction) for every batch of ``windows``: batches of ``batch_size`` windows sorted
-    by size (``batch.windows`` says which), one generator seeded once with ``seed``."""
+    by size (``batch.windows`` says which), one generator seeded once with ``seed``; predicted
+    without autograd.
+
+    A batch's prediction is dropped before the next one is made (not ``@torch.no_grad()`` on
+    this generator: its wrapper holds the last value yielded until the next one is ready, which
+    kept two batches' predictions at once: 13 MB on univ; issue #26)."""
     gen = torch.Generator().manual_seed(seed)
     for batch in iter_batches(windows, batch_size, by_size=True):
-        yield batch, predictor.predict(batch, num_samples, gen)
+        with torch.no_grad():
+            pred = predictor.predict(batch, num_samples, gen)
+        yield batch, pred
+        del batch, pred
         release_freed_memory()

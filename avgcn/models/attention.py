@@ -17,6 +17,7 @@ from torch import nn
 
 from avgcn.checkpoint import CheckpointError, first_line, load_checkpoint
 from avgcn.config import DT
+from avgcn.models.rows import by_chunks, split_sizes
 
 NEG = -1e9  # a finite "minus infinity" for masking (keeps gradients finite)
 ATTENTION_PAIRS = 4096  # (focal, neighbour) pairs per pass of the network (see AttentionNet.forward)
@@ -74,9 +75,8 @@ class AttentionNet(nn.Module):
         """
         n = obs.shape[1]
         per_pass = max(1, ATTENTION_PAIRS // max(1, n) ** 2)  # windows
-        parts = [self.star_graphs(o, m) if not torch.is_grad_enabled() else self.trimmed(o, m, n)
-                 for o, m in zip(obs.split(per_pass), mask.split(per_pass))]
-        return parts[0] if len(parts) == 1 else tuple(torch.cat(p) for p in zip(*parts))
+        run = self.star_graphs if not torch.is_grad_enabled() else lambda o, m: self.trimmed(o, m, n)
+        return by_chunks(run, split_sizes(len(obs), per_pass), obs, mask)
 
     def trimmed(self, obs: torch.Tensor, mask: torch.Tensor, n: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``star_graphs`` on the pedestrians up to the pass's largest window, outputs padded back to

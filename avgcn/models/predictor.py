@@ -16,7 +16,6 @@ attention, ``vgcn`` the visual field only, ``avgcn`` the attention then the visu
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from itertools import accumulate
 from pathlib import Path
 
 import torch
@@ -27,6 +26,7 @@ from avgcn.config import ATTENTION_VARIANTS, FIELD_ANGLE_DEG, FIELD_VARIANTS, PR
 from avgcn.data import Batch
 from avgcn.models.attention import AttentionNet
 from avgcn.models.base import ModelError, Prediction
+from avgcn.models.rows import by_chunks, split_sizes
 from avgcn.models.frame import FRAMES, canonical_rotation, from_frame, to_frame
 from avgcn.models.visual_field import apply_visual_field, uniform_rows, visual_field_mask
 
@@ -148,14 +148,23 @@ class GCNPredictor(nn.Module):
         rot = canonical_rotation(batch.obs_rel, m) if self.cfg.frame == "canonical" else None
         obs_rel = batch.obs_rel if rot is None else to_frame(rot, batch.obs_rel)  # (B, N, T_obs, 2)
         rel = obs_rel[m]  # (P, T_obs, 2) real pedestrians only
-        _, (h, _) = self.lstm_en(torch.relu(self.mlp_mot(rel)))
+        h = self.encode_motion(rel)  # (P, 32)
         e = h.new_zeros(*m.shape, h.shape[-1])
-        e[m] = h[-1]  # (B, N, 32)
+        e[m] = h  # (B, N, 32)
         adj, att, vis = self.adjacency(batch)
         p = self.social_context(batch.obs[..., -1, :], adj, rot)  # (B, N, 16)
         c = torch.cat([e, p], dim=-1)  # (B, N, 48)
         v = gcn_layer(adj, torch.relu(gcn_layer(adj, c, self.gcn_si1)), self.gcn_si2)  # (B, N, 8)
         return Encoded(e, self.mlp_mean(v), self.mlp_var(v), adj, att, vis, m, rot)
+
+    def encode_motion(self, rel: torch.Tensor) -> torch.Tensor:
+        """e_i = LSTM_en(MLP_mot(x_rel)), its last hidden state: rel (P, T_obs, 2) -> (P, 32).
+
+        Without autograd the rows pass in the chunks of :func:`decode_chunks` (rows are independent:
+        the same bits), so that the LSTM's input projections of every step, (T_obs, rows, 128), are
+        never made for a whole batch (30 MB on univ's 128-window batches)."""
+        sizes = [len(rel)] if torch.is_grad_enabled() else decode_chunks(len(rel))
+        return by_chunks(lambda r: self.lstm_en(torch.relu(self.mlp_mot(r)))[1][0][-1], sizes, rel)
 
     def social_context(self, pos: torch.Tensor, adj: torch.Tensor, rot: torch.Tensor | None) -> torch.Tensor:
         """p_i = sum_j a_ij MLP_cont(x_j - x_i): pos (B, N, 2), adj (B, N, N) -> (B, N, 16).
@@ -163,15 +172,14 @@ class GCNPredictor(nn.Module):
         Windows are independent: they pass about CONTEXT_PAIRS (i, j) pairs at a time, so that the
         (B, N, N, 16) features of a whole batch (80 MB on univ) are never held at once.
         """
-        per_pass = max(1, CONTEXT_PAIRS // max(1, pos.shape[1]) ** 2)  # windows
-        rots = [None] * len(range(0, pos.shape[0], per_pass)) if rot is None else rot.split(per_pass)
-        parts = []
-        for x, a, r in zip(pos.split(per_pass), adj.split(per_pass), rots):
+        def context(x: torch.Tensor, a: torch.Tensor, r: torch.Tensor | None) -> torch.Tensor:
             x_ji = x[:, None, :, :] - x[:, :, None, :]  # (b, N_i, N_j, 2): x_j - x_i
             if r is not None:
                 x_ji = to_frame(r, x_ji)
-            parts.append((torch.relu(self.mlp_cont(x_ji)) * a[..., None]).sum(2))  # (b, N, 16)
-        return parts[0] if len(parts) == 1 else torch.cat(parts)
+            return (torch.relu(self.mlp_cont(x_ji)) * a[..., None]).sum(2)  # (b, N, 16)
+
+        per_pass = max(1, CONTEXT_PAIRS // max(1, pos.shape[1]) ** 2)  # windows
+        return by_chunks(context, split_sizes(len(pos), per_pass), pos, adj, rot)
 
     def decode(self, z: torch.Tensor, enc: Encoded, batch: Batch, pred_len: int = PRED_LEN,
                fused: bool = False) -> torch.Tensor:
@@ -189,13 +197,11 @@ class GCNPredictor(nn.Module):
         # (and the K copies of each pedestrian's x_last, e_i are made one chunk at a time)
         sizes = decode_chunks(k * p)
         roll_out = self.roll_out_fused if fused else self.roll_out
-        out = zf.new_empty(k * p, pred_len, 2)  # (K*P, pred_len, 2), filled chunk after chunk
-        for start, zc, ped in zip(accumulate(sizes, initial=0), zf.split(sizes), (torch.arange(k * p) % p).split(sizes)):
+        rel = z.new_zeros(k, *m.shape, pred_len, 2)  # (K, B, N, pred_len, 2), filled chunk after chunk
+        slots = (torch.arange(k)[:, None] * m.numel() + m.flatten().nonzero()[:, 0]).flatten()  # row r's row of rel
+        for zc, ped, slot in zip(zf.split(sizes), (torch.arange(k * p) % p).split(sizes), slots.split(sizes)):
             x = roll_out(zc, x_last[ped], h0[ped], pred_len)  # (R, pred_len, 2)
-            out[start:start + len(zc)] = x if rot is None else from_frame(rot[ped], x)  # back to the world frame
-        rel = z.new_zeros(k, *m.shape, pred_len, 2)
-        rel[:, m] = out.reshape(k, p, pred_len, 2)
-        del out
+            rel.view(-1, pred_len, 2).index_copy_(0, slot, x if rot is None else from_frame(rot[ped], x))  # world frame
         # in place: the (K, B, N, pred_len, 2) futures are the largest tensors of an evaluation
         return rel.cumsum_(dim=-2).add_(batch.obs[..., -1:, :])  # x^t = x^{t_obs} + sum of x_rel
 
