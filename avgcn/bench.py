@@ -5,6 +5,9 @@ Parts (each a function returning plain values; :func:`run_bench` runs the chosen
 - ``inference``: 20 samples on a whole test scene (eth, univ) in the evaluation's batches
   (128 windows sorted by size, built beforehand), AVGCN and both Social-GAN generators taking
   turns in every repeat, so that the ratio AVGCN / Social-GAN is measured in the same run;
+- ``latency``: 20 samples for one window of ~10 and one of ~50 pedestrians, every model, the models
+  taking turns in every round (the ratio AVGCN / each Social-GAN set per round), and the cost of the
+  counterfactual influence of the window's neighbours;
 - ``table2``: the full Table 2 evaluation (5 folds x 20 samples, variant avgcn), data cache warm;
 - ``training``: seconds per epoch (the training pass; validation excluded) of the attention network
   and of the AVGCN predictor with the ``fast`` and ``as-written`` recipes, on zara1;
@@ -73,6 +76,7 @@ TARGETS = {  # on the 2-core development machine
     "avgcn_over_sgan_p": 2.0,  # AVGCN inference time per window / Social-GAN with pooling
     "epoch_s": 3.0,  # one training epoch (attention network, predictor), seconds on one core (a 5 x 4 x 3 sweep in 3 hours)
     "fast_over_as_written": 1.5,  # predictor epoch of the fast recipe / the as-written one, same run
+    "latency_avgcn_over_sgan": 1.0,  # AVGCN one-window latency / each Social-GAN set's, same rounds
     # peak resident memory of `avgcn eval --model M --scene all`, MiB: the official Social-GAN script's on the
     # same work (its evaluate_model.py, measured with /usr/bin/time -v, issue #26); AVGCN held to Social-GAN's
     "eval_peak_mib": {"sgan-models": 318.0, "sgan-p-models": 348.0, "avgcn": 318.0},
@@ -347,42 +351,68 @@ def median_ms(fn: Callable[[], object], repeats: int) -> float:
     return 1e3 * statistics.median(times)
 
 
+def interleaved_s(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str, list[float]]:
+    """Wall-clock seconds of ``repeats`` rounds in which every function of ``fns`` is called once,
+    after one warm-up round: {name: its time in each round}. The order within a round rotates, so
+    that load on the machine and the caches a function leaves behind touch every one alike."""
+    names = list(fns)
+    times: dict[str, list[float]] = {name: [] for name in names}
+    for fn in fns.values():
+        fn()
+    for r in range(repeats):
+        for name in names[r % len(names):] + names[:r % len(names)]:
+            t0 = time.perf_counter()
+            fns[name]()
+            times[name].append(time.perf_counter() - t0)
+    return times
+
+
 def bench_latency(data_dir: Path, sgan_dir: str | Path | None, repeats: int = LATENCY_REPEATS,
                   influence_repeats: int = INFLUENCE_REPEATS) -> dict:
     """In-process time to predict NUM_SAMPLES samples for one window of each LATENCY_SIZES size
     (LATENCY_SCENE's test split; a batch of that one window, as an online user would call it), per
-    model: median of ``repeats`` after a warm-up. For the models that give their noise, the
-    counterfactual influence of every neighbour of the window too (``avgcn.influence``: the window
-    predicted once with everyone and once without each neighbour, and each pedestrian alone)."""
+    model: median of ``repeats`` after a warm-up, the models taking turns in every round
+    (:func:`interleaved_s`); and the median over rounds of the ratio AVGCN / each Social-GAN set in
+    the same round. For the models that give their noise, the counterfactual influence of every
+    neighbour of the window too (``avgcn.influence``: the window predicted once with everyone and
+    once without each neighbour, and each pedestrian alone)."""
     from avgcn.data import make_batch
     from avgcn.influence import window_influence
     from avgcn.models.base import has_paired_noise
 
     windows = load_split(data_dir, LATENCY_SCENE, "test")
     chosen = latency_windows(windows)
-    rows, notes = [], []
+    predictors, rows, notes = {}, {}, []
     for model in LATENCY_MODELS:
         try:
-            predictor, source = latency_predictor(model, LATENCY_SCENE, sgan_dir)
+            predictors[model], source = latency_predictor(model, LATENCY_SCENE, sgan_dir)
         except ModelError as e:
             notes.append(f"{model}: not timed ({e})")
             continue
-        row = {"model": model, "source": source}
-        for size, w in chosen.items():
-            batch = make_batch(windows, [w])
+        rows[model] = {"model": model, "source": source}
+    ratios = {}
+    for size, w in chosen.items():
+        batch = make_batch(windows, [w])
 
-            def predict() -> None:
+        def predict(predictor) -> Callable[[], None]:
+            def run() -> None:
                 with torch.no_grad():
                     predictor.predict(batch, NUM_SAMPLES, torch.Generator().manual_seed(0))
+            return run
 
-            row[f"ms_{size}"] = median_ms(predict, repeats)
-            if has_paired_noise(predictor):
-                row[f"influence_ms_{size}"] = median_ms(
-                    lambda: window_influence(predictor, windows, [w], NUM_SAMPLES, seed=0), influence_repeats)
-        rows.append(row)
+        times = interleaved_s({model: predict(p) for model, p in predictors.items()}, repeats)
+        for model, t in times.items():
+            rows[model][f"ms_{size}"] = 1e3 * statistics.median(t)
+        if "avgcn" in times:
+            ratios[str(size)] = {f"avgcn/{s}": statistics.median(a / b for a, b in zip(times["avgcn"], times[s]))
+                                 for s in SGAN_SETS if s in times}
+        for model, p in predictors.items():
+            if has_paired_noise(p):
+                rows[model][f"influence_ms_{size}"] = median_ms(
+                    lambda: window_influence(p, windows, [w], NUM_SAMPLES, seed=0), influence_repeats)
     return {"scene": LATENCY_SCENE, "samples": NUM_SAMPLES, "repeats": repeats, "influence_repeats": influence_repeats,
             "windows": {str(size): {"window": w, "pedestrians": int(windows.sizes[w])} for size, w in chosen.items()},
-            "rows": rows, "notes": notes}
+            "rows": list(rows.values()), "ratios": ratios, "notes": notes}
 
 
 # ----------------------------------------------------------------------------- memory
@@ -497,11 +527,15 @@ def targets(result: dict) -> list[dict]:
         x = epochs["fast"] / epochs["as-written"]
         out.append({"target": f"predictor epoch fast <= {TARGETS['fast_over_as_written']:g}x as-written (same run)",
                     "measured": f"{x:.2f}x", "met": x <= TARGETS["fast_over_as_written"]})
-    latency = {r["model"]: r for r in result.get("latency", {}).get("rows", [])}
-    for size in LATENCY_SIZES if {"avgcn", "sgan-models"} <= set(latency) else ():
-        a, s = latency["avgcn"][f"ms_{size}"], latency["sgan-models"][f"ms_{size}"]
-        out.append({"target": f"AVGCN one-window latency <= Social-GAN's (~{size} pedestrians)",
-                    "measured": f"{a:.2f} ms vs {s:.2f} ms", "met": a <= s})
+    latency = result.get("latency", {})
+    ms = {r["model"]: r for r in latency.get("rows", [])}
+    for size, by_set in latency.get("ratios", {}).items():
+        for key, x in by_set.items():
+            name = key.split("/")[1]
+            out.append({"target": f"AVGCN / {name} one-window latency <= {TARGETS['latency_avgcn_over_sgan']:g}x "
+                                  f"(~{size} pedestrians, median of per-round ratios)",
+                        "measured": f"{x:.2f}x ({ms['avgcn'][f'ms_{size}']:.2f} vs {ms[name][f'ms_{size}']:.2f} ms)",
+                        "met": x <= TARGETS["latency_avgcn_over_sgan"]})
     for model, limit in TARGETS["eval_peak_mib"].items():
         m = result.get("memory", {}).get(f"eval:{model}", {})
         if "peak_mib" in m:
@@ -604,9 +638,12 @@ def bench_table(result: dict) -> str:
         heads = [f"{lat['windows'][s]['pedestrians']} peds ms" for s in sizes]
         out += ["", f"1b. Latency: {lat['samples']} samples for one window of {lat['scene']} (windows "
                     + ", ".join(f"{v['window']}" for v in lat["windows"].values())
-                    + f"), median of {lat['repeats']} after a warm-up; influence (every neighbour removed in turn, "
+                    + f"), median of {lat['repeats']} rounds (models in turns) after a warm-up; influence (every neighbour removed in turn, "
                     f"median of {lat['influence_repeats']})",
                 text_table(["model", *heads, *(f"influence {h}" for h in heads), "weights"], rows)]
+        out += [f"   {lat['windows'][s]['pedestrians']} peds: AVGCN / " + ", AVGCN / ".join(
+                    f"{k.split('/')[1]} {v:.2f}x" for k, v in r.items()) + " (median of per-round ratios)"
+                for s, r in lat.get("ratios", {}).items()]
         out += [f"   {n}" for n in lat["notes"]]
     if "table2" in result:
         t = result["table2"]

@@ -66,7 +66,12 @@ def test_latency_part(data_dir, sgan_dir, monkeypatch):
     assert set(rows) | {n.split(":")[0] for n in lat["notes"]} == set(bench.LATENCY_MODELS)
     assert all(r["ms_10"] > 0 for r in rows.values())
     assert "influence_ms_10" in rows["avgcn"] and "influence_ms_10" in rows["sgan-models"]
-    assert [t["target"] for t in bench.targets(result)] == ["AVGCN one-window latency <= Social-GAN's (~10 pedestrians)"]
+    assert set(lat["ratios"]) == {"10"} and set(lat["ratios"]["10"]) == {f"avgcn/{s}" for s in SGAN_SETS}
+    assert all(x > 0 for x in lat["ratios"]["10"].values())
+    assert [t["target"].split(" one-window")[0] for t in bench.targets(result)] == [f"AVGCN / {s}" for s in SGAN_SETS]
+    assert "1b. Latency" in bench_table({"latency": lat, "quick": False, "repeat": 1, "notes": [], "targets": [],
+                                         "machine": {"cpus": 2, "torch": "x", "threads": 1, "load_average": [0.0],
+                                                     "load_average_end": [0.0]}})
 
 
 def test_eval_memory_item(data_dir):
