@@ -5,6 +5,7 @@ import torch
 
 from avgcn.data import Batch, make_batch
 from avgcn.gaze import gaze_source
+from avgcn.models import attention
 from avgcn.models.attention import AttentionNet, attention_input, next_motion_target, star_propagate
 from avgcn.train import attention_losses
 from tests.synthetic import random_windows
@@ -58,6 +59,29 @@ def test_star_propagate_equals_dense_star_adjacency():
             a = a / a.sum(-1, keepdim=True).clamp_min(1)
             dense = a @ h[bi, i]  # (N, D)
             assert torch.allclose(out[bi, i, real], dense[real], atol=1e-6)
+
+
+def test_unpadded_and_attention_only_paths_give_the_same_bits(monkeypatch):
+    """Without padded slots the masking is skipped, and ``attention`` computes a alone: the same
+    bits as the masked pass, with autograd (gradients too) and without."""
+    torch.manual_seed(4)
+    h = torch.randn(2, 6, 6, 5)
+    assert torch.equal(star_propagate(h, None), star_propagate(h, torch.ones(2, 6, dtype=torch.bool)))
+    win = random_windows([6, 6, 4], seed=5)
+    for batch in (make_batch(win, [0]), make_batch(win, [0, 1]), make_batch(win, [0, 2])):
+        n = net()
+        with torch.no_grad():
+            assert torch.equal(n.attention(batch.obs, batch.mask), n(batch.obs, batch.mask)[0])
+        outs = []
+        for masked in (False, True):
+            if masked:
+                monkeypatch.setattr(attention, "unpadded", lambda mask: False)
+            n.zero_grad()
+            out = n.train()(batch.obs, batch.mask)
+            sum(o.square().sum() for o in out).backward()
+            outs.append([*out, *(p.grad.clone() for p in n.parameters())])
+        monkeypatch.undo()
+        assert all(torch.equal(x, y) for x, y in zip(*outs))
 
 
 def test_padding_does_not_change_outputs():

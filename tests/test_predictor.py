@@ -169,6 +169,36 @@ def test_decode_without_autograd_does_not_depend_on_its_chunks(monkeypatch, batc
     assert all(torch.equal(o, outs[0]) for o in outs)
 
 
+@pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.parametrize("frame", ["world", "canonical"])
+def test_unpadded_batch_views_give_the_masked_bits(monkeypatch, variant, frame):
+    """A batch without padded slots (one window) takes views instead of masked gathers and
+    scatters (real_rows, padded): the same bits as the masked path, with and without autograd."""
+    import avgcn.models.predictor as predictor
+
+    win = random_windows([5, 5], seed=6)
+    batches = (make_batch(win, [0]), make_batch(win, [0, 1]))
+    m = model(variant)
+    m.cfg.frame = frame
+
+    def run(b):
+        fut, enc = m(b, 7, gen(2))
+        fut.square().sum().backward()
+        grads = [p.grad.clone() for p in m.parameters() if p.grad is not None]
+        m.zero_grad()
+        with torch.no_grad():
+            fut2, _ = m(b, 7, gen(2))
+        return [fut, enc.mu_z, enc.logvar_z, enc.adjacency, fut2, *grads]
+
+    assert all(m.encode(b).full for b in batches)
+    fast = [run(b) for b in batches]
+    monkeypatch.setattr(predictor, "unpadded", lambda mask: False)
+    assert not any(m.encode(b).full for b in batches)
+    for b, got in zip(batches, fast):
+        masked = run(b)
+        assert len(masked) == len(got) and all(torch.equal(x, y) for x, y in zip(got, masked))
+
+
 @pytest.mark.parametrize("residual", [False, True])
 def test_fused_roll_out_is_the_decoder_up_to_rounding(batch, residual):
     """roll_out_fused (training's choice of the best of k) computes roll_out's recurrence."""

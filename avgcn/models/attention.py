@@ -38,19 +38,27 @@ def attention_input(obs: torch.Tensor) -> torch.Tensor:
     return torch.cat([rel, vel[:, None, :, :].expand_as(rel)], dim=-1)
 
 
-def star_propagate(h: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+def unpadded(mask: torch.Tensor) -> bool:
+    """Whether a batch's mask (B, N) has no padded slot (one window, or windows of one size)."""
+    return bool(mask.all())
+
+
+def star_propagate(h: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
     """One step of the row-normalised star adjacency (with self loops) centred on each focal i.
 
     h: (B, N_i, N_j, D) node features of i's star graph. The centre i averages all nodes; a leaf
-    j averages itself and the centre. Padded nodes (mask False) are ignored.
+    j averages itself and the centre. Padded nodes (mask False) are ignored; ``mask`` None: the
+    batch has none (one window, or windows of one size), and the masking is skipped (x * 1 = x:
+    the same numbers).
     """
-    m = mask[:, None, :, None].to(h.dtype)  # (B, 1, N_j, 1)
-    centre_mean = (h * m).sum(2, keepdim=True) / m.sum(2, keepdim=True).clamp_min(1.0)  # (B, N_i, 1, D)
-    n = h.shape[1]
-    idx = torch.arange(n, device=h.device)
-    h_centre = h[:, idx, idx][:, :, None, :]  # (B, N_i, 1, D): node i in its own star
+    if mask is None:
+        centre_mean = h.sum(2, keepdim=True) / h.shape[2]  # (B, N_i, 1, D)
+    else:
+        m = mask[:, None, :, None].to(h.dtype)  # (B, 1, N_j, 1)
+        centre_mean = (h * m).sum(2, keepdim=True) / m.sum(2, keepdim=True).clamp_min(1.0)
+    h_centre = h.diagonal(0, 1, 2).transpose(1, 2)[:, :, None, :]  # (B, N_i, 1, D): node i in its own star
     out = (h + h_centre) / 2
-    out[:, idx, idx] = centre_mean[:, :, 0]
+    out.diagonal(0, 1, 2).copy_(centre_mean[:, :, 0].transpose(1, 2))
     return out
 
 
@@ -73,10 +81,23 @@ class AttentionNet(nn.Module):
         pairs at a time, so that the (pairs, 128) activations stay in cache (3x faster on CPU).
         """
         n = obs.shape[1]
-        per_pass = max(1, ATTENTION_PAIRS // max(1, n) ** 2)  # windows
         parts = [self.star_graphs(o, m) if not torch.is_grad_enabled() else self.trimmed(o, m, n)
-                 for o, m in zip(obs.split(per_pass), mask.split(per_pass))]
+                 for o, m in zip(obs.split(self.per_pass(n)), mask.split(self.per_pass(n)))]
         return parts[0] if len(parts) == 1 else tuple(torch.cat(p) for p in zip(*parts))
+
+    @torch.no_grad()
+    def attention(self, obs: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """The attention a (B, N_i, N_j) of ``forward`` alone (no autograd): what the frozen network
+        gives the predictor; log sigma^2 and the next-motion estimate are not computed."""
+        n = obs.shape[1]
+        parts = [self.star_graphs(o, m, attention_only=True)
+                 for o, m in zip(obs.split(self.per_pass(n)), mask.split(self.per_pass(n)))]
+        return parts[0] if len(parts) == 1 else torch.cat(parts)
+
+    @staticmethod
+    def per_pass(n: int) -> int:
+        """Windows of ``n`` pedestrian slots per pass: about ATTENTION_PAIRS (i, j) pairs."""
+        return max(1, ATTENTION_PAIRS // max(1, n) ** 2)
 
     def trimmed(self, obs: torch.Tensor, mask: torch.Tensor, n: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``star_graphs`` on the pedestrians up to the pass's largest window, outputs padded back to
@@ -90,16 +111,23 @@ class AttentionNet(nn.Module):
         pad = n - k
         return F.pad(a, (0, pad, 0, pad)), F.pad(log_sigma2, (0, pad)), F.pad(motion, (0, 0, 0, pad))
 
-    def star_graphs(self, obs: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """The network on all windows of ``obs`` at once (same inputs and outputs as ``forward``)."""
+    def star_graphs(self, obs: torch.Tensor, mask: torch.Tensor, attention_only: bool = False):
+        """The network on all windows of ``obs`` at once (same inputs and outputs as ``forward``;
+        ``attention_only``: a alone)."""
+        pad = None if unpadded(mask) else mask  # no padded slot: the masking is skipped (the same numbers)
         s = attention_input(obs)  # (B, N, N, 4)
         b = self.mlp_att(s)  # (B, N, N, 64)
-        u = torch.relu(self.gcn_att1(star_propagate(b, mask)))  # (B, N, N, 64)
-        out = self.gcn_att2(star_propagate(u, mask))  # (B, N, N, 2)
+        u = torch.relu(self.gcn_att1(star_propagate(b, pad)))  # (B, N, N, 64)
+        out = self.gcn_att2(star_propagate(u, pad))  # (B, N, N, 2)
         q, logits = out[..., 0], out[..., 1]
         valid = mask[:, None, :]  # (B, 1, N_j)
-        a = torch.softmax(logits.masked_fill(~valid, NEG), dim=-1) * valid
-        a = a * mask[:, :, None]  # padded focal rows -> 0
+        if pad is None:
+            a = torch.softmax(logits, dim=-1)
+        else:
+            a = torch.softmax(logits.masked_fill(~valid, NEG), dim=-1) * valid
+            a = a * mask[:, :, None]  # padded focal rows -> 0
+        if attention_only:
+            return a
         log_sigma2 = (q * valid).sum(-1) / valid.sum(-1).clamp_min(1)
         motion = self.fc((u * a[..., None]).sum(2))  # (B, N, 4)
         return a, log_sigma2, motion

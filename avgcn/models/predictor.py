@@ -20,12 +20,13 @@ from itertools import accumulate
 from pathlib import Path
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from avgcn.checkpoint import CheckpointError, check_finished, default_checkpoint, first_line, load_checkpoint
 from avgcn.config import ATTENTION_VARIANTS, FIELD_ANGLE_DEG, FIELD_VARIANTS, PRED_LEN, VARIANTS
 from avgcn.data import Batch
-from avgcn.models.attention import AttentionNet
+from avgcn.models.attention import AttentionNet, unpadded
 from avgcn.models.base import ModelError, Prediction
 from avgcn.models.frame import FRAMES, canonical_rotation, from_frame, to_frame
 from avgcn.models.visual_field import apply_visual_field, uniform_rows, visual_field_mask
@@ -89,11 +90,28 @@ class Encoded:
     visual_field: torch.Tensor | None  # (B, N, N) visual-field mask, if used
     mask: torch.Tensor | None = None  # (B, N) real pedestrians (only they draw samples of z)
     rot: torch.Tensor | None = None  # (B, 2, 2) world -> canonical frame, if the canonical frame is used
+    x_last: torch.Tensor | None = None  # (P, 2) last observed displacement of each real pedestrian, predictor's frame
+    full: bool = False  # the batch has no padded slot (see unpadded, real_rows)
 
 
 def gcn_layer(adj: torch.Tensor, h: torch.Tensor, lin: nn.Linear) -> torch.Tensor:
     """A_si H W: (B, N, N) x (B, N, D) -> (B, N, D')."""
     return lin(adj @ h)
+
+
+def real_rows(x: torch.Tensor, mask: torch.Tensor, full: bool) -> torch.Tensor:
+    """(B, N, ...) -> (P, ...): the real pedestrians' rows in window order; ``full`` (no padded
+    slot, as in a single window): a view, without the masked gather."""
+    return x.flatten(0, 1) if full else x[mask]
+
+
+def padded(x: torch.Tensor, mask: torch.Tensor, full: bool) -> torch.Tensor:
+    """(P, ...) -> (B, N, ...), padded slots 0: the inverse of :func:`real_rows`."""
+    if full:
+        return x.view(*mask.shape, *x.shape[1:])
+    out = x.new_zeros(*mask.shape, *x.shape[1:])
+    out[mask] = x
+    return out
 
 
 class GCNPredictor(nn.Module):
@@ -130,8 +148,7 @@ class GCNPredictor(nn.Module):
         v = self.cfg.variant
         att = vis = None
         if v in ATTENTION_VARIANTS:
-            with torch.no_grad():
-                att = self.attention_net(batch.obs, batch.mask)[0]  # (B, N, N)
+            att = self.attention_net.attention(batch.obs, batch.mask)  # (B, N, N), no autograd
         if v in FIELD_VARIANTS:
             vis = visual_field_mask(batch.obs, batch.mask, self.cfg.field_angle)
         base = att if att is not None else uniform_rows(batch.mask)
@@ -145,17 +162,18 @@ class GCNPredictor(nn.Module):
         visual field does not depend on the frame); the features from the predictor's frame.
         """
         m = batch.mask
-        rot = canonical_rotation(batch.obs_rel, m) if self.cfg.frame == "canonical" else None
-        obs_rel = batch.obs_rel if rot is None else to_frame(rot, batch.obs_rel)  # (B, N, T_obs, 2)
-        rel = obs_rel[m]  # (P, T_obs, 2) real pedestrians only
+        full = unpadded(m)
+        obs_rel = batch.obs_rel  # (B, N, T_obs, 2)
+        rot = canonical_rotation(obs_rel, m) if self.cfg.frame == "canonical" else None
+        obs_rel = obs_rel if rot is None else to_frame(rot, obs_rel)
+        rel = real_rows(obs_rel, m, full)  # (P, T_obs, 2) real pedestrians only
         _, (h, _) = self.lstm_en(torch.relu(self.mlp_mot(rel)))
-        e = h.new_zeros(*m.shape, h.shape[-1])
-        e[m] = h[-1]  # (B, N, 32)
+        e = padded(h[-1], m, full)  # (B, N, 32)
         adj, att, vis = self.adjacency(batch)
         p = self.social_context(batch.obs[..., -1, :], adj, rot)  # (B, N, 16)
         c = torch.cat([e, p], dim=-1)  # (B, N, 48)
         v = gcn_layer(adj, torch.relu(gcn_layer(adj, c, self.gcn_si1)), self.gcn_si2)  # (B, N, 8)
-        return Encoded(e, self.mlp_mean(v), self.mlp_var(v), adj, att, vis, m, rot)
+        return Encoded(e, self.mlp_mean(v), self.mlp_var(v), adj, att, vis, m, rot, rel[:, -1], full)
 
     def social_context(self, pos: torch.Tensor, adj: torch.Tensor, rot: torch.Tensor | None) -> torch.Tensor:
         """p_i = sum_j a_ij MLP_cont(x_j - x_i): pos (B, N, 2), adj (B, N, N) -> (B, N, 16).
@@ -177,14 +195,11 @@ class GCNPredictor(nn.Module):
                fused: bool = False) -> torch.Tensor:
         """z (K, B, N, z) -> absolute future positions (K, B, N, pred_len, 2); ``fused``: with
         :meth:`roll_out_fused` (no autograd; training's choice of the best of k samples only)."""
-        m = batch.mask
-        k, p = z.shape[0], int(m.sum())
-        zf = z[:, m].reshape(k * p, -1)  # (K*P, z) real pedestrians only; row r: sample r // P of pedestrian r % P
-        x_last = batch.obs_rel[m][:, -1]  # (P, 2) last observed displacement
-        rot = None if enc.rot is None else enc.rot[:, None].expand(*m.shape, 2, 2)[m]  # (P, 2, 2)
-        if rot is not None:
-            x_last = to_frame(rot, x_last)
-        h0 = enc.e[m]  # (P, 32) h_de starts from e_i
+        m, full = batch.mask, enc.full
+        k, p = z.shape[0], len(enc.x_last)
+        zf = (z.flatten(1, 2) if full else z[:, m]).reshape(k * p, -1)  # (K*P, z); row r: sample r // P of pedestrian r % P
+        x_last, h0 = enc.x_last, real_rows(enc.e, m, full)  # (P, 2), (P, 32): h_de starts from e_i
+        rot = None if enc.rot is None else real_rows(enc.rot[:, None].expand(*m.shape, 2, 2), m, full)  # (P, 2, 2)
         # rows are independent: roll them out a chunk at a time, so the LSTM state stays in cache
         # (and the K copies of each pedestrian's x_last, e_i are made one chunk at a time)
         sizes = decode_chunks(k * p)
@@ -193,19 +208,29 @@ class GCNPredictor(nn.Module):
         for start, zc, ped in zip(accumulate(sizes, initial=0), zf.split(sizes), (torch.arange(k * p) % p).split(sizes)):
             x = roll_out(zc, x_last[ped], h0[ped], pred_len)  # (R, pred_len, 2)
             out[start:start + len(zc)] = x if rot is None else from_frame(rot[ped], x)  # back to the world frame
-        rel = z.new_zeros(k, *m.shape, pred_len, 2)
-        rel[:, m] = out.reshape(k, p, pred_len, 2)
+        out = out.view(k, p, pred_len, 2)
+        if full:
+            rel = out.view(k, *m.shape, pred_len, 2)
+        else:
+            rel = z.new_zeros(k, *m.shape, pred_len, 2)
+            rel[:, m] = out
         del out
         # in place: the (K, B, N, pred_len, 2) futures are the largest tensors of an evaluation
         return rel.cumsum_(dim=-2).add_(batch.obs[..., -1:, :])  # x^t = x^{t_obs} + sum of x_rel
 
     def roll_out(self, z: torch.Tensor, x_prev: torch.Tensor, h: torch.Tensor, pred_len: int) -> torch.Tensor:
-        """LSTM_de from state (h, 0), fed back its own displacements: z (R, z), x_prev (R, 2) -> (R, pred_len, 2)."""
+        """LSTM_de from state (h, 0), fed back its own displacements: z (R, z), x_prev (R, 2) -> (R, pred_len, 2).
+
+        The layers' functions are called directly (F.linear, torch.lstm_cell), their weights looked
+        up once: the same operations as calling the modules, without nn.Module's per-call overhead."""
+        w_enc, b_enc, w_dec, b_dec = self.mlp_enc.weight, self.mlp_enc.bias, self.mlp_dec.weight, self.mlp_dec.bias
+        w_ih, w_hh, b_ih, b_hh = self.lstm_de.weight_ih, self.lstm_de.weight_hh, self.lstm_de.bias_ih, self.lstm_de.bias_hh
         c = torch.zeros_like(h)
         steps = []
         for _ in range(pred_len):
-            h, c = self.lstm_de(torch.cat([z, torch.relu(self.mlp_enc(x_prev))], dim=-1), (h, c))
-            x_prev = x_prev + self.mlp_dec(h) if self.cfg.residual_decoder else self.mlp_dec(h)
+            x = torch.cat([z, torch.relu(F.linear(x_prev, w_enc, b_enc))], dim=-1)
+            h, c = torch.lstm_cell(x, (h, c), w_ih, w_hh, b_ih, b_hh)
+            x_prev = x_prev + F.linear(h, w_dec, b_dec) if self.cfg.residual_decoder else F.linear(h, w_dec, b_dec)
             steps.append(x_prev)
         return torch.stack(steps, dim=1)
 
