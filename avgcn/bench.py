@@ -49,7 +49,7 @@ import numpy as np
 import torch
 
 from avgcn.checkpoint import save_checkpoint
-from avgcn.config import ATTENTION_VARIANTS, BENCH_PARTS, EVAL_BATCH_WINDOWS, NUM_SAMPLES, SCENES, VARIANTS
+from avgcn.config import ATTENTION_VARIANTS, BENCH_PARTS, EVAL_BATCH_WINDOWS, NUM_SAMPLES, PRED_LEN, SCENES, VARIANTS
 from avgcn.data import iter_batches, load_split
 from avgcn.runner import evaluate_grid
 from avgcn.models.attention import AttentionNet
@@ -367,6 +367,32 @@ def interleaved_s(fns: dict[str, Callable[[], object]], repeats: int) -> dict[st
     return times
 
 
+def latency_stages(avgcn: AvgcnPredictor, sgan, batch, repeats: int) -> dict[str, float]:
+    """Where one window's time goes: median ms of AVGCN's stages (its encoding, of which the
+    attention network; its decoding of NUM_SAMPLES + 1 rows per pedestrian, of which the 12
+    LSTM cell steps alone) and of Social-GAN's decoder (NUM_SAMPLES rows per pedestrian), taking
+    turns as in :func:`bench_latency`."""
+    m, gen = avgcn.model, sgan.generator
+    rows = NUM_SAMPLES * int(batch.mask.sum())
+    with torch.no_grad():
+        enc = m.encode(batch)
+        z = torch.cat([m.sample_z(enc, NUM_SAMPLES, torch.Generator().manual_seed(0)), enc.mu_z[None]])
+        g = torch.Generator().manual_seed(0)
+        cell, n = m.lstm_de, rows + len(enc.x_last)
+        x, h = torch.randn(n, cell.input_size, generator=g), torch.randn(n, cell.hidden_size, generator=g)
+        last, h0 = torch.randn(rows, 2, generator=g), torch.randn(rows, gen.decoder.decoder.hidden_size, generator=g)
+    fns = {"avgcn encode": lambda: m.encode(batch),
+           "avgcn decode": lambda: m.decode(z, enc, batch),
+           "avgcn decoder LSTM cell steps": lambda: [torch.lstm_cell(x, (h, h), cell.weight_ih, cell.weight_hh, cell.bias_ih,
+                                                                     cell.bias_hh) for _ in range(PRED_LEN)],
+           "sgan-models decoder": lambda: gen.decoder(last, h0, gen.pred_len)}
+    if m.attention_net is not None:
+        fns["avgcn attention network"] = lambda: m.attention_net.attention(batch.obs, batch.mask)
+    with torch.no_grad():
+        times = interleaved_s(fns, repeats)
+    return {name: 1e3 * statistics.median(t) for name, t in times.items()}
+
+
 def bench_latency(data_dir: Path, sgan_dir: str | Path | None, repeats: int = LATENCY_REPEATS,
                   influence_repeats: int = INFLUENCE_REPEATS) -> dict:
     """In-process time to predict NUM_SAMPLES samples for one window of each LATENCY_SIZES size
@@ -390,7 +416,7 @@ def bench_latency(data_dir: Path, sgan_dir: str | Path | None, repeats: int = LA
             notes.append(f"{model}: not timed ({e})")
             continue
         rows[model] = {"model": model, "source": source}
-    ratios = {}
+    ratios, stages = {}, {}
     for size, w in chosen.items():
         batch = make_batch(windows, [w])
 
@@ -406,13 +432,15 @@ def bench_latency(data_dir: Path, sgan_dir: str | Path | None, repeats: int = LA
         if "avgcn" in times:
             ratios[str(size)] = {f"avgcn/{s}": statistics.median(a / b for a, b in zip(times["avgcn"], times[s]))
                                  for s in SGAN_SETS if s in times}
+            if "sgan-models" in times:
+                stages[str(size)] = latency_stages(predictors["avgcn"], predictors["sgan-models"], batch, repeats)
         for model, p in predictors.items():
             if has_paired_noise(p):
                 rows[model][f"influence_ms_{size}"] = median_ms(
                     lambda: window_influence(p, windows, [w], NUM_SAMPLES, seed=0), influence_repeats)
     return {"scene": LATENCY_SCENE, "samples": NUM_SAMPLES, "repeats": repeats, "influence_repeats": influence_repeats,
             "windows": {str(size): {"window": w, "pedestrians": int(windows.sizes[w])} for size, w in chosen.items()},
-            "rows": list(rows.values()), "ratios": ratios, "notes": notes}
+            "rows": list(rows.values()), "ratios": ratios, "stages": stages, "notes": notes}
 
 
 # ----------------------------------------------------------------------------- memory
@@ -532,7 +560,7 @@ def targets(result: dict) -> list[dict]:
     for size, by_set in latency.get("ratios", {}).items():
         for key, x in by_set.items():
             name = key.split("/")[1]
-            out.append({"target": f"AVGCN / {name} one-window latency <= {TARGETS['latency_avgcn_over_sgan']:g}x "
+            out.append({"target": f"AVGCN / {name} one-window latency <= {TARGETS['latency_avgcn_over_sgan']:.1f}x "
                                   f"(~{size} pedestrians, median of per-round ratios)",
                         "measured": f"{x:.2f}x ({ms['avgcn'][f'ms_{size}']:.2f} vs {ms[name][f'ms_{size}']:.2f} ms)",
                         "met": x <= TARGETS["latency_avgcn_over_sgan"]})
@@ -644,6 +672,8 @@ def bench_table(result: dict) -> str:
         out += [f"   {lat['windows'][s]['pedestrians']} peds: AVGCN / " + ", AVGCN / ".join(
                     f"{k.split('/')[1]} {v:.2f}x" for k, v in r.items()) + " (median of per-round ratios)"
                 for s, r in lat.get("ratios", {}).items()]
+        out += [f"   {lat['windows'][s]['pedestrians']} peds, stages (ms, in turns): "
+                + ", ".join(f"{k} {v:.2f}" for k, v in r.items()) for s, r in lat.get("stages", {}).items()]
         out += [f"   {n}" for n in lat["notes"]]
     if "table2" in result:
         t = result["table2"]

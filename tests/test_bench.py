@@ -68,6 +68,8 @@ def test_latency_part(data_dir, sgan_dir, monkeypatch):
     assert "influence_ms_10" in rows["avgcn"] and "influence_ms_10" in rows["sgan-models"]
     assert set(lat["ratios"]) == {"10"} and set(lat["ratios"]["10"]) == {f"avgcn/{s}" for s in SGAN_SETS}
     assert all(x > 0 for x in lat["ratios"]["10"].values())
+    assert set(lat["stages"]["10"]) == {"avgcn encode", "avgcn attention network", "avgcn decode",
+                                        "avgcn decoder LSTM cell steps", "sgan-models decoder"}
     assert [t["target"].split(" one-window")[0] for t in bench.targets(result)] == [f"AVGCN / {s}" for s in SGAN_SETS]
     assert "1b. Latency" in bench_table({"latency": lat, "quick": False, "repeat": 1, "notes": [], "targets": [],
                                          "machine": {"cpus": 2, "torch": "x", "threads": 1, "load_average": [0.0],

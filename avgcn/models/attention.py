@@ -57,7 +57,7 @@ def star_propagate(h: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
         m = mask[:, None, :, None].to(h.dtype)  # (B, 1, N_j, 1)
         centre_mean = (h * m).sum(2, keepdim=True) / m.sum(2, keepdim=True).clamp_min(1.0)
     h_centre = h.diagonal(0, 1, 2).transpose(1, 2)[:, :, None, :]  # (B, N_i, 1, D): node i in its own star
-    out = (h + h_centre) / 2
+    out = (h + h_centre).div_(2)  # in place: the (B, N, N, D) temporaries are the network's largest
     out.diagonal(0, 1, 2).copy_(centre_mean[:, :, 0].transpose(1, 2))
     return out
 
@@ -69,7 +69,7 @@ class AttentionNet(nn.Module):
         super().__init__()
         self.cfg = cfg = cfg or AttentionConfig()
         h1, h2 = cfg.mlp_att
-        self.mlp_att = nn.Sequential(nn.Linear(4, h1), nn.ReLU(), nn.Linear(h1, h2), nn.ReLU())
+        self.mlp_att = nn.Sequential(nn.Linear(4, h1), nn.ReLU(inplace=True), nn.Linear(h1, h2), nn.ReLU(inplace=True))
         self.gcn_att1 = nn.Linear(h2, cfg.gcn_att)
         self.gcn_att2 = nn.Linear(cfg.gcn_att, 2)  # (q, a) per node
         self.fc = nn.Linear(cfg.gcn_att, 4)  # next motion [dx, dy, vx, vy]
@@ -117,7 +117,7 @@ class AttentionNet(nn.Module):
         pad = None if unpadded(mask) else mask  # no padded slot: the masking is skipped (the same numbers)
         s = attention_input(obs)  # (B, N, N, 4)
         b = self.mlp_att(s)  # (B, N, N, 64)
-        u = torch.relu(self.gcn_att1(star_propagate(b, pad)))  # (B, N, N, 64)
+        u = self.gcn_att1(star_propagate(b, pad)).relu_()  # (B, N, N, 64)
         out = self.gcn_att2(star_propagate(u, pad))  # (B, N, N, 2)
         q, logits = out[..., 0], out[..., 1]
         valid = mask[:, None, :]  # (B, 1, N_j)
