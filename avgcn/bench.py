@@ -298,6 +298,62 @@ def train_epoch(kind: str, data_dir: Path, tmp: Path, share: float = 1.0,
     return meta["seconds_per_epoch"], float(work[timed - 1]), timed, len(work)
 
 
+def gemm_gflops(rows: int, inner: int, cols: int, repeats: int) -> float:
+    """GFLOP/s of ``torch.addmm`` on (rows, inner) x (inner, cols) with a (rows, cols) addend, median
+    of ``repeats`` timed calls after a warm-up (one thread as set by the caller)."""
+    a, w, c, out = torch.randn(rows, inner), torch.randn(inner, cols), torch.randn(rows, cols), torch.empty(rows, cols)
+    calls = max(1, int(2e7 // (rows * inner * cols)))  # a timed call of at least ~10 ms of arithmetic
+    times = []
+    for i in range(repeats + 1):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            torch.addmm(c, a, w, out=out)
+        if i:
+            times.append((time.perf_counter() - t0) / calls)
+    return 2 * rows * inner * cols / statistics.median(times) / 1e9
+
+
+def sigmoid_ns(rows: int, cols: int, repeats: int) -> float:
+    """Nanoseconds per element of torch's in-place sigmoid on (rows, cols), median of ``repeats``."""
+    x, times = torch.randn(rows, cols), []
+    for i in range(repeats + 1):
+        t0 = time.perf_counter()
+        for _ in range(20):
+            x.sigmoid_()
+        if i:
+            times.append((time.perf_counter() - t0) / 20)
+    return statistics.median(times) / (rows * cols) * 1e9
+
+
+def choice_floor(data_dir: Path, as_written_s: float, repeats: int = 5) -> dict:
+    """The least time the ``fast`` recipe's choice of the best of k samples can take, and what it implies
+    for fast / as-written.
+
+    The choice rolls out k samples of every pedestrian of the epoch through LSTM_de for PRED_LEN steps
+    (``GCNPredictor.roll_out_fused``, no autograd); each step of each row needs its gate products,
+    (mlp_enc + lstm_de) x 4 lstm_de multiply-adds (z's share is computed once per row). Timed at the
+    rate this core reaches on exactly those products (DECODE_ROWS_NO_GRAD rows at a time, as the
+    choice runs them) and, as a bound for any fp32 kernel, at its rate on a large square product;
+    and with torch's sigmoid over the 5 lstm_de values per row and step that any LSTM step evaluates
+    (four gates, tanh(c); the choice computes tanh as a sigmoid). The fast epoch does the as-written epoch's work (encode, one decode with autograd, backward, the
+    optimizer) plus the choice, so fast / as-written >= 1 + floor / as-written."""
+    from avgcn.config import PRED_LEN
+    from avgcn.models.predictor import DECODE_ROWS_NO_GRAD
+
+    cfg, k = PredictorConfig(), bench_recipe("fast")["variety_k"]
+    inner, cols = cfg.mlp_enc + cfg.lstm_de, 4 * cfg.lstm_de
+    pedestrians = sum(epoch_work("fast", data_dir))
+    gflop = 2 * k * pedestrians * PRED_LEN * inner * cols / 1e9
+    rate = gemm_gflops(DECODE_ROWS_NO_GRAD, inner, cols, repeats)
+    peak = gemm_gflops(2048, 2048, 2048, max(1, repeats // 2))
+    sigmoid_s = k * pedestrians * PRED_LEN * 5 * cfg.lstm_de * sigmoid_ns(DECODE_ROWS_NO_GRAD, cols, repeats) / 1e9
+    floor = gflop / rate
+    return {"samples": k, "pedestrians": pedestrians, "steps": PRED_LEN, "gate_gflop": gflop,
+            "gflops_gate_shape": rate, "gflops_square": peak, "floor_s": floor, "floor_s_square": gflop / peak,
+            "sigmoid_s": sigmoid_s, "min_ratio": 1 + floor / as_written_s,
+            "min_ratio_square": 1 + gflop / peak / as_written_s, "min_ratio_torch": 1 + (floor + sigmoid_s) / as_written_s}
+
+
 def bench_training(data_dir: Path, repeat: int = 3, share: float = 1.0) -> dict:
     """Seconds per epoch; with ``share`` < 1 the time of the first batches that make that share of
     the epoch's work, divided by their share."""
@@ -313,7 +369,9 @@ def bench_training(data_dir: Path, repeat: int = 3, share: float = 1.0) -> dict:
              "settings": ("fast and as-written differ in epochs only" if kind == "attention" else
                           ", ".join(f"{k} {v}" for k, v in bench_recipe(kind).items() if k != "epochs")),
              **runs[kind].summary(), "batches": full, "timed_batches": timed} for kind in kinds]
-    return {"scene": TRAIN_SCENE, "extrapolated": timed < full, "rows": rows}
+    as_written = statistics.median(runs["as-written"].wall)
+    return {"scene": TRAIN_SCENE, "extrapolated": timed < full, "rows": rows,
+            "choice_floor": choice_floor(data_dir, as_written)}
 
 
 # ----------------------------------------------------------------------------- single-window latency
@@ -497,6 +555,11 @@ def targets(result: dict) -> list[dict]:
         x = epochs["fast"] / epochs["as-written"]
         out.append({"target": f"predictor epoch fast <= {TARGETS['fast_over_as_written']:g}x as-written (same run)",
                     "measured": f"{x:.2f}x", "met": x <= TARGETS["fast_over_as_written"]})
+        floor = result["training"].get("choice_floor")
+        if floor:  # what no rearrangement of the fp32 arithmetic can beat (see choice_floor)
+            for key, what in (("min_ratio", "gate products only"), ("min_ratio_torch", "and torch's sigmoid")):
+                out.append({"target": f"  reachable? fast / as-written floor ({what}) <= {TARGETS['fast_over_as_written']:g}x",
+                            "measured": f"{floor[key]:.2f}x", "met": floor[key] <= TARGETS["fast_over_as_written"]})
     latency = {r["model"]: r for r in result.get("latency", {}).get("rows", [])}
     for size in LATENCY_SIZES if {"avgcn", "sgan-models"} <= set(latency) else ():
         a, s = latency["avgcn"][f"ms_{size}"], latency["sgan-models"][f"ms_{size}"]
@@ -619,6 +682,13 @@ def bench_table(result: dict) -> str:
         extra = ", estimated from the timed batches' share of the work" if tr["extrapolated"] else ""
         out += ["", f"3. Training, seconds per epoch ({tr['scene']}, {tr['rows'][0]['batches']} batches of 64 windows{extra})",
                 text_table(["model", "recipe", "s/epoch", "timed batches"], rows, left=2)]
+        f = tr["choice_floor"]
+        out += [f"   fast's choice of the best of {f['samples']}: {f['samples']} x {f['pedestrians']:,} pedestrians x "
+                f"{f['steps']} decoder steps = {f['gate_gflop']:.1f} GFLOP of LSTM gate products alone; at this core's "
+                f"{f['gflops_gate_shape']:.1f} GFLOP/s on them (same run) >= {f['floor_s']:.2f} s, at its "
+                f"{f['gflops_square']:.1f} GFLOP/s on a 2048^2 product >= {f['floor_s_square']:.2f} s: "
+                f"fast / as-written >= {f['min_ratio']:.2f}x ({f['min_ratio_square']:.2f}x); with torch's sigmoid "
+                f"of the gates and cells (+{f['sigmoid_s']:.2f} s) >= {f['min_ratio_torch']:.2f}x"]
     if "recording" in result:
         r = result["recording"]
         out += ["", "4. Recording " + (f"(viz scene {r['scene']} --all, {r['windows']} windows, inference included): "

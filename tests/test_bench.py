@@ -81,3 +81,16 @@ def test_eval_memory_item(data_dir):
 def test_cli_refuses_an_unknown_part():
     result = CliRunner().invoke(app, ["bench", "--part", "latency,speed"])
     assert result.exit_code == 1 and result.stderr.startswith("error: --part") and "latency" in result.stderr
+
+
+def test_choice_floor(data_dir):
+    """The floor of the fast recipe's best-of-k choice counts the LSTM gate products of every row and step."""
+    from avgcn.bench import choice_floor, epoch_work
+
+    f = choice_floor(data_dir, as_written_s=3.0, repeats=1)
+    peds = sum(epoch_work("fast", data_dir))
+    assert f["pedestrians"] == peds and f["samples"] == 20 and f["steps"] == 12
+    assert f["gate_gflop"] == pytest.approx(2 * 20 * peds * 12 * (16 + 32) * (4 * 32) / 1e9)
+    assert f["floor_s"] == pytest.approx(f["gate_gflop"] / f["gflops_gate_shape"])
+    assert 1 < f["min_ratio"] < f["min_ratio_torch"]
+    assert f["min_ratio"] == pytest.approx(1 + f["floor_s"] / 3.0)
