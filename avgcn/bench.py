@@ -5,6 +5,9 @@ Parts (each a function returning plain values; :func:`run_bench` runs the chosen
 - ``inference``: 20 samples on a whole test scene (eth, univ) in the evaluation's batches
   (128 windows sorted by size, built beforehand), AVGCN and both Social-GAN generators taking
   turns in every repeat, so that the ratio AVGCN / Social-GAN is measured in the same run;
+- ``latency``: 20 samples for one window of ~10 and one of ~50 pedestrians, every model, the models
+  taking turns in every round (the ratio AVGCN / each Social-GAN set per round), and the cost of the
+  counterfactual influence of the window's neighbours;
 - ``table2``: the full Table 2 evaluation (5 folds x 20 samples, variant avgcn), data cache warm;
 - ``training``: seconds per epoch (the training pass; validation excluded) of the attention network
   and of the AVGCN predictor with the ``fast`` and ``as-written`` recipes, on zara1;
@@ -46,7 +49,7 @@ import numpy as np
 import torch
 
 from avgcn.checkpoint import save_checkpoint
-from avgcn.config import ATTENTION_VARIANTS, BENCH_PARTS, EVAL_BATCH_WINDOWS, NUM_SAMPLES, SCENES, VARIANTS
+from avgcn.config import ATTENTION_VARIANTS, BENCH_PARTS, EVAL_BATCH_WINDOWS, NUM_SAMPLES, PRED_LEN, SCENES, VARIANTS
 from avgcn.data import iter_batches, load_split
 from avgcn.runner import evaluate_grid
 from avgcn.models.attention import AttentionNet
@@ -73,6 +76,7 @@ TARGETS = {  # on the 2-core development machine
     "avgcn_over_sgan_p": 2.0,  # AVGCN inference time per window / Social-GAN with pooling
     "epoch_s": 3.0,  # one training epoch (attention network, predictor), seconds on one core (a 5 x 4 x 3 sweep in 3 hours)
     "fast_over_as_written": 1.5,  # predictor epoch of the fast recipe / the as-written one, same run
+    "latency_avgcn_over_sgan": 1.0,  # AVGCN one-window latency / each Social-GAN set's, same rounds
     # peak resident memory of `avgcn eval --model M --scene all`, MiB: the official Social-GAN script's on the
     # same work (its evaluate_model.py, measured with /usr/bin/time -v, issue #26); AVGCN held to Social-GAN's
     "eval_peak_mib": {"sgan-models": 318.0, "sgan-p-models": 348.0, "avgcn": 318.0},
@@ -298,6 +302,62 @@ def train_epoch(kind: str, data_dir: Path, tmp: Path, share: float = 1.0,
     return meta["seconds_per_epoch"], float(work[timed - 1]), timed, len(work)
 
 
+def gemm_gflops(rows: int, inner: int, cols: int, repeats: int) -> float:
+    """GFLOP/s of ``torch.addmm`` on (rows, inner) x (inner, cols) with a (rows, cols) addend, median
+    of ``repeats`` timed calls after a warm-up (one thread as set by the caller)."""
+    a, w, c, out = torch.randn(rows, inner), torch.randn(inner, cols), torch.randn(rows, cols), torch.empty(rows, cols)
+    calls = max(1, int(2e7 // (rows * inner * cols)))  # a timed call of at least ~10 ms of arithmetic
+    times = []
+    for i in range(repeats + 1):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            torch.addmm(c, a, w, out=out)
+        if i:
+            times.append((time.perf_counter() - t0) / calls)
+    return 2 * rows * inner * cols / statistics.median(times) / 1e9
+
+
+def sigmoid_ns(rows: int, cols: int, repeats: int) -> float:
+    """Nanoseconds per element of torch's in-place sigmoid on (rows, cols), median of ``repeats``."""
+    x, times = torch.randn(rows, cols), []
+    for i in range(repeats + 1):
+        t0 = time.perf_counter()
+        for _ in range(20):
+            x.sigmoid_()
+        if i:
+            times.append((time.perf_counter() - t0) / 20)
+    return statistics.median(times) / (rows * cols) * 1e9
+
+
+def choice_floor(data_dir: Path, as_written_s: float, repeats: int = 5) -> dict:
+    """The least time the ``fast`` recipe's choice of the best of k samples can take, and what it implies
+    for fast / as-written.
+
+    The choice rolls out k samples of every pedestrian of the epoch through LSTM_de for PRED_LEN steps
+    (``GCNPredictor.roll_out_fused``, no autograd); each step of each row needs its gate products,
+    (mlp_enc + lstm_de) x 4 lstm_de multiply-adds (z's share is computed once per row). Timed at the
+    rate this core reaches on exactly those products (DECODE_ROWS_NO_GRAD rows at a time, as the
+    choice runs them) and, as a bound for any fp32 kernel, at its rate on a large square product;
+    and with torch's sigmoid over the 5 lstm_de values per row and step that any LSTM step evaluates
+    (four gates, tanh(c); the choice computes tanh as a sigmoid). The fast epoch does the as-written epoch's work (encode, one decode with autograd, backward, the
+    optimizer) plus the choice, so fast / as-written >= 1 + floor / as-written."""
+    from avgcn.config import PRED_LEN
+    from avgcn.models.predictor import DECODE_ROWS_NO_GRAD
+
+    cfg, k = PredictorConfig(), bench_recipe("fast")["variety_k"]
+    inner, cols = cfg.mlp_enc + cfg.lstm_de, 4 * cfg.lstm_de
+    pedestrians = sum(epoch_work("fast", data_dir))
+    gflop = 2 * k * pedestrians * PRED_LEN * inner * cols / 1e9
+    rate = gemm_gflops(DECODE_ROWS_NO_GRAD, inner, cols, repeats)
+    peak = gemm_gflops(2048, 2048, 2048, max(1, repeats // 2))
+    sigmoid_s = k * pedestrians * PRED_LEN * 5 * cfg.lstm_de * sigmoid_ns(DECODE_ROWS_NO_GRAD, cols, repeats) / 1e9
+    floor = gflop / rate
+    return {"samples": k, "pedestrians": pedestrians, "steps": PRED_LEN, "gate_gflop": gflop,
+            "gflops_gate_shape": rate, "gflops_square": peak, "floor_s": floor, "floor_s_square": gflop / peak,
+            "sigmoid_s": sigmoid_s, "min_ratio": 1 + floor / as_written_s,
+            "min_ratio_square": 1 + gflop / peak / as_written_s, "min_ratio_torch": 1 + (floor + sigmoid_s) / as_written_s}
+
+
 def bench_training(data_dir: Path, repeat: int = 3, share: float = 1.0) -> dict:
     """Seconds per epoch; with ``share`` < 1 the time of the first batches that make that share of
     the epoch's work, divided by their share."""
@@ -313,7 +373,9 @@ def bench_training(data_dir: Path, repeat: int = 3, share: float = 1.0) -> dict:
              "settings": ("fast and as-written differ in epochs only" if kind == "attention" else
                           ", ".join(f"{k} {v}" for k, v in bench_recipe(kind).items() if k != "epochs")),
              **runs[kind].summary(), "batches": full, "timed_batches": timed} for kind in kinds]
-    return {"scene": TRAIN_SCENE, "extrapolated": timed < full, "rows": rows}
+    as_written = statistics.median(runs["as-written"].wall)
+    return {"scene": TRAIN_SCENE, "extrapolated": timed < full, "rows": rows,
+            "choice_floor": choice_floor(data_dir, as_written)}
 
 
 # ----------------------------------------------------------------------------- single-window latency
@@ -347,42 +409,96 @@ def median_ms(fn: Callable[[], object], repeats: int) -> float:
     return 1e3 * statistics.median(times)
 
 
+def interleaved_s(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str, list[float]]:
+    """Wall-clock seconds of ``repeats`` rounds in which every function of ``fns`` is called once,
+    after one warm-up round: {name: its time in each round}. The order within a round rotates, so
+    that load on the machine and the caches a function leaves behind touch every one alike."""
+    names = list(fns)
+    times: dict[str, list[float]] = {name: [] for name in names}
+    for fn in fns.values():
+        fn()
+    for r in range(repeats):
+        for name in names[r % len(names):] + names[:r % len(names)]:
+            t0 = time.perf_counter()
+            fns[name]()
+            times[name].append(time.perf_counter() - t0)
+    return times
+
+
+def latency_stages(avgcn: AvgcnPredictor, sgan, batch, repeats: int) -> dict[str, float]:
+    """Where one window's time goes: median ms of AVGCN's stages (its encoding, of which the
+    attention network; its decoding of NUM_SAMPLES + 1 rows per pedestrian, of which the 12
+    LSTM cell steps alone) and of Social-GAN's decoder (NUM_SAMPLES rows per pedestrian), taking
+    turns as in :func:`bench_latency`."""
+    m, gen = avgcn.model, sgan.generator
+    rows = NUM_SAMPLES * int(batch.mask.sum())
+    with torch.no_grad():
+        enc = m.encode(batch)
+        z = torch.cat([m.sample_z(enc, NUM_SAMPLES, torch.Generator().manual_seed(0)), enc.mu_z[None]])
+        g = torch.Generator().manual_seed(0)
+        cell, n = m.lstm_de, rows + len(enc.x_last)
+        x, h = torch.randn(n, cell.input_size, generator=g), torch.randn(n, cell.hidden_size, generator=g)
+        last, h0 = torch.randn(rows, 2, generator=g), torch.randn(rows, gen.decoder.decoder.hidden_size, generator=g)
+    fns = {"avgcn encode": lambda: m.encode(batch),
+           "avgcn decode": lambda: m.decode(z, enc, batch),
+           "avgcn decoder LSTM cell steps": lambda: [torch.lstm_cell(x, (h, h), cell.weight_ih, cell.weight_hh, cell.bias_ih,
+                                                                     cell.bias_hh) for _ in range(PRED_LEN)],
+           "sgan-models decoder": lambda: gen.decoder(last, h0, gen.pred_len)}
+    if m.attention_net is not None:
+        fns["avgcn attention network"] = lambda: m.attention_net.attention(batch.obs, batch.mask)
+    with torch.no_grad():
+        times = interleaved_s(fns, repeats)
+    return {name: 1e3 * statistics.median(t) for name, t in times.items()}
+
+
 def bench_latency(data_dir: Path, sgan_dir: str | Path | None, repeats: int = LATENCY_REPEATS,
                   influence_repeats: int = INFLUENCE_REPEATS) -> dict:
     """In-process time to predict NUM_SAMPLES samples for one window of each LATENCY_SIZES size
     (LATENCY_SCENE's test split; a batch of that one window, as an online user would call it), per
-    model: median of ``repeats`` after a warm-up. For the models that give their noise, the
-    counterfactual influence of every neighbour of the window too (``avgcn.influence``: the window
-    predicted once with everyone and once without each neighbour, and each pedestrian alone)."""
+    model: median of ``repeats`` after a warm-up, the models taking turns in every round
+    (:func:`interleaved_s`); and the median over rounds of the ratio AVGCN / each Social-GAN set in
+    the same round. For the models that give their noise, the counterfactual influence of every
+    neighbour of the window too (``avgcn.influence``: the window predicted once with everyone and
+    once without each neighbour, and each pedestrian alone)."""
     from avgcn.data import make_batch
     from avgcn.influence import window_influence
     from avgcn.models.base import has_paired_noise
 
     windows = load_split(data_dir, LATENCY_SCENE, "test")
     chosen = latency_windows(windows)
-    rows, notes = [], []
+    predictors, rows, notes = {}, {}, []
     for model in LATENCY_MODELS:
         try:
-            predictor, source = latency_predictor(model, LATENCY_SCENE, sgan_dir)
+            predictors[model], source = latency_predictor(model, LATENCY_SCENE, sgan_dir)
         except ModelError as e:
             notes.append(f"{model}: not timed ({e})")
             continue
-        row = {"model": model, "source": source}
-        for size, w in chosen.items():
-            batch = make_batch(windows, [w])
+        rows[model] = {"model": model, "source": source}
+    ratios, stages = {}, {}
+    for size, w in chosen.items():
+        batch = make_batch(windows, [w])
 
-            def predict() -> None:
+        def predict(predictor) -> Callable[[], None]:
+            def run() -> None:
                 with torch.no_grad():
                     predictor.predict(batch, NUM_SAMPLES, torch.Generator().manual_seed(0))
+            return run
 
-            row[f"ms_{size}"] = median_ms(predict, repeats)
-            if has_paired_noise(predictor):
-                row[f"influence_ms_{size}"] = median_ms(
-                    lambda: window_influence(predictor, windows, [w], NUM_SAMPLES, seed=0), influence_repeats)
-        rows.append(row)
+        times = interleaved_s({model: predict(p) for model, p in predictors.items()}, repeats)
+        for model, t in times.items():
+            rows[model][f"ms_{size}"] = 1e3 * statistics.median(t)
+        if "avgcn" in times:
+            ratios[str(size)] = {f"avgcn/{s}": statistics.median(a / b for a, b in zip(times["avgcn"], times[s]))
+                                 for s in SGAN_SETS if s in times}
+            if "sgan-models" in times:
+                stages[str(size)] = latency_stages(predictors["avgcn"], predictors["sgan-models"], batch, repeats)
+        for model, p in predictors.items():
+            if has_paired_noise(p):
+                rows[model][f"influence_ms_{size}"] = median_ms(
+                    lambda: window_influence(p, windows, [w], NUM_SAMPLES, seed=0), influence_repeats)
     return {"scene": LATENCY_SCENE, "samples": NUM_SAMPLES, "repeats": repeats, "influence_repeats": influence_repeats,
             "windows": {str(size): {"window": w, "pedestrians": int(windows.sizes[w])} for size, w in chosen.items()},
-            "rows": rows, "notes": notes}
+            "rows": list(rows.values()), "ratios": ratios, "stages": stages, "notes": notes}
 
 
 # ----------------------------------------------------------------------------- memory
@@ -497,11 +613,20 @@ def targets(result: dict) -> list[dict]:
         x = epochs["fast"] / epochs["as-written"]
         out.append({"target": f"predictor epoch fast <= {TARGETS['fast_over_as_written']:g}x as-written (same run)",
                     "measured": f"{x:.2f}x", "met": x <= TARGETS["fast_over_as_written"]})
-    latency = {r["model"]: r for r in result.get("latency", {}).get("rows", [])}
-    for size in LATENCY_SIZES if {"avgcn", "sgan-models"} <= set(latency) else ():
-        a, s = latency["avgcn"][f"ms_{size}"], latency["sgan-models"][f"ms_{size}"]
-        out.append({"target": f"AVGCN one-window latency <= Social-GAN's (~{size} pedestrians)",
-                    "measured": f"{a:.2f} ms vs {s:.2f} ms", "met": a <= s})
+        floor = result["training"].get("choice_floor")
+        if floor:  # what no rearrangement of the fp32 arithmetic can beat (see choice_floor)
+            for key, what in (("min_ratio", "gate products only"), ("min_ratio_torch", "and torch's sigmoid")):
+                out.append({"target": f"  reachable? fast / as-written floor ({what}) <= {TARGETS['fast_over_as_written']:g}x",
+                            "measured": f"{floor[key]:.2f}x", "met": floor[key] <= TARGETS["fast_over_as_written"]})
+    latency = result.get("latency", {})
+    ms = {r["model"]: r for r in latency.get("rows", [])}
+    for size, by_set in latency.get("ratios", {}).items():
+        for key, x in by_set.items():
+            name = key.split("/")[1]
+            out.append({"target": f"AVGCN / {name} one-window latency <= {TARGETS['latency_avgcn_over_sgan']:.1f}x "
+                                  f"(~{size} pedestrians, median of per-round ratios)",
+                        "measured": f"{x:.2f}x ({ms['avgcn'][f'ms_{size}']:.2f} vs {ms[name][f'ms_{size}']:.2f} ms)",
+                        "met": x <= TARGETS["latency_avgcn_over_sgan"]})
     for model, limit in TARGETS["eval_peak_mib"].items():
         m = result.get("memory", {}).get(f"eval:{model}", {})
         if "peak_mib" in m:
@@ -604,9 +729,14 @@ def bench_table(result: dict) -> str:
         heads = [f"{lat['windows'][s]['pedestrians']} peds ms" for s in sizes]
         out += ["", f"1b. Latency: {lat['samples']} samples for one window of {lat['scene']} (windows "
                     + ", ".join(f"{v['window']}" for v in lat["windows"].values())
-                    + f"), median of {lat['repeats']} after a warm-up; influence (every neighbour removed in turn, "
+                    + f"), median of {lat['repeats']} rounds (models in turns) after a warm-up; influence (every neighbour removed in turn, "
                     f"median of {lat['influence_repeats']})",
                 text_table(["model", *heads, *(f"influence {h}" for h in heads), "weights"], rows)]
+        out += [f"   {lat['windows'][s]['pedestrians']} peds: AVGCN / " + ", AVGCN / ".join(
+                    f"{k.split('/')[1]} {v:.2f}x" for k, v in r.items()) + " (median of per-round ratios)"
+                for s, r in lat.get("ratios", {}).items()]
+        out += [f"   {lat['windows'][s]['pedestrians']} peds, stages (ms, in turns): "
+                + ", ".join(f"{k} {v:.2f}" for k, v in r.items()) for s, r in lat.get("stages", {}).items()]
         out += [f"   {n}" for n in lat["notes"]]
     if "table2" in result:
         t = result["table2"]
@@ -619,6 +749,13 @@ def bench_table(result: dict) -> str:
         extra = ", estimated from the timed batches' share of the work" if tr["extrapolated"] else ""
         out += ["", f"3. Training, seconds per epoch ({tr['scene']}, {tr['rows'][0]['batches']} batches of 64 windows{extra})",
                 text_table(["model", "recipe", "s/epoch", "timed batches"], rows, left=2)]
+        f = tr["choice_floor"]
+        out += [f"   fast's choice of the best of {f['samples']}: {f['samples']} x {f['pedestrians']:,} pedestrians x "
+                f"{f['steps']} decoder steps = {f['gate_gflop']:.1f} GFLOP of LSTM gate products alone; at this core's "
+                f"{f['gflops_gate_shape']:.1f} GFLOP/s on them (same run) >= {f['floor_s']:.2f} s, at its "
+                f"{f['gflops_square']:.1f} GFLOP/s on a 2048^2 product >= {f['floor_s_square']:.2f} s: "
+                f"fast / as-written >= {f['min_ratio']:.2f}x ({f['min_ratio_square']:.2f}x); with torch's sigmoid "
+                f"of the gates and cells (+{f['sigmoid_s']:.2f} s) >= {f['min_ratio_torch']:.2f}x"]
     if "recording" in result:
         r = result["recording"]
         out += ["", "4. Recording " + (f"(viz scene {r['scene']} --all, {r['windows']} windows, inference included): "

@@ -66,7 +66,14 @@ def test_latency_part(data_dir, sgan_dir, monkeypatch):
     assert set(rows) | {n.split(":")[0] for n in lat["notes"]} == set(bench.LATENCY_MODELS)
     assert all(r["ms_10"] > 0 for r in rows.values())
     assert "influence_ms_10" in rows["avgcn"] and "influence_ms_10" in rows["sgan-models"]
-    assert [t["target"] for t in bench.targets(result)] == ["AVGCN one-window latency <= Social-GAN's (~10 pedestrians)"]
+    assert set(lat["ratios"]) == {"10"} and set(lat["ratios"]["10"]) == {f"avgcn/{s}" for s in SGAN_SETS}
+    assert all(x > 0 for x in lat["ratios"]["10"].values())
+    assert set(lat["stages"]["10"]) == {"avgcn encode", "avgcn attention network", "avgcn decode",
+                                        "avgcn decoder LSTM cell steps", "sgan-models decoder"}
+    assert [t["target"].split(" one-window")[0] for t in bench.targets(result)] == [f"AVGCN / {s}" for s in SGAN_SETS]
+    assert "1b. Latency" in bench_table({"latency": lat, "quick": False, "repeat": 1, "notes": [], "targets": [],
+                                         "machine": {"cpus": 2, "torch": "x", "threads": 1, "load_average": [0.0],
+                                                     "load_average_end": [0.0]}})
 
 
 def test_eval_memory_item(data_dir):
@@ -81,3 +88,16 @@ def test_eval_memory_item(data_dir):
 def test_cli_refuses_an_unknown_part():
     result = CliRunner().invoke(app, ["bench", "--part", "latency,speed"])
     assert result.exit_code == 1 and result.stderr.startswith("error: --part") and "latency" in result.stderr
+
+
+def test_choice_floor(data_dir):
+    """The floor of the fast recipe's best-of-k choice counts the LSTM gate products of every row and step."""
+    from avgcn.bench import choice_floor, epoch_work
+
+    f = choice_floor(data_dir, as_written_s=3.0, repeats=1)
+    peds = sum(epoch_work("fast", data_dir))
+    assert f["pedestrians"] == peds and f["samples"] == 20 and f["steps"] == 12
+    assert f["gate_gflop"] == pytest.approx(2 * 20 * peds * 12 * (16 + 32) * (4 * 32) / 1e9)
+    assert f["floor_s"] == pytest.approx(f["gate_gflop"] / f["gflops_gate_shape"])
+    assert 1 < f["min_ratio"] < f["min_ratio_torch"]
+    assert f["min_ratio"] == pytest.approx(1 + f["floor_s"] / 3.0)
