@@ -78,8 +78,9 @@ TARGETS = {  # on the 2-core development machine
     "fast_over_as_written": 1.5,  # predictor epoch of the fast recipe / the as-written one, same run
     "latency_avgcn_over_sgan": 1.0,  # AVGCN one-window latency / each Social-GAN set's, same rounds
     # peak resident memory of `avgcn eval --model M --scene all`, MiB: the official Social-GAN script's on the
-    # same work (its evaluate_model.py, measured with /usr/bin/time -v, issue #26); AVGCN held to Social-GAN's
-    "eval_peak_mib": {"sgan-models": 318.0, "sgan-p-models": 348.0, "avgcn": 318.0},
+    # same work (its evaluate_model.py on CPU, 20 samples, five scenes: max RSS of /usr/bin/time -v, median of
+    # 3 runs, 324 556 and 360 876 kB; docs/performance.md); AVGCN held to Social-GAN's
+    "eval_peak_mib": {"sgan-models": 317.0, "sgan-p-models": 352.4, "avgcn": 317.0},
 }
 
 
