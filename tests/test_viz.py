@@ -931,9 +931,12 @@ def test_serve_stops_everything_it_started(rrd, signame):
     from viz.viewer import free_port
 
     web, grpc = free_port(), free_port()
+    # started as from a terminal: a shell's background job (`cmd &`, nohup) starts with SIGINT ignored, and
+    # Python keeps it ignored, so under such a launcher SIGINT could not reach the command at all
     proc = subprocess.Popen([sys.executable, str(Path(__file__).parents[1] / "cli.py"), "viz", "serve", str(rrd),
                              "--web-port", str(web), "--port", str(grpc)], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+                            stderr=subprocess.STDOUT, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         line = proc.stdout.readline()
         assert line.startswith("serving "), line + proc.stdout.read()
