@@ -553,7 +553,8 @@ def measure_memory(item: str, data_dir: Path, sgan_dir: str | Path | None, quick
             options = {"sgan_dir": sgan_dir} if sgan_dir and rest != "cv" else {}
             for scene in SCENES:
                 load_split(data_dir, scene, "test")
-            run = lambda: run_eval([rest], SCENES, data_dir, NUM_SAMPLES, [0], options)  # noqa: E731
+            spec = ModelSpec(rest, options)
+            run = lambda: run_eval([spec], SCENES, data_dir, NUM_SAMPLES, [0])  # noqa: E731
         elif kind == "table2":
             for scene in SCENES:
                 load_split(data_dir, scene, "test")
@@ -768,11 +769,12 @@ def bench_table(result: dict) -> str:
         if "skipped" in mem:
             out += ["", f"5. Peak memory: {mem['skipped']}"]
         else:
-            rows = [[k, *(("error: " + v["error"], "", "") if "error" in v else
+            rows = [[k, *(("error", "", "") if "error" in v else
                          (f"{v['peak_mib']:.0f}", f"{v['setup_mib']:.0f}", f"{v['item_mib']:.0f}"))]
                     for k, v in mem.items()]
             out += ["", "5. Peak memory: resident set of a fresh process per item, MiB (peak during the item, "
                         "after setup, and the difference)", text_table(["item", "peak", "after setup", "item"], rows)]
+            out += [f"   {k}: {v['error']}" for k, v in mem.items() if "error" in v]
     if "parameters" in result:
         out += ["", "6. Parameters", text_table(["model", "parameters"], [[k, f"{v:,}"] for k, v in result["parameters"].items()])]
     if result["targets"]:

@@ -101,3 +101,16 @@ def test_choice_floor(data_dir):
     assert f["floor_s"] == pytest.approx(f["gate_gflop"] / f["gflops_gate_shape"])
     assert 1 < f["min_ratio"] < f["min_ratio_torch"]
     assert f["min_ratio"] == pytest.approx(1 + f["floor_s"] / 3.0)
+
+
+def test_eval_memory_item_uses_the_given_weights(data_dir, tmp_path, monkeypatch):
+    """`eval:MODEL` evaluates with the bench's --sgan-dir (not only $AVGCN_SGAN_DIR), like `avgcn eval --sgan-dir`."""
+    import avgcn.report
+    from avgcn.bench import measure_memory
+
+    calls = []
+    monkeypatch.setattr(avgcn.report, "run_eval", lambda *args, **kw: calls.append((args, kw)))
+    measure_memory("eval:sgan-models", data_dir, tmp_path)
+    (models, scenes, data, *rest), kw = calls[0]
+    assert [(m.name, dict(m.options)) for m in models] == [("sgan-models", {"sgan_dir": tmp_path})]
+    assert Path(data) == data_dir and rest == [20, [0]] and not kw  # samples, seeds; no progress bar
