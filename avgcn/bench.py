@@ -550,7 +550,7 @@ def measure_memory(item: str, data_dir: Path, sgan_dir: str | Path | None, quick
         elif kind == "eval":  # what `avgcn eval --model MODEL --scene all` runs, data cache warm
             from avgcn.report import run_eval
 
-            options = {"sgan_dir": sgan_dir} if sgan_dir and rest != "cv" else {}
+            options = {"sgan_dir": sgan_dir} if sgan_dir and rest not in ("cv", "avgcn") else {}  # the released weights
             for scene in SCENES:
                 load_split(data_dir, scene, "test")
             spec = ModelSpec(rest, options)

@@ -114,3 +114,5 @@ def test_eval_memory_item_uses_the_given_weights(data_dir, tmp_path, monkeypatch
     (models, scenes, data, *rest), kw = calls[0]
     assert [(m.name, dict(m.options)) for m in models] == [("sgan-models", {"sgan_dir": tmp_path})]
     assert Path(data) == data_dir and rest == [20, [0]] and not kw  # samples, seeds; no progress bar
+    measure_memory("eval:avgcn", data_dir, tmp_path)  # the project's own checkpoints: no weights folder
+    assert [(m.name, dict(m.options)) for m in calls[1][0][0]] == [("avgcn", {})]

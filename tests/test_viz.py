@@ -937,6 +937,7 @@ def test_serve_stops_everything_it_started(rrd, signame):
                              "--web-port", str(web), "--port", str(grpc)], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    started: list[int] = []
     try:
         line = proc.stdout.readline()
         assert line.startswith("serving "), line + proc.stdout.read()
@@ -955,6 +956,46 @@ def test_serve_stops_everything_it_started(rrd, signame):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+        for pid in started:  # a failed run must not leave the server behind (an orphaned one spins a core)
+            cmdline = Path(f"/proc/{pid}/cmdline")
+            if cmdline.exists() and b"rerun" in cmdline.read_bytes():
+                os.kill(pid, signal.SIGKILL)
+
+
+def test_serve_server_ends_when_the_command_is_killed(rrd):
+    """SIGKILL (no handler runs) of `avgcn viz serve`: the Rerun server it started ends too (Linux)."""
+    import signal
+    import sys
+    import time
+
+    if sys.platform != "linux":
+        pytest.skip("the parent-death signal is Linux's")
+    from viz.viewer import free_port
+
+    proc = subprocess.Popen([sys.executable, str(Path(__file__).parents[1] / "cli.py"), "viz", "serve", str(rrd),
+                             "--web-port", str(free_port()), "--port", str(free_port())], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    started: list[int] = []
+    try:
+        assert proc.stdout.readline().startswith("serving ")
+        started = children(proc.pid)
+        assert started
+        proc.kill()
+        proc.wait()
+        deadline = time.monotonic() + 10
+        alive = lambda: [p for p in started if Path(f"/proc/{p}").exists()  # noqa: E731
+                         and "Z" not in Path(f"/proc/{p}/stat").read_text().split()[2]]
+        while time.monotonic() < deadline and alive():
+            time.sleep(0.2)
+        assert not alive()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        for pid in started:
+            cmdline = Path(f"/proc/{pid}/cmdline")
+            if cmdline.exists() and b"rerun" in cmdline.read_bytes():
+                os.kill(pid, signal.SIGKILL)
 
 
 def test_serve_cli_refuses_missing_file(tmp_path):

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import socket
 import subprocess
+import sys
 import tempfile
 import time
 from contextlib import contextmanager
@@ -179,6 +180,18 @@ def wait_http(url: str, proc: subprocess.Popen, log, timeout: float = 30.0) -> N
             time.sleep(0.3)
 
 
+def _die_with_parent() -> None:
+    """Run in the server's child before exec: on Linux the kernel sends it SIGTERM when the process that
+    started it dies, even by SIGKILL (an orphaned Rerun server spins a core); a no-op elsewhere."""
+    import ctypes
+    import signal
+
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 @contextmanager
 def web_viewer(rrd: Path, web_port: int | None = None, grpc_port: int | None = None):
     """Serve ``rrd`` with Rerun's web viewer on 127.0.0.1; yields (page URL, process); stops it afterwards."""
@@ -188,7 +201,7 @@ def web_viewer(rrd: Path, web_port: int | None = None, grpc_port: int | None = N
     web_port, grpc_port = web_port or free_port(), grpc_port or free_port()
     log = tempfile.TemporaryFile()
     proc = subprocess.Popen(web_viewer_command(rrd, web_port, grpc_port), stdin=subprocess.DEVNULL, stdout=log,
-                            stderr=subprocess.STDOUT)
+                            stderr=subprocess.STDOUT, preexec_fn=_die_with_parent if sys.platform == "linux" else None)
     try:
         wait_http(f"http://127.0.0.1:{web_port}/", proc, log)
         yield web_url(web_port, grpc_port), proc
