@@ -53,7 +53,7 @@ from avgcn.config import ATTENTION_VARIANTS, BENCH_PARTS, EVAL_BATCH_WINDOWS, NU
 from avgcn.data import iter_batches, load_split
 from avgcn.runner import evaluate_grid
 from avgcn.models.attention import AttentionNet
-from avgcn.models.predictor import AvgcnPredictor, GCNPredictor, PredictorConfig
+from avgcn.models.predictor import DECODE_ROWS_NO_GRAD, AvgcnPredictor, GCNPredictor, PredictorConfig
 from avgcn.predictors import ModelError, ModelSpec
 from avgcn.models.sgan import SGAN_SETS, sgan_predictor
 
@@ -308,26 +308,14 @@ def gemm_gflops(rows: int, inner: int, cols: int, repeats: int) -> float:
     of ``repeats`` timed calls after a warm-up (one thread as set by the caller)."""
     a, w, c, out = torch.randn(rows, inner), torch.randn(inner, cols), torch.randn(rows, cols), torch.empty(rows, cols)
     calls = max(1, int(2e7 // (rows * inner * cols)))  # a timed call of at least ~10 ms of arithmetic
-    times = []
-    for i in range(repeats + 1):
-        t0 = time.perf_counter()
-        for _ in range(calls):
-            torch.addmm(c, a, w, out=out)
-        if i:
-            times.append((time.perf_counter() - t0) / calls)
-    return 2 * rows * inner * cols / statistics.median(times) / 1e9
+    ms = median_ms(lambda: [torch.addmm(c, a, w, out=out) for _ in range(calls)], repeats) / calls
+    return 2 * rows * inner * cols / ms / 1e6
 
 
 def sigmoid_ns(rows: int, cols: int, repeats: int) -> float:
     """Nanoseconds per element of torch's in-place sigmoid on (rows, cols), median of ``repeats``."""
-    x, times = torch.randn(rows, cols), []
-    for i in range(repeats + 1):
-        t0 = time.perf_counter()
-        for _ in range(20):
-            x.sigmoid_()
-        if i:
-            times.append((time.perf_counter() - t0) / 20)
-    return statistics.median(times) / (rows * cols) * 1e9
+    x = torch.randn(rows, cols)
+    return median_ms(lambda: [x.sigmoid_() for _ in range(20)], repeats) / 20 / (rows * cols) * 1e6
 
 
 def choice_floor(data_dir: Path, as_written_s: float, repeats: int = 5) -> dict:
@@ -340,11 +328,9 @@ def choice_floor(data_dir: Path, as_written_s: float, repeats: int = 5) -> dict:
     rate this core reaches on exactly those products (DECODE_ROWS_NO_GRAD rows at a time, as the
     choice runs them) and, as a bound for any fp32 kernel, at its rate on a large square product;
     and with torch's sigmoid over the 5 lstm_de values per row and step that any LSTM step evaluates
-    (four gates, tanh(c); the choice computes tanh as a sigmoid). The fast epoch does the as-written epoch's work (encode, one decode with autograd, backward, the
-    optimizer) plus the choice, so fast / as-written >= 1 + floor / as-written."""
-    from avgcn.config import PRED_LEN
-    from avgcn.models.predictor import DECODE_ROWS_NO_GRAD
-
+    (four gates, tanh(c); the choice computes tanh as a sigmoid). The fast epoch does the as-written
+    epoch's work (encode, one decode with autograd, backward, the optimizer) plus the choice, so
+    fast / as-written >= 1 + floor / as-written."""
     cfg, k = PredictorConfig(), bench_recipe("fast")["variety_k"]
     inner, cols = cfg.mlp_enc + cfg.lstm_de, 4 * cfg.lstm_de
     pedestrians = sum(epoch_work("fast", data_dir))

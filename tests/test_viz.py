@@ -893,6 +893,20 @@ def test_web_viewer_in_chromium(rrd, tmp_path):
     assert len(fetches) <= len(outside), browser.errors
 
 
+def stop_all(proc: subprocess.Popen, started: list[int]) -> None:
+    """After a serve test: kill the command if it still runs, and the Rerun servers it started (a
+    failed run must not leave one behind: an orphaned server spins a core)."""
+    import signal
+
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait()
+    for pid in started:
+        cmdline = Path(f"/proc/{pid}/cmdline")
+        if cmdline.exists() and b"rerun" in cmdline.read_bytes():
+            os.kill(pid, signal.SIGKILL)
+
+
 def children(pid: int) -> list[int]:
     """The live child processes of ``pid`` (from /proc)."""
     out = []
@@ -953,18 +967,11 @@ def test_serve_stops_everything_it_started(rrd, signame):
         assert all(not Path(f"/proc/{pid}").exists() or "Z" in Path(f"/proc/{pid}/stat").read_text().split()[2]
                    for pid in started)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        for pid in started:  # a failed run must not leave the server behind (an orphaned one spins a core)
-            cmdline = Path(f"/proc/{pid}/cmdline")
-            if cmdline.exists() and b"rerun" in cmdline.read_bytes():
-                os.kill(pid, signal.SIGKILL)
+        stop_all(proc, started)
 
 
 def test_serve_server_ends_when_the_command_is_killed(rrd):
     """SIGKILL (no handler runs) of `avgcn viz serve`: the Rerun server it started ends too (Linux)."""
-    import signal
     import sys
     import time
 
@@ -989,13 +996,7 @@ def test_serve_server_ends_when_the_command_is_killed(rrd):
             time.sleep(0.2)
         assert not alive()
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        for pid in started:
-            cmdline = Path(f"/proc/{pid}/cmdline")
-            if cmdline.exists() and b"rerun" in cmdline.read_bytes():
-                os.kill(pid, signal.SIGKILL)
+        stop_all(proc, started)
 
 
 def test_serve_cli_refuses_missing_file(tmp_path):
